@@ -1,0 +1,22 @@
+"""chainode: impact in frictional granular chains.
+
+A row of Hertzian spheres between two walls with Coulomb/Mindlin friction,
+struck at one end (Wang et al., Sci Sin-Phys Mech Astron 54: 254616, 2024).
+The chain is a hybrid ODE (stick / slip+ / slip- per sphere) integrated by
+SUNDIALS CVODE with exact switch times, with the paper's fixed-step
+central-difference scheme as a reference.
+"""
+
+from .chain import Chain, hertz_kn
+from .cvode import ChatteringError, IntegrationError, default_atol
+from .result import EVENT_DTYPE, Result, SolverStats
+from .simulate import METHODS, simulate, stability_limit
+from .analysis import nesterenko_speed, wave_speed_check
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Chain", "hertz_kn", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",
+    "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
+    "wave_speed_check", "__version__",
+]

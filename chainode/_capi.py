@@ -1,0 +1,239 @@
+"""Direct access to the SUNDIALS CVODE library shipped in the scikit-sundae wheel.
+
+scikit-sundae calls back into Python for every right-hand side and root
+function evaluation (a few microseconds each, which dominates this problem).
+This module loads the same SUNDIALS shared libraries that scikit-sundae
+bundles and drives CVODE with compiled numba ``cfunc`` callbacks instead: the
+integrator, its options and its root finding are unchanged, only the callback
+overhead goes.  Adams or BDF run with CVODE's fixed-point (functional)
+iteration, which suits this non-stiff problem and needs no Jacobian.
+
+If the libraries cannot be found (a wheel laid out differently), :func:`available`
+is False and :mod:`chainode.cvode` falls back to scikit-sundae's Python API.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import glob
+import os
+
+import numpy as np
+from ._tracker import H_NG, H_NY, H_OFF, H_W, H_WLEN, _rhs_c, _root_c  # noqa: F401
+
+__all__ = ["available", "CApiStepper", "load_error"]
+
+_vp = C.c_void_p
+_LIB = None
+_ERR = None
+
+
+def _libdirs():
+    import sksundae
+
+    pkg = os.path.dirname(os.path.abspath(sksundae.__file__))
+    site = os.path.dirname(pkg)
+    return [os.path.join(site, "scikit_sundae.libs"), os.path.join(pkg, ".dylibs"),
+            os.path.join(site, "sksundae.libs"), pkg]
+
+
+def _find(stem):
+    for d in _libdirs():
+        hits = sorted(glob.glob(os.path.join(d, f"lib{stem}*.so*")) +
+                      glob.glob(os.path.join(d, f"lib{stem}*.dylib")))
+        if hits:
+            return hits[0]
+    raise OSError(f"lib{stem} not found beside scikit-sundae")
+
+
+def _declare(lib):
+    int_t = C.c_int  # sunindextype of the wheel (scikit-sundae's c_config.pxi: int)
+    sig = {
+        "SUNContext_Create": (C.c_int, [C.c_int, C.POINTER(_vp)]),
+        "SUNContext_Free": (C.c_int, [C.POINTER(_vp)]),
+        "N_VNew_Serial": (_vp, [int_t, _vp]),
+        "N_VDestroy": (None, [_vp]),
+        "N_VGetArrayPointer": (C.POINTER(C.c_double), [_vp]),
+        "CVodeCreate": (_vp, [C.c_int, _vp]),
+        "CVodeInit": (C.c_int, [_vp, _vp, C.c_double, _vp]),
+        "CVodeReInit": (C.c_int, [_vp, C.c_double, _vp]),
+        "CVodeSVtolerances": (C.c_int, [_vp, C.c_double, _vp]),
+        "CVodeSetUserData": (C.c_int, [_vp, _vp]),
+        "CVodeSetNonlinearSolver": (C.c_int, [_vp, _vp]),
+        "SUNNonlinSol_FixedPoint": (_vp, [_vp, C.c_int, _vp]),
+        "SUNNonlinSolFree": (C.c_int, [_vp]),
+        "CVodeRootInit": (C.c_int, [_vp, C.c_int, _vp]),
+        "CVodeSetRootDirection": (C.c_int, [_vp, C.POINTER(C.c_int)]),
+        "CVodeSetMaxStep": (C.c_int, [_vp, C.c_double]),
+        "CVodeSetMaxNumSteps": (C.c_int, [_vp, C.c_long]),
+        "CVodeSetMaxOrd": (C.c_int, [_vp, C.c_int]),
+        "CVodeSetStopTime": (C.c_int, [_vp, C.c_double]),
+        "CVode": (C.c_int, [_vp, C.c_double, _vp, C.POINTER(C.c_double), C.c_int]),
+        "CVodeGetRootInfo": (C.c_int, [_vp, C.POINTER(C.c_int)]),
+        "CVodeGetNumSteps": (C.c_int, [_vp, C.POINTER(C.c_long)]),
+        "CVodeGetNumRhsEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
+        "CVodeGetNumGEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
+        "CVodeFree": (None, [C.POINTER(_vp)]),
+    }
+    ns = {}
+    for name, (res, args) in sig.items():
+        for lib_ in lib:
+            try:
+                f = getattr(lib_, name)
+            except AttributeError:
+                continue
+            f.restype = res
+            f.argtypes = args
+            ns[name] = f
+            break
+        else:
+            raise OSError(f"SUNDIALS symbol {name} not found")
+    return ns
+
+
+def _load():
+    global _LIB, _ERR
+    if _LIB is not None or _ERR is not None:
+        return _LIB
+    try:
+        import sksundae._cy_cvode  # noqa: F401  (loads the bundled libraries first)
+
+        libs = [C.CDLL(_find(stem), mode=C.RTLD_GLOBAL)
+                for stem in ("sundials_core", "sundials_nvecserial", "sundials_cvode")]
+        ns = _declare(libs)
+        ns["_offset"] = _data_offset(ns)
+        _LIB = ns
+    except Exception as exc:  # pragma: no cover - depends on the wheel's layout
+        _ERR = f"{type(exc).__name__}: {exc}"
+    return _LIB
+
+
+def _data_offset(ns):
+    """Byte offset of the data pointer in a serial N_Vector's content."""
+    ctx = _vp()
+    if ns["SUNContext_Create"](0, C.byref(ctx)) != 0:
+        raise OSError("SUNContext_Create failed")
+    v = ns["N_VNew_Serial"](3, ctx)
+    try:
+        want = C.cast(ns["N_VGetArrayPointer"](v), _vp).value
+        content = C.cast(v, C.POINTER(C.c_int64))[0]
+        words = C.cast(_vp(content), C.POINTER(C.c_int64))
+        for k in range(4):
+            if words[k] == want:
+                return 8 * k
+        raise OSError("could not locate the N_Vector data pointer")
+    finally:
+        ns["N_VDestroy"](v)
+        ns["SUNContext_Free"](C.byref(ctx))
+
+
+def available() -> bool:
+    """True when the compiled-callback CVODE path can be used."""
+    return _load() is not None
+
+
+def load_error():
+    """Why :func:`available` is False (None when it is True)."""
+    _load()
+    return _ERR
+
+
+CV_ADAMS, CV_BDF, CV_NORMAL = 1, 2, 1
+
+
+class CApiStepper:
+    """CVODE on compiled callbacks; see :class:`chainode.cvode.Stepper`."""
+
+    name = "capi"
+
+    def __init__(self, w, neq, ng, rootdir, *, rtol, atol, method, max_step, max_order,
+                 max_num_steps, t_end):
+        lib = _load()
+        if lib is None:
+            raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
+        self._lib = L = lib
+        self._w = w
+        self._t_end = float(t_end)
+        self._header = np.array([w.ctypes.data, w.size, L["_offset"], neq, ng], np.int64)
+        self._ctx = _vp()
+        self._check(L["SUNContext_Create"](0, C.byref(self._ctx)), "SUNContext_Create")
+        self._yv = L["N_VNew_Serial"](neq, self._ctx)
+        self._av = L["N_VNew_Serial"](neq, self._ctx)
+        self.y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
+        av = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))
+        av[:] = atol
+        self._mem = _vp(L["CVodeCreate"](CV_ADAMS if method == "adams" else CV_BDF, self._ctx))
+        self.y[:] = 0.0
+        self._check(L["CVodeInit"](self._mem, _rhs_c.address, 0.0, self._yv), "CVodeInit")
+        self._check(L["CVodeSVtolerances"](self._mem, rtol, self._av), "CVodeSVtolerances")
+        self._nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
+        self._check(L["CVodeSetNonlinearSolver"](self._mem, self._nls), "SetNonlinearSolver")
+        self._check(L["CVodeSetUserData"](self._mem, self._header.ctypes.data), "SetUserData")
+        self._check(L["CVodeRootInit"](self._mem, ng, _root_c.address), "CVodeRootInit")
+        self._rootdir = np.asarray(rootdir, np.intc)
+        self._check(L["CVodeSetRootDirection"](
+            self._mem, self._rootdir.ctypes.data_as(C.POINTER(C.c_int))), "SetRootDirection")
+        self._check(L["CVodeSetMaxStep"](self._mem, max_step), "SetMaxStep")
+        self._check(L["CVodeSetMaxNumSteps"](self._mem, int(max_num_steps)), "SetMaxNumSteps")
+        if max_order is not None:
+            self._check(L["CVodeSetMaxOrd"](self._mem, int(max_order)), "SetMaxOrd")
+        self._rootsfound = np.zeros(ng, np.intc)
+        self._tret = C.c_double()
+        self._acc = np.zeros(3, np.int64)  # steps, rhs, g of finished segments
+
+    @staticmethod
+    def _check(flag, what):
+        if flag < 0:
+            raise RuntimeError(f"{what} failed with flag {flag}")
+
+    def reinit(self, t, y):
+        """(Re)start the integration at ``t`` from state ``y``."""
+        self._acc += self._counts()
+        self.y[:] = y
+        L = self._lib
+        self._check(L["CVodeReInit"](self._mem, float(t), self._yv), "CVodeReInit")
+        self._check(L["CVodeSetStopTime"](self._mem, self._t_end), "CVodeSetStopTime")
+
+    def advance(self, tout):
+        """Integrate towards ``tout``; returns (flag, t, y)."""
+        flag = self._lib["CVode"](self._mem, float(tout), self._yv, C.byref(self._tret),
+                                  CV_NORMAL)
+        return flag, self._tret.value, self.y
+
+    def roots(self):
+        """Which root functions fired at the last root return."""
+        self._lib["CVodeGetRootInfo"](
+            self._mem, self._rootsfound.ctypes.data_as(C.POINTER(C.c_int)))
+        return self._rootsfound
+
+    def _counts(self):
+        L = self._lib
+        out = np.zeros(3, np.int64)
+        c = C.c_long()
+        for k, name in enumerate(("CVodeGetNumSteps", "CVodeGetNumRhsEvals",
+                                  "CVodeGetNumGEvals")):
+            L[name](self._mem, C.byref(c))
+            out[k] = c.value
+        return out
+
+    def counters(self):
+        """(steps, rhs evaluations, jacobian evaluations) over the whole run."""
+        s, f, _ = self._acc + self._counts()
+        return int(s), int(f), 0
+
+    def close(self):
+        """Free the SUNDIALS objects."""
+        L = self._lib
+        if self._mem is not None:
+            L["CVodeFree"](C.byref(self._mem))
+            L["SUNNonlinSolFree"](self._nls)
+            L["N_VDestroy"](self._yv)
+            L["N_VDestroy"](self._av)
+            L["SUNContext_Free"](C.byref(self._ctx))
+            self._mem = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,378 @@
+"""Compiled bookkeeping for CVODE: guards, peaks, maxima and the ledger.
+
+CVODE evaluates the root functions once at the end of every accepted step (and
+at interior points while it locates a root).  :func:`guards_and_sample` is that
+root function: besides the switching guards it records each new step end as a
+*pending* sample.  When the next step end arrives the segment between the two
+samples is *committed*: velocity and overlap maxima inside it are found on the
+quintic Hermite interpolant built from value, first and second derivative at
+both ends (acceleration and jerk are exact functions of the state), so peaks
+are resolved inside steps, not on the output grid.  At a root return the
+pending sample (which lies past the root) is replaced by the root point.
+
+Everything lives in one float64 *workspace* array so that a compiled C
+callback receives it as a single pointer; :func:`views` splits it.
+
+All CVODE-side compiled code (right-hand side, Jacobian, guards, tracker and
+the C callbacks of :mod:`chainode._capi`) sits in this one module on purpose:
+numba's on-disk cache is invalidated only when the defining file changes, so
+callbacks and the kernels they inline must share a file.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import carray, cfunc, njit, types
+from numba.extending import intrinsic
+
+from .physics import N_PARAMS, P_E0, P_F2, P_GH, P_K2, P_KN, P_M, P_SMAX, P_W0
+
+@njit(cache=True)
+def rhs_interleaved(y, mode, anchor, p, yp):
+    """CVODE right-hand side on the interleaved state [x_i, v_i].
+
+    Wall force per walled sphere: ``-2 k_t (x_i - anchor_i)`` in stick,
+    ``-+2 mu F_y`` in slip+/slip-.
+    """
+    n = y.size // 2
+    kn = p[P_KN]
+    k2 = p[P_K2]
+    f2 = p[P_F2]
+    inv_m = 1.0 / p[P_M]
+    w0 = int(p[P_W0])
+    for i in range(n):
+        yp[2 * i] = y[2 * i + 1]
+        yp[2 * i + 1] = 0.0
+    for i in range(n - 1):
+        d = y[2 * i] - y[2 * i + 2]
+        if d > 0.0:
+            f = kn * d * math.sqrt(d) * inv_m
+            yp[2 * i + 1] -= f
+            yp[2 * i + 3] += f
+    for i in range(w0, n):
+        m = mode[i]
+        if m == 0:
+            yp[2 * i + 1] -= k2 * inv_m * (y[2 * i] - anchor[i])
+        else:
+            yp[2 * i + 1] -= m * f2 * inv_m
+
+
+@njit(cache=True)
+def jac_band_interleaved(y, mode, anchor, p, jj):
+    """Analytic Jacobian of :func:`rhs_interleaved` (within lband 3, uband 1)."""
+    n = y.size // 2
+    kn = p[P_KN]
+    k2 = p[P_K2]
+    inv_m = 1.0 / p[P_M]
+    w0 = int(p[P_W0])
+    for i in range(n):
+        r = 2 * i
+        jj[r, r + 1] = 1.0
+        jj[r + 1, r] = 0.0
+        if i > 0:
+            jj[r + 1, r - 2] = 0.0
+        if i < n - 1:
+            jj[r + 1, r + 2] = 0.0
+    for i in range(n - 1):
+        d = y[2 * i] - y[2 * i + 2]
+        if d > 0.0:
+            g = 1.5 * kn * math.sqrt(d) * inv_m
+            a, b = 2 * i, 2 * i + 2
+            jj[a + 1, a] -= g
+            jj[a + 1, b] += g
+            jj[b + 1, a] += g
+            jj[b + 1, b] -= g
+    for i in range(w0, n):
+        if mode[i] == 0:
+            jj[2 * i + 1, 2 * i] -= k2 * inv_m
+
+
+# scalar slots of the tracker array ``ts``
+T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES = range(5)
+N_TS = 5
+
+
+@njit(cache=True)
+def _hermite_max(f0, d0, c0, f1, d1, c1, h):
+    """Max of the quintic Hermite on [0, h] between a +/- sign change of f'.
+
+    ``f, d, c`` are value, first and second derivative at each end; requires
+    ``d0 > 0 >= d1``.  Returns (offset, value).
+    """
+    a0 = f0
+    a1 = h * d0
+    a2 = 0.5 * h * h * c0
+    A = f1 - a0 - a1 - a2
+    B = h * d1 - a1 - 2.0 * a2
+    C = h * h * c1 - 2.0 * a2
+    a3 = 10.0 * A - 4.0 * B + 0.5 * C
+    a4 = -15.0 * A + 7.0 * B - C
+    a5 = 6.0 * A - 3.0 * B + 0.5 * C
+    lo = 0.0
+    hi = 1.0
+    for _ in range(60):  # bisection on p'(tau), which goes from + to -
+        mid = 0.5 * (lo + hi)
+        dp = a1 + mid * (2.0 * a2 + mid * (3.0 * a3 + mid * (4.0 * a4 + mid * 5.0 * a5)))
+        if dp > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-15:
+            break
+    tau = 0.5 * (lo + hi)
+    val = a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
+    return tau * h, val
+
+
+@njit(cache=True)
+def set_point(t, y, mode, anchor, p, pt, xstart, wsph, ts, slot):
+    """Fill sample ``pt`` (rows: v, a, jerk, overlap, its rate, its 2nd derivative).
+
+    Also updates the running maximum of the ledger residual.
+    """
+    n = y.size // 2
+    kn = p[P_KN]
+    inv_m = 1.0 / p[P_M]
+    k2 = p[P_K2]
+    f2 = p[P_F2]
+    smax = p[P_SMAX]
+    w0 = int(p[P_W0])
+    ke = 0.0
+    he = 0.0
+    se = 0.0
+    work = 0.0
+    for i in range(n):
+        v = y[2 * i + 1]
+        pt[0, i] = v
+        pt[1, i] = 0.0
+        pt[2, i] = 0.0
+        ke += v * v
+    for i in range(n - 1):
+        d = y[2 * i] - y[2 * i + 2]
+        dd = y[2 * i + 1] - y[2 * i + 3]
+        pt[3, i] = d
+        pt[4, i] = dd
+        if d > 0.0:
+            sq = math.sqrt(d)
+            f = kn * d * sq * inv_m
+            df = 1.5 * kn * sq * inv_m * dd
+            pt[1, i] -= f
+            pt[1, i + 1] += f
+            pt[2, i] -= df
+            pt[2, i + 1] += df
+            he += d * d * sq
+    for i in range(w0, n):
+        m = mode[i]
+        if m == 0:
+            s = y[2 * i] - anchor[i]
+            pt[1, i] -= k2 * inv_m * s
+            pt[2, i] -= k2 * inv_m * y[2 * i + 1]
+        else:
+            s = m * smax
+            pt[1, i] -= m * f2 * inv_m
+            work += f2 * m * (y[2 * i] - xstart[i])
+        se += s * s
+        work += wsph[i]
+    for i in range(n - 1):
+        pt[5, i] = pt[1, i] - pt[1, i + 1]
+    ts[slot] = t
+    e0 = p[P_E0]
+    res = abs((0.5 * p[P_M] * ke + 0.4 * kn * he + 0.5 * k2 * se + work - e0) / e0)
+    if res > ts[MAX_RES]:
+        ts[MAX_RES] = res
+
+
+@njit(cache=True)
+def commit(ts, prev, pend, vmax, tvmax, dmax, tdmax):
+    """Update the maxima with the segment between the two samples."""
+    t0 = ts[T_PREV]
+    t1 = ts[T_PEND]
+    h = t1 - t0
+    n = vmax.size
+    for i in range(n):
+        if prev[1, i] > 0.0 and pend[1, i] <= 0.0 and h > 0.0:
+            off, val = _hermite_max(prev[0, i], prev[1, i], prev[2, i],
+                                    pend[0, i], pend[1, i], pend[2, i], h)
+            if val > vmax[i]:
+                vmax[i] = val
+                tvmax[i] = t0 + off
+        if pend[0, i] > vmax[i]:
+            vmax[i] = pend[0, i]
+            tvmax[i] = t1
+    for i in range(n - 1):
+        if prev[4, i] > 0.0 and pend[4, i] <= 0.0 and h > 0.0 and pend[3, i] > 0.0:
+            off, val = _hermite_max(prev[3, i], prev[4, i], prev[5, i],
+                                    pend[3, i], pend[4, i], pend[5, i], h)
+            if val > dmax[i]:
+                dmax[i] = val
+                tdmax[i] = t0 + off
+        if pend[3, i] > dmax[i]:
+            dmax[i] = pend[3, i]
+            tdmax[i] = t1
+
+
+# ---------------------------------------------------------------- workspace
+# Layout for n spheres:
+#   [0, N_PARAMS)   parameters (physics.pack_params)
+#   n               mode (0 stick, +1 slip+, -1 slip-), as floats
+#   n               anchor (stick: s = x - anchor)
+#   N_TS            tracker scalars (T_PREV, T_PEND, ...)
+#   6 n, 6 n        previous and pending samples
+#   n, n, n, n      vmax, tvmax, dmax, tdmax (d* use the first n - 1)
+#   n, n            xstart (where the current slip began), wsph (closed
+#                   friction work per sphere)
+#   2               n, spare
+
+
+def workspace_size(n):
+    """Length of the workspace array for ``n`` spheres."""
+    return N_PARAMS + 2 * n + N_TS + 12 * n + 6 * n + 2
+
+
+@njit(cache=True)
+def views(w):
+    """Split the workspace into its named arrays (views, no copies)."""
+    n = int(w[w.size - 2])
+    o = N_PARAMS
+    p = w[:o]
+    mode = w[o:o + n]
+    anchor = w[o + n:o + 2 * n]
+    o += 2 * n
+    ts = w[o:o + N_TS]
+    o += N_TS
+    prev = w[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    pend = w[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    vmax = w[o:o + n]
+    tvmax = w[o + n:o + 2 * n]
+    dmax = w[o + 2 * n:o + 3 * n - 1]
+    tdmax = w[o + 3 * n:o + 4 * n - 1]
+    o += 4 * n
+    xstart = w[o:o + n]
+    wsph = w[o + n:o + 2 * n]
+    return p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph
+
+
+@njit(cache=True)
+def ws_rhs(y, w, yp):
+    """Right-hand side reading modes, anchors and parameters from the workspace."""
+    n = int(w[w.size - 2])
+    o = N_PARAMS
+    rhs_interleaved(y, w[o:o + n], w[o + n:o + 2 * n], w[:o], yp)
+
+
+@njit(cache=True)
+def ws_jac(y, w, jj):
+    """Band Jacobian reading modes, anchors and parameters from the workspace."""
+    n = int(w[w.size - 2])
+    o = N_PARAMS
+    jac_band_interleaved(y, w[o:o + n], w[o + n:o + 2 * n], w[:o], jj)
+
+
+@njit(cache=True)
+def ws_guards(t, y, w, g):
+    """CVODE root function: guards into ``g`` and, at a new step end, a sample.
+
+    ``g[k]`` is the stick/slip guard of sphere ``k + 1`` (one constant guard
+    when the chain is frictionless, which keeps the per-step callback).
+    """
+    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    n = y.size // 2
+    gh = p[P_GH]
+    if int(p[P_W0]) >= n:
+        g[0] = 1.0
+    else:
+        for i in range(1, n):
+            m = mode[i]
+            if m == 0:
+                g[i - 1] = gh - abs(y[2 * i] - anchor[i])
+            else:
+                g[i - 1] = m * y[2 * i + 1]
+    last = ts[T_PEND] if ts[HAS_PEND] > 0.0 else ts[T_PREV]
+    if t > last:
+        if ts[HAS_PEND] > 0.0:
+            commit(ts, prev, pend, vmax, tvmax, dmax, tdmax)
+            ts[T_PREV] = ts[T_PEND]
+            prev[:, :] = pend
+        set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
+        ts[HAS_PEND] = 1.0
+        ts[N_SAMPLES] += 1.0
+
+
+@njit(cache=True)
+def ws_close(t, y, w):
+    """End the current segment exactly at ``t`` (a root or the final time)."""
+    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
+    commit(ts, prev, pend, vmax, tvmax, dmax, tdmax)
+    ts[HAS_PEND] = 0.0
+
+
+@njit(cache=True)
+def ws_open(t, y, w):
+    """Start a new segment at ``t`` with the current modes."""
+    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    set_point(t, y, mode, anchor, p, prev, xstart, wsph, ts, T_PREV)
+    ts[HAS_PEND] = 0.0
+
+
+def new_workspace(p, n):
+    """A fresh workspace for ``n`` spheres with parameters ``p``."""
+    w = np.zeros(workspace_size(n))
+    w[:N_PARAMS] = p
+    w[w.size - 2] = n
+    v = views(w)
+    v[6][:] = -np.inf  # vmax
+    v[8][:] = -np.inf  # dmax
+    return w
+
+
+# ------------------------------------------------------------- C callbacks
+@intrinsic
+def _ptr(typingctx, addr):
+    """int64 address -> void pointer (for :func:`numba.carray`)."""
+    sig = types.voidptr(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+
+    return sig, codegen
+
+
+# header array passed as user data: [workspace address, workspace length,
+# offset of the data pointer inside an N_Vector's content, state length,
+# number of root functions]
+H_W, H_WLEN, H_OFF, H_NY, H_NG = range(5)
+
+
+@njit(cache=True)
+def _nv_data(nv, off, size):
+    content = carray(nv, (1,), np.int64)[0]
+    data = carray(_ptr(content + off), (1,), np.int64)[0]
+    return carray(_ptr(data), (size,), np.float64)
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def _rhs_c(t, yv, ypv, ud):
+    h = carray(ud, (5,), np.int64)
+    w = carray(_ptr(h[H_W]), (h[H_WLEN],), np.float64)
+    y = _nv_data(yv, h[H_OFF], h[H_NY])
+    yp = _nv_data(ypv, h[H_OFF], h[H_NY])
+    ws_rhs(y, w, yp)
+    return 0
+
+
+@cfunc(types.int32(types.float64, types.voidptr, types.CPointer(types.float64), types.voidptr),
+       cache=True)
+def _root_c(t, yv, gout, ud):
+    h = carray(ud, (5,), np.int64)
+    w = carray(_ptr(h[H_W]), (h[H_WLEN],), np.float64)
+    y = _nv_data(yv, h[H_OFF], h[H_NY])
+    g = carray(gout, (h[H_NG],))
+    ws_guards(t, y, w, g)
+    return 0
+
+

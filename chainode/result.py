@@ -1,0 +1,180 @@
+"""The result of a simulation, the same for every integrator."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .chain import Chain
+from .physics import MODE_NAMES
+
+__all__ = ["Result", "SolverStats", "EVENT_DTYPE"]
+
+#: dtype of the event log: time, array index (striker = 0), sphere number
+#: (striker = 1, the paper's numbering), mode before and after (0 stick,
+#: +1 slip+, -1 slip-).
+EVENT_DTYPE = np.dtype(
+    [("t", "f8"), ("index", "i4"), ("sphere", "i4"), ("from_mode", "i1"), ("to_mode", "i1")]
+)
+
+
+@dataclass
+class SolverStats:
+    """Cost of a run.
+
+    Attributes
+    ----------
+    method : str
+        ``"cvode"`` or ``"central_difference"``.
+    steps : int
+        Accepted integration steps.
+    rhs_evals : int
+        Right-hand-side (force) evaluations.
+    jac_evals : int
+        Jacobian evaluations (CVODE only).
+    events : int
+        Mode switches.
+    restarts : int
+        Integrator restarts (CVODE only: one per root return).
+    wall_time : float
+        Seconds spent in :func:`~chainode.simulate`.
+    settings : dict
+        The integrator settings used (``rtol``/``atol``/``max_step`` or ``dt``).
+    """
+
+    method: str
+    steps: int
+    rhs_evals: int
+    jac_evals: int
+    events: int
+    restarts: int
+    wall_time: float
+    settings: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        """Plain-dict view (JSON-friendly)."""
+        d = dict(self.__dict__)
+        d["settings"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                         for k, v in self.settings.items()}
+        return d
+
+
+@dataclass
+class Result:
+    """Outcome of :func:`~chainode.simulate`.
+
+    Array conventions: index 0 is the striker (sphere 1 in the paper's
+    numbering); contact ``i`` joins indices ``i`` and ``i + 1``.  Peaks and
+    maxima are tracked inside the integration, not sampled on the output grid.
+
+    Attributes
+    ----------
+    chain : Chain
+        The simulated chain.
+    t_end : float
+        Final time (s).
+    t : ndarray, shape (k,)
+        Output times.
+    x, v, s : ndarray, shape (k, n)
+        Displacements, velocities and wall shear displacements at ``t``.
+    mode : ndarray of int8, shape (k, n)
+        Contact mode at ``t`` (0 stick, +1 slip+, -1 slip-; 0 for the striker).
+    energy : dict of ndarray
+        The ledger at ``t``: ``kinetic``, ``hertz``, ``shear``, ``friction``
+        (friction work) and ``residual`` (``(sum - E0) / E0``).
+    energy_residual : float
+        Max over the run (every step, not only ``t``) of ``|sum - E0| / E0``.
+    friction_work : float
+        Friction work at ``t_end`` (J).
+    friction_work_sphere : ndarray, shape (n,)
+        Friction work per sphere at ``t_end`` (J).
+    peak_velocity, peak_time : ndarray, shape (n,)
+        Signed maximum over time of each sphere's velocity and when it occurs.
+    max_overlap, max_overlap_time : ndarray, shape (n - 1,)
+        Maximum Hertz overlap of each contact and when it occurs.
+    first_slip_time : ndarray, shape (n,)
+        Time each sphere first slipped (NaN if never).
+    events : ndarray of EVENT_DTYPE
+        The mode-switch log.
+    stats : SolverStats
+        Cost of the run.
+    """
+
+    chain: Chain
+    t_end: float
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    s: np.ndarray
+    mode: np.ndarray
+    energy: dict
+    energy_residual: float
+    friction_work: float
+    friction_work_sphere: np.ndarray
+    peak_velocity: np.ndarray
+    peak_time: np.ndarray
+    max_overlap: np.ndarray
+    max_overlap_time: np.ndarray
+    first_slip_time: np.ndarray
+    events: np.ndarray
+    stats: SolverStats
+    notes: list = field(default_factory=list)
+
+    # ------------------------------------------------------------ metrics
+    @property
+    def dissipated_fraction(self) -> float:
+        """Friction work at ``t_end`` over the input energy E0."""
+        return self.friction_work / self.chain.energy_in
+
+    @property
+    def max_contact_force(self) -> np.ndarray:
+        """Maximum Hertz force of each contact, ``Kn max_overlap^1.5`` (N)."""
+        d = np.clip(self.max_overlap, 0.0, None)
+        return self.chain.kn * d**1.5
+
+    @property
+    def slipped(self) -> np.ndarray:
+        """Boolean per sphere: did it ever slip?"""
+        return np.isfinite(self.first_slip_time)
+
+    @property
+    def depth(self) -> int:
+        """Number (striker = 1) of the farthest sphere that ever slipped; 0 if none."""
+        idx = np.flatnonzero(self.slipped)
+        return int(idx[-1] + 1) if idx.size else 0
+
+    def wave_speed(self, first: int = 10, last: int = 70) -> float:
+        """Wave speed between two spheres (paper numbering, striker = 1).
+
+        ``2 R (last - first)`` over the time between their velocity peaks.
+        """
+        n = self.chain.n
+        if not (1 <= first < last <= n):
+            raise ValueError(f"need 1 <= first < last <= n={n}, got first={first}, last={last}")
+        dt = self.peak_time[last - 1] - self.peak_time[first - 1]
+        if not dt > 0.0:
+            return math.nan
+        return 2.0 * self.chain.radius * (last - first) / dt
+
+    def event_table(self) -> list[dict]:
+        """The event log as a list of dicts with readable mode names."""
+        return [
+            {"t": float(e["t"]), "sphere": int(e["sphere"]),
+             "from": MODE_NAMES[int(e["from_mode"])], "to": MODE_NAMES[int(e["to_mode"])]}
+            for e in self.events
+        ]
+
+    def summary(self) -> dict:
+        """Headline numbers as a JSON-friendly dict."""
+        return {
+            "method": self.stats.method,
+            "t_end": self.t_end,
+            "dissipated_fraction": self.dissipated_fraction,
+            "energy_residual": self.energy_residual,
+            "depth": self.depth,
+            "events": int(self.events.size),
+            "max_contact_force": float(np.max(self.max_contact_force)),
+            "stats": self.stats.as_dict(),
+        }
