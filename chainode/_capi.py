@@ -216,10 +216,10 @@ class CApiStepper:
             out[k] = c.value
         return out
 
-    def counters(self):
-        """(steps, rhs evaluations, jacobian evaluations) over the whole run."""
+    def counters(self, raw=False):
+        """(steps, rhs evaluations, jacobian evaluations) since construction."""
         s, f, _ = self._acc + self._counts()
-        return int(s), int(f), 0
+        return np.array([s, f, 0], np.int64)
 
     def close(self):
         """Free the SUNDIALS objects."""

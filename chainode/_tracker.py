@@ -89,6 +89,13 @@ def jac_band_interleaved(y, mode, anchor, p, jj):
             jj[2 * i + 1, 2 * i] -= k2 * inv_m
 
 
+#: the active window grows when a sphere EDGE_LAG before its end moves by more
+#: than EDGE_X.  Hertz coupling makes the precursor ahead of a wave decay
+#: super-exponentially (x_{j+1} ~ 50 x_j^1.5 here), so the spheres left out
+#: then move by less than ~1e-100 m.
+EDGE_X = 1e-30
+EDGE_LAG = 4
+
 # scalar slots of the tracker array ``ts``
 T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES = range(5)
 N_TS = 5
@@ -185,12 +192,11 @@ def set_point(t, y, mode, anchor, p, pt, xstart, wsph, ts, slot):
 
 
 @njit(cache=True)
-def commit(ts, prev, pend, vmax, tvmax, dmax, tdmax):
-    """Update the maxima with the segment between the two samples."""
+def commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, n):
+    """Update the maxima of the first ``n`` spheres with the segment between the samples."""
     t0 = ts[T_PREV]
     t1 = ts[T_PEND]
     h = t1 - t0
-    n = vmax.size
     for i in range(n):
         if prev[1, i] > 0.0 and pend[1, i] <= 0.0 and h > 0.0:
             off, val = _hermite_max(prev[0, i], prev[1, i], prev[2, i],
@@ -257,6 +263,12 @@ def views(w):
 
 
 @njit(cache=True)
+def n_total(w):
+    """Number of spheres of the whole chain."""
+    return int(w[w.size - 2])
+
+
+@njit(cache=True)
 def ws_rhs(y, w, yp):
     """Right-hand side reading modes, anchors and parameters from the workspace."""
     n = int(w[w.size - 2])
@@ -276,25 +288,32 @@ def ws_jac(y, w, jj):
 def ws_guards(t, y, w, g):
     """CVODE root function: guards into ``g`` and, at a new step end, a sample.
 
+    ``y`` holds the active spheres only (see :mod:`chainode.cvode`).
     ``g[k]`` is the stick/slip guard of sphere ``k + 1`` (one constant guard
-    when the chain is frictionless, which keeps the per-step callback).
+    when the chain is frictionless, which keeps the per-step callback); when
+    the active window is shorter than the chain, the last guard is the edge
+    guard ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before the window's end.
     """
     p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
     n = y.size // 2
     gh = p[P_GH]
-    if int(p[P_W0]) >= n:
+    if int(p[P_W0]) >= n_total(w):
         g[0] = 1.0
+        ne = 1
     else:
+        ne = n - 1
         for i in range(1, n):
             m = mode[i]
             if m == 0:
                 g[i - 1] = gh - abs(y[2 * i] - anchor[i])
             else:
                 g[i - 1] = m * y[2 * i + 1]
+    if g.size > ne:
+        g[ne] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
     last = ts[T_PEND] if ts[HAS_PEND] > 0.0 else ts[T_PREV]
     if t > last:
         if ts[HAS_PEND] > 0.0:
-            commit(ts, prev, pend, vmax, tvmax, dmax, tdmax)
+            commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
             ts[T_PREV] = ts[T_PEND]
             prev[:, :] = pend
         set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
@@ -307,7 +326,7 @@ def ws_close(t, y, w):
     """End the current segment exactly at ``t`` (a root or the final time)."""
     p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
     set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
-    commit(ts, prev, pend, vmax, tvmax, dmax, tdmax)
+    commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
     ts[HAS_PEND] = 0.0
 
 
@@ -376,3 +395,72 @@ def _root_c(t, yv, gout, ud):
     return 0
 
 
+
+
+# ------------------------------------------------------------ mode switches
+SW_OK, SW_ZENO, SW_UNSETTLED, SW_FULL = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def ws_switch(t, y, w, fired, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev, recent,
+              zeno_window, rounds):
+    """Switch every sphere whose guard fired, re-evaluating until all agree.
+
+    ``fired`` (CVODE's root info) and the guards evaluated at the root point
+    both count: a guard at or below zero switches its sphere.  Stick -> slip
+    records where the slip began; slip -> stick closes the friction work of
+    that slip and sets the anchor so that ``s = +-s_max`` exactly.
+
+    Returns ``(status, n_events, new_slip, sphere)``: ``new_slip`` is True if
+    some sphere began to slip (CVODE must restart); ``sphere`` names the
+    culprit of a non-OK status.
+    """
+    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    n = y.size // 2
+    smax = p[P_SMAX]
+    f2 = p[P_F2]
+    gh = p[P_GH]
+    cap = ev_t.size
+    depth = recent.shape[1]
+    new_slip = False
+    use_fired = True
+    for _ in range(rounds):
+        any_switch = False
+        for i in range(1, n):
+            m = mode[i]
+            if m == 0:
+                g = gh - abs(y[2 * i] - anchor[i])
+            else:
+                g = m * y[2 * i + 1]
+            gbuf[i - 1] = g
+            if not (g <= 0.0 or (use_fired and fired[i - 1] != 0)):
+                continue
+            any_switch = True
+            x = y[2 * i]
+            if m == 0:
+                new = 1.0 if x - anchor[i] > 0.0 else -1.0
+                xstart[i] = x
+                new_slip = True
+                if first_slip[i] != first_slip[i]:  # NaN: first slip of this sphere
+                    first_slip[i] = t
+            else:
+                new = 0.0
+                wsph[i] += f2 * m * (x - xstart[i])
+                anchor[i] = x - m * smax
+            if nev >= cap:
+                return SW_FULL, nev, new_slip, i + 1
+            ev_t[nev] = t
+            ev_i[nev] = i
+            ev_from[nev] = int(m)
+            ev_to[nev] = int(new)
+            nev += 1
+            mode[i] = new
+            for k in range(depth - 1):
+                recent[i, k] = recent[i, k + 1]
+            recent[i, depth - 1] = t
+            if t - recent[i, 0] < zeno_window:
+                return SW_ZENO, nev, new_slip, i + 1
+        use_fired = False
+        if not any_switch:
+            return SW_OK, nev, new_slip, 0
+    return SW_UNSETTLED, nev, new_slip, 0

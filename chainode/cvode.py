@@ -33,20 +33,21 @@ inside one step.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
 from . import _capi
 from . import _tracker as trk
-from .physics import P_F2, P_SMAX, STICK, guards, ledger, pack_params, shear
+from .physics import P_F2, ledger, pack_params, shear
 from .result import EVENT_DTYPE, Result, SolverStats
 
 __all__ = ["run_cvode", "ChatteringError", "IntegrationError", "default_atol",
            "ATOL_FACTOR", "MAX_STEP_FRACTION"]
 
 _CV_ROOT = 2
+_SETTLE_ROUNDS = 8  # rounds of guard re-evaluation after a switch before giving up
+_WINDOW_MARGIN = 12  # spheres kept beyond the farthest one that moves
 
 #: default ``max_step`` as a fraction of :attr:`Chain.contact_time`
 MAX_STEP_FRACTION = 1.0 / 20.0
@@ -135,26 +136,31 @@ class SksundaeStepper:
     def roots(self):
         return self._roots
 
-    def counters(self):
+    def counters(self, raw=False):
         f, j = self._nfev, self._njev
         if self._last is not None:
             f += int(self._last.nfev)
             j += int(self._last.njev)
-        return None, f, j
+        return np.array([0, f, j], np.int64)
 
     def close(self):
         self._solver = None
 
 
 def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max_step=None,
-              max_order=None, backend=None, restart="stick_to_slip", max_events=1_000_000,
-              zeno_switches=16, zeno_window=None):
-    """Integrate the hybrid ODE with CVODE; see :func:`chainode.simulate`."""
+              max_order=None, backend=None, restart="stick_to_slip", window=True,
+              max_events=1_000_000, zeno_switches=16, zeno_window=None):
+    """Integrate the hybrid ODE with CVODE; see :func:`chainode.simulate`.
+
+    With ``window=True`` only the spheres that move are integrated: CVODE sees
+    the first ``K`` spheres, the rest being exactly at rest, and ``K`` grows
+    (at a restart) when the edge guard reports motion near the window's end
+    (see :data:`chainode._tracker.EDGE_X`).
+    """
     wall0 = time.perf_counter()
     n = chain.n
     p = pack_params(chain)
-    nw = n - 1 if chain.frictional else 0
-    ng = max(nw, 1)
+    frictional = chain.frictional
     if atol is None:
         atol = default_atol(chain, rtol)
     atol = np.broadcast_to(np.asarray(atol, float), (2 * n)).copy()
@@ -167,27 +173,44 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     w = trk.new_workspace(p, n)
     p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = trk.views(w)
 
-    y = np.zeros(2 * n)
+    y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
     y[1] = chain.v0
     first_slip = np.full(n, np.nan)
-    gbuf = np.zeros(ng)
+    gbuf = np.zeros(max(n - 1, 1))
     recent = np.full((n, zeno_switches), -np.inf)  # last switch times per sphere
+    cap = 4096
+    ev = [np.empty(cap), np.empty(cap, np.int32), np.empty(cap, np.int8), np.empty(cap, np.int8)]
+    nev = 0
     stepper_cls = _capi.CApiStepper if backend == "capi" else SksundaeStepper
-    stepper = stepper_cls(
-        w, 2 * n, ng, [-1] * ng, rtol=rtol, atol=atol, method=method, max_step=max_step,
-        max_order=max_order, max_num_steps=int(10 * t_end / max_step) + 100_000, t_end=t_end)
+    max_num_steps = int(10 * t_end / max_step) + 100_000
+    acc = np.zeros(3, np.int64)  # counters of the steppers already closed
+
+    def make_stepper(K):
+        ns = K - 1 if frictional else 1  # switching guards (or one constant guard)
+        ng = ns + (1 if K < n else 0)  # plus the edge guard
+        st = stepper_cls(w, 2 * K, ng, [-1] * ng, rtol=rtol, atol=atol[:2 * K], method=method,
+                         max_step=max_step, max_order=max_order, max_num_steps=max_num_steps,
+                         t_end=t_end)
+        return st, ns, ng
+
+    def window_for(yy):
+        moving = np.flatnonzero(np.abs(yy[0::2]) > trk.EDGE_X)
+        front = int(moving[-1]) if moving.size else 0
+        return min(n, max(front + 1 + _WINDOW_MARGIN, 2 + _WINDOW_MARGIN))
+
+    K = window_for(y) if window else n
+    stepper, ns, ng = make_stepper(K)
 
     t_out = np.asarray(t_eval, float)
     k = t_out.size
-    rec_y = np.empty((k, 2 * n))
-    rec_s = np.empty((k, n))
+    rec_y = np.zeros((k, 2 * n))
+    rec_s = np.zeros((k, n))
     rec_mode = np.empty((k, n), np.int8)
     rec_led = np.empty((k, 4))
-    ev_rows = []
     restarts = 0
     always = restart == "always"
-    trk.ws_open(0.0, y, w)
-    stepper.reinit(0.0, y)
+    trk.ws_open(0.0, y[:2 * K], w)
+    stepper.reinit(0.0, y[:2 * K])
 
     def record(j, yy):
         rec_y[j] = yy
@@ -213,41 +236,75 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
             flag, t, yv = stepper.advance(target)
             if flag < 0:
                 raise IntegrationError(f"CVODE failed with flag {flag} at t={t:.6e} s")
-            y = np.array(yv)
+            y[:2 * K] = yv
+            ya = y[:2 * K]
             if flag == _CV_ROOT:
-                fired = stepper.roots()[:ng].copy()
-                trk.ws_close(t, y, w)
-                new_slip = _switch(t, y, mode, anchor, p, gbuf, fired if nw else None, xstart,
-                                   wsph, first_slip, ev_rows, recent, zeno_window, max_events)
-                trk.ws_open(t, y, w)
-                if new_slip or always:
-                    stepper.reinit(t, y)
+                trk.ws_close(t, ya, w)
+                fired = stepper.roots()
+                new_slip = False
+                if frictional:
+                    while True:
+                        status, nev, new_slip, who = trk.ws_switch(
+                            t, ya, w, fired, gbuf, first_slip, ev[0], ev[1], ev[2], ev[3], nev,
+                            recent, zeno_window, _SETTLE_ROUNDS)
+                        if status != trk.SW_FULL:
+                            break
+                        ev = [np.concatenate([a, np.empty_like(a)]) for a in ev]
+                    _check_switch(status, t, who, zeno_switches, zeno_window)
+                    if nev > max_events:
+                        raise ChatteringError(
+                            f"more than max_events={max_events} switches by t={t:.6e} s")
+                grow = ng > ns and fired[ns] != 0
+                if (new_slip or always or grow) and window and K < n:
+                    K_new = window_for(y)
+                    if grow:
+                        K_new = max(K_new, min(n, K + _WINDOW_MARGIN))
+                    if K_new > K:
+                        acc += stepper.counters(raw=True)
+                        stepper.close()
+                        K = K_new
+                        stepper, ns, ng = make_stepper(K)
+                ya = y[:2 * K]
+                trk.ws_open(t, ya, w)
+                if new_slip or always or grow:
+                    stepper.reinit(t, ya)
                     restarts += 1
                 continue
             if is_output:
                 record(j, y)
                 j += 1
             ti += 1
-        trk.ws_close(t, y, w)
-        steps, nfev, njev = stepper.counters()
+        trk.ws_close(t, y[:2 * K], w)
+        acc += stepper.counters(raw=True)
+        steps, nfev, njev = (int(v) for v in acc)
     finally:
         stepper.close()
-    if steps is None:  # scikit-sundae does not report steps: count step-end samples
+    if backend == "sksundae":  # it does not report steps: count step-end samples
         steps = max(int(ts[trk.N_SAMPLES]) - k, 0)
+    # spheres never reached by the window never moved (by more than ~1e-100 m)
+    never = ~np.isfinite(vmax)
+    vmax[never] = 0.0
+    dmax[~np.isfinite(dmax)] = 0.0
     mode_i = mode.astype(np.int8)
     work_sphere = wsph.copy()
     work_sphere += np.where(mode_i != 0, p[P_F2] * mode * (y[0::2] - xstart), 0.0)
-    events_arr = np.array(ev_rows, EVENT_DTYPE) if ev_rows else np.empty(0, EVENT_DTYPE)
+    events_arr = np.empty(nev, EVENT_DTYPE)
+    events_arr["t"] = ev[0][:nev]
+    events_arr["index"] = ev[1][:nev]
+    events_arr["sphere"] = ev[1][:nev] + 1
+    events_arr["from_mode"] = ev[2][:nev]
+    events_arr["to_mode"] = ev[3][:nev]
     e0 = chain.energy_in
     energy = {"kinetic": rec_led[:, 0].copy(), "hertz": rec_led[:, 1].copy(),
               "shear": rec_led[:, 2].copy(), "friction": rec_led[:, 3].copy()}
     energy["residual"] = (rec_led.sum(axis=1) - e0) / e0
     stats = SolverStats(
         method="cvode", steps=int(steps), rhs_evals=int(nfev), jac_evals=int(njev),
-        events=len(ev_rows), restarts=restarts, wall_time=time.perf_counter() - wall0,
+        events=int(nev), restarts=restarts, wall_time=time.perf_counter() - wall0,
         settings={"rtol": float(rtol), "atol_min": float(atol.min()),
                   "atol_max": float(atol.max()), "method": method, "backend": backend,
-                  "max_step": float(max_step), "max_order": max_order, "restart": restart},
+                  "max_step": float(max_step), "max_order": max_order, "restart": restart,
+                  "window": bool(window), "final_window": int(K)},
     )
     return Result(
         chain=chain, t_end=float(t), t=t_out.copy(), x=rec_y[:, 0::2].copy(),
@@ -259,47 +316,12 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     )
 
 
-def _switch(t, y, mode, anchor, p, gbuf, fired, xstart, wsph, first_slip, ev_rows, recent,
-            zeno_window, max_events):
-    """Switch the modes whose guards fired, re-evaluating until all agree.
-
-    Returns True when some sphere went from stick to slip (CVODE must then be
-    restarted).  Raises :class:`ChatteringError` on an event storm.
-    """
-    if fired is None:
-        return False
-    x, v = y[0::2], y[1::2]
-    smax = p[P_SMAX]
-    f2 = p[P_F2]
-    new_slip = False
-    todo = set((np.flatnonzero(fired) + 1).tolist())
-    for _ in range(8):
-        guards(x, v, mode, anchor, p, gbuf)
-        todo.update((np.flatnonzero(gbuf <= 0.0) + 1).tolist())
-        if not todo:
-            return new_slip
-        for i in sorted(todo):
-            old = int(mode[i])
-            if old == STICK:
-                new = 1 if x[i] - anchor[i] > 0.0 else -1
-                xstart[i] = x[i]
-                new_slip = True
-                if math.isnan(first_slip[i]):
-                    first_slip[i] = t
-            else:
-                new = STICK
-                wsph[i] += f2 * old * (x[i] - xstart[i])
-                anchor[i] = x[i] - old * smax
-            mode[i] = new
-            ev_rows.append((t, i, i + 1, old, new))
-            rec = recent[i]
-            rec[:-1] = rec[1:]
-            rec[-1] = t
-            if t - rec[0] < zeno_window:
-                raise ChatteringError(
-                    f"event storm at t={t:.9e} s: sphere {i + 1} switched mode "
-                    f"{rec.size} times within {t - rec[0]:.3e} s (chattering / Zeno)")
-        if len(ev_rows) > max_events:
-            raise ChatteringError(f"more than max_events={max_events} switches by t={t:.6e} s")
-        todo = set()
-    raise ChatteringError(f"guards did not settle after 8 rounds of switching at t={t:.9e} s")
+def _check_switch(status, t, sphere, zeno_switches, zeno_window):
+    """Turn a non-OK status of :func:`chainode._tracker.ws_switch` into an error."""
+    if status == trk.SW_ZENO:
+        raise ChatteringError(
+            f"event storm at t={t:.9e} s: sphere {sphere} switched mode {zeno_switches} "
+            f"times within {zeno_window:.3e} s (chattering / Zeno)")
+    if status == trk.SW_UNSETTLED:
+        raise ChatteringError(
+            f"guards did not settle after {_SETTLE_ROUNDS} rounds of switching at t={t:.9e} s")

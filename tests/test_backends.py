@@ -1,0 +1,33 @@
+"""The two CVODE backends integrate the same model with the same CVODE."""
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode import _capi
+
+pytestmark = pytest.mark.skipif(not _capi.available(), reason="CVODE C API not found")
+
+CHAIN = cn.Chain(n=50, mu=0.5, normal_force=6.0)
+
+
+@pytest.mark.parametrize("integrator", ["adams", "bdf"])
+def test_capi_and_sksundae_agree(integrator):
+    a = cn.simulate(CHAIN, 2e-3, rtol=1e-10, backend="capi", integrator=integrator)
+    b = cn.simulate(CHAIN, 2e-3, rtol=1e-10, backend="sksundae", integrator=integrator)
+    assert a.stats.settings["backend"] == "capi" and b.stats.settings["backend"] == "sksundae"
+    keys = ["sphere", "from_mode", "to_mode"]
+    assert np.array_equal(a.events[keys], b.events[keys])
+    # fixed-point vs Newton iterations: different roundoff paths, both within
+    # ~1e-9 of the converged answer at rtol 1e-10
+    assert a.dissipated_fraction == pytest.approx(b.dissipated_fraction, rel=1e-7)
+    np.testing.assert_allclose(a.events["t"], b.events["t"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.peak_velocity, b.peak_velocity, rtol=0, atol=1e-7)
+    assert a.stats.steps > 0 and b.stats.steps > 0
+
+
+def test_cvode_error_falls_with_rtol():
+    ref = cn.simulate(CHAIN, 2e-3, rtol=1e-12)
+    errs = [abs(cn.simulate(CHAIN, 2e-3, rtol=r).dissipated_fraction - ref.dissipated_fraction)
+            for r in (1e-6, 1e-8, 1e-10)]
+    assert errs[0] > errs[1] > errs[2]

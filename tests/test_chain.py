@@ -1,0 +1,69 @@
+import math
+
+import pytest
+
+from chainode import Chain, hertz_kn
+
+
+def test_defaults_are_the_papers_table_1():
+    c = Chain()
+    assert (c.n, c.mu, c.normal_force, c.v0) == (80, 0.3, 4.0, 0.88)
+    assert (c.radius, c.density, c.youngs_modulus, c.poisson_ratio) == (9e-3, 2200.0, 72e9, 0.17)
+    assert c.kn == 3.3e9
+
+
+def test_kn_from_materials_matches_model_md():
+    # MODEL.md: the table values give 3.32e9 (rounded to 3.3e9 in the paper)
+    assert hertz_kn(9e-3, 72e9, 0.17) == pytest.approx(3.3158e9, rel=1e-4)
+    assert Chain(kn=None).kn == pytest.approx(hertz_kn(9e-3, 72e9, 0.17), rel=1e-15)
+
+
+def test_coulomb_cap_is_consistent():
+    c = Chain(mu=0.5, normal_force=6.0)
+    # F_y = Kn delta_w^1.5, s_max = 7 mu delta_w / 2 and k_t s_max = mu F_y (rounding only)
+    assert c.kn * c.wall_overlap**1.5 == pytest.approx(6.0, rel=1e-14)
+    assert c.s_max == pytest.approx(3.5 * 0.5 * c.wall_overlap, rel=1e-14)
+    assert c.k_t * c.s_max == pytest.approx(0.5 * 6.0, rel=1e-14)
+    assert c.mass == pytest.approx(2200 * 4 / 3 * math.pi * 9e-3**3, rel=1e-15)
+
+
+@pytest.mark.parametrize("kw", [dict(mu=0.0), dict(normal_force=0.0)])
+def test_frictionless_limits(kw):
+    c = Chain(**kw)
+    assert not c.frictional
+    assert c.s_max == 0.0
+
+
+@pytest.mark.parametrize(
+    "kw, exc, name",
+    [
+        (dict(n=1), ValueError, "n"),
+        (dict(n=2.0), TypeError, "n"),
+        (dict(n=True), TypeError, "n"),
+        (dict(mu=-0.1), ValueError, "mu"),
+        (dict(mu=float("nan")), ValueError, "mu"),
+        (dict(normal_force=-1.0), ValueError, "normal_force"),
+        (dict(normal_force=float("inf")), ValueError, "normal_force"),
+        (dict(v0=0.0), ValueError, "v0"),
+        (dict(v0="fast"), TypeError, "v0"),
+        (dict(radius=-1e-3), ValueError, "radius"),
+        (dict(density=0.0), ValueError, "density"),
+        (dict(youngs_modulus=-1.0), ValueError, "youngs_modulus"),
+        (dict(poisson_ratio=0.6), ValueError, "poisson_ratio"),
+        (dict(kn=-3.3e9), ValueError, "kn"),
+        (dict(kt_ratio=0.0), ValueError, "kt_ratio"),
+        (dict(friction=0.3), TypeError, "friction"),
+    ],
+)
+def test_bad_values_name_the_parameter(kw, exc, name):
+    with pytest.raises(exc, match=name):
+        Chain(**kw)
+
+
+def test_replace_validates_and_rejects_unknown():
+    c = Chain().replace(mu=0.7)
+    assert c.mu == 0.7 and c.n == 80
+    with pytest.raises(ValueError, match="mu"):
+        Chain().replace(mu=-1.0)
+    with pytest.raises(TypeError, match="nonsense"):
+        Chain().replace(nonsense=1)

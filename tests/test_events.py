@@ -1,0 +1,98 @@
+"""Switch detection: nothing missed, exact times, storms caught, nothing printed."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode.cvode import run_cvode
+
+CHAIN = cn.Chain(n=80, mu=0.3, normal_force=4.0)
+KEYS = ["sphere", "from_mode", "to_mode"]
+
+
+@pytest.fixture(scope="module")
+def base():
+    return cn.simulate(CHAIN, 3e-3, rtol=1e-10, n_out=11)
+
+
+def test_no_switch_missed_with_a_much_smaller_step_bound(base):
+    # 100x smaller max_step leaves no room for two sign changes inside a step:
+    # the event sequence must be identical, times equal to the root tolerance
+    fine = cn.simulate(CHAIN, 3e-3, rtol=1e-10, n_out=11, max_step=CHAIN.contact_time / 2000)
+    assert np.array_equal(base.events[KEYS], fine.events[KEYS])
+    np.testing.assert_allclose(base.events["t"], fine.events["t"], rtol=0, atol=1e-9)
+
+
+def test_switch_times_converge_with_rtol(base):
+    # measured: |t(1e-10) - t(1e-12)| <= 1.0e-10 s, |t(1e-8) - t(1e-10)| <= 1.2e-9 s
+    tight = cn.simulate(CHAIN, 3e-3, rtol=1e-12, n_out=11)
+    loose = cn.simulate(CHAIN, 3e-3, rtol=1e-8, n_out=11)
+    assert np.array_equal(base.events[KEYS], tight.events[KEYS])
+    assert np.array_equal(base.events[KEYS], loose.events[KEYS])
+    e_base = np.max(np.abs(base.events["t"] - tight.events["t"]))
+    e_loose = np.max(np.abs(loose.events["t"] - tight.events["t"]))
+    assert e_base < 1e-9 and e_loose < 1e-8 and e_base < e_loose
+
+
+def test_event_log_is_consistent(base):
+    ev = base.events
+    assert np.all(np.diff(ev["t"]) >= 0.0)
+    assert np.all(ev["sphere"] == ev["index"] + 1) and np.all(ev["index"] >= 1)
+    for i in np.unique(ev["index"]):
+        e = ev[ev["index"] == i]
+        # modes alternate stick <-> slip, starting from stick
+        assert e["from_mode"][0] == 0
+        assert np.all(e["to_mode"][:-1] == e["from_mode"][1:])
+        assert np.all((e["from_mode"] == 0) != (e["to_mode"] == 0))
+    first = {int(i): ev["t"][ev["index"] == i][0] for i in np.unique(ev["index"])}
+    for i, t in first.items():
+        assert base.first_slip_time[i] == t
+    assert base.depth == max(first) + 1
+    table = base.event_table()
+    assert table[0]["from"] == "stick" and table[0]["to"] in ("slip+", "slip-")
+
+
+def test_restart_policy_does_not_change_the_answer(base):
+    # a slip -> stick switch leaves force and force rate continuous, so not
+    # restarting there must agree with restarting at every switch to ~rtol
+    every = cn.simulate(CHAIN, 3e-3, rtol=1e-10, n_out=11, restart="always")
+    assert np.array_equal(base.events[KEYS], every.events[KEYS])
+    assert every.stats.restarts > base.stats.restarts
+    assert every.dissipated_fraction == pytest.approx(base.dissipated_fraction, rel=1e-7)
+    np.testing.assert_allclose(every.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
+
+
+def test_window_does_not_change_the_answer(base):
+    # integrating only the moving spheres: the left-out ones move < 1e-100 m
+    full = run_cvode(CHAIN, 3e-3, np.linspace(0, 3e-3, 11), rtol=1e-10, window=False)
+    assert np.array_equal(base.events[KEYS], full.events[KEYS])
+    assert full.dissipated_fraction == pytest.approx(base.dissipated_fraction, rel=1e-7)
+    np.testing.assert_allclose(full.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
+
+
+def test_event_storm_raises_with_time_and_sphere():
+    # sphere 2 switches 4 times in this run; allowing 3 switches per second
+    # turns that into a storm, which must name the sphere and the time
+    with pytest.raises(cn.ChatteringError, match=r"sphere 2 .*t=|t=.*sphere 2"):
+        run_cvode(CHAIN, 3e-3, [0.0], rtol=1e-8, zeno_switches=3, zeno_window=1.0)
+
+
+def test_event_cap_raises():
+    with pytest.raises(cn.ChatteringError, match="max_events"):
+        cn.simulate(CHAIN, 3e-3, rtol=1e-8, max_events=10)
+
+
+def test_normal_run_prints_nothing():
+    code = ("import chainode as cn\n"
+            "c = cn.Chain(n=40)\n"
+            "cn.simulate(c, 2e-3, rtol=1e-10)\n"
+            "cn.simulate(c, 2e-3, rtol=1e-6, backend='sksundae')\n"
+            "cn.simulate(c.replace(mu=0.0), 1e-3, rtol=1e-9)\n"
+            "cn.simulate(c, 1e-3, 'central_difference')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == "" and out.stderr == ""
