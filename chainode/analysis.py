@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-__all__ = ["nesterenko_speed", "wave_speed_check"]
+__all__ = ["nesterenko_speed", "wave_speed_check", "main_wave", "local_wave_speed",
+           "wave_energy_track"]
 
 
 def nesterenko_speed(chain, f_max: float) -> float:
@@ -38,3 +39,94 @@ def wave_speed_check(result, first: int = 10, last: int = 70) -> dict:
     v_th = nesterenko_speed(result.chain, f_max)
     return {"numerical": v_num, "theory": v_th, "f_max": f_max,
             "relative_difference": (v_num - v_th) / v_th}
+
+
+def main_wave(result, floor: float = 1e-3) -> dict:
+    """Where the main (first) solitary wave goes and where it dies.
+
+    The main wave's peak at sphere ``i`` is taken as the sphere's velocity
+    peak while peak times keep increasing along the chain.  It counts as gone
+    at the first sphere where (1) its peak velocity falls below
+    ``floor * v0`` (the amplitude criterion of the paper) or (2) the peak
+    times stop increasing, i.e. a later wave overtakes it as the sphere's
+    largest motion (the second wave catching up).
+
+    Returns
+    -------
+    dict
+        ``reached`` (bool per sphere), ``depth`` (paper numbering of the last
+        sphere reached) and ``reason`` ("amplitude", "overtaken" or "end").
+    """
+    v = result.peak_velocity
+    t = result.peak_time
+    n = v.size
+    floor_v = floor * result.chain.v0
+    reached = np.zeros(n, bool)
+    reached[0] = True
+    reason = "end"
+    for i in range(1, n):
+        if v[i] < floor_v:
+            reason = "amplitude"
+            break
+        if t[i] <= t[i - 1]:
+            reason = "overtaken"
+            break
+        reached[i] = True
+    depth = int(np.flatnonzero(reached)[-1] + 1)
+    return {"reached": reached, "depth": depth, "reason": reason}
+
+
+def local_wave_speed(result, span: int = 2):
+    """Local wave speed along the reach of the main wave.
+
+    ``2 R (2 span) / (t_peak[i + span] - t_peak[i - span])`` (centred).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Sphere numbers and speeds (m/s).
+    """
+    mw = main_wave(result)
+    idx = np.flatnonzero(mw["reached"])
+    idx = idx[idx >= 1]  # the striker's peak is at t = 0
+    if idx.size < 2 * span + 1:
+        return np.array([]), np.array([])
+    t = result.peak_time
+    i = idx[span:-span]
+    dt = t[i + span] - t[i - span]
+    ok = dt > 0
+    return (i[ok] + 1).astype(float), 2.0 * result.chain.radius * 2 * span / dt[ok]
+
+
+def wave_energy_track(result, half_width: int = 4):
+    """Energy of the main wave against its position, from the recorded frames.
+
+    At each output time the wave sits at the sphere of largest velocity
+    (striker excluded); its energy is the kinetic and Hertz energy of the
+    spheres and contacts within ``half_width`` of it.  Frames are kept while
+    the position advances.
+
+    Returns
+    -------
+    (ndarray, ndarray, ndarray)
+        Times, positions (sphere number) and energies (J).
+    """
+    c = result.chain
+    m = c.mass
+    ts, ps, es = [], [], []
+    last = 0
+    for k in range(result.t.size):
+        v = result.v[k]
+        i = int(np.argmax(v[1:])) + 1
+        if v[i] <= 0.0 or i < last:
+            continue
+        lo, hi = max(1, i - half_width), min(c.n, i + half_width + 1)
+        ke = 0.5 * m * np.sum(v[lo:hi] ** 2)
+        x = result.x[k]
+        d = np.clip(x[lo - 1:hi - 1] - x[lo:hi], 0.0, None)
+        he = 0.4 * c.kn * np.sum(d**2.5)
+        ts.append(result.t[k])
+        ps.append(i + 1)
+        es.append(ke + he)
+        last = i
+    return np.array(ts), np.array(ps), np.array(es)

@@ -178,3 +178,29 @@ class Result:
             "max_contact_force": float(np.max(self.max_contact_force)),
             "stats": self.stats.as_dict(),
         }
+
+
+_ARRAYS = ("t", "x", "v", "s", "mode", "friction_work_sphere", "peak_velocity", "peak_time",
+           "max_overlap", "max_overlap_time", "first_slip_time", "events")
+
+
+def result_to_arrays(r: Result) -> tuple[dict, dict]:
+    """Split a result into numpy arrays and JSON-friendly metadata (for caching)."""
+    arrays = {k: getattr(r, k) for k in _ARRAYS}
+    for k, v in r.energy.items():
+        arrays[f"energy_{k}"] = v
+    meta = {"chain": r.chain.as_dict(), "t_end": r.t_end, "energy_residual": r.energy_residual,
+            "friction_work": r.friction_work, "stats": r.stats.as_dict(), "notes": r.notes}
+    return arrays, meta
+
+
+def result_from_arrays(arrays: dict, meta: dict) -> Result:
+    """Inverse of :func:`result_to_arrays`."""
+    energy = {k[len("energy_"):]: np.asarray(v) for k, v in arrays.items()
+              if k.startswith("energy_")}
+    return Result(
+        chain=Chain(**meta["chain"]), t_end=meta["t_end"], energy=energy,
+        energy_residual=meta["energy_residual"], friction_work=meta["friction_work"],
+        stats=SolverStats(**meta["stats"]), notes=list(meta.get("notes", [])),
+        **{k: np.asarray(arrays[k]) for k in _ARRAYS},
+    )

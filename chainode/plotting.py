@@ -1,0 +1,82 @@
+"""Figures of the studies (matplotlib, non-interactive)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .analysis import local_wave_speed, main_wave  # noqa: E402
+
+__all__ = ["spacetime", "along_chain", "energy_shares", "new_figure", "plt"]
+
+plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 150, "font.size": 9,
+                     "axes.grid": True, "grid.alpha": 0.3})
+
+
+def new_figure(nrows=1, ncols=1, width=6.4, height=4.0, **kw):
+    """A figure with a grid of axes."""
+    return plt.subplots(nrows, ncols, figsize=(width, height), constrained_layout=True, **kw)
+
+
+def spacetime(ax, result, title="", vmax=None):
+    """Space-time map of particle velocity (sphere number against time)."""
+    t = result.t * 1e3
+    v = result.v
+    n = result.chain.n
+    vmax = vmax or float(np.max(np.abs(v[:, 1:]))) or 1.0
+    im = ax.imshow(v, aspect="auto", origin="lower", cmap="viridis", vmin=0.0, vmax=vmax,
+                   extent=(0.5, n + 0.5, t[0], t[-1]), interpolation="nearest")
+    ax.set_xlabel("sphere number")
+    ax.set_ylabel("time (ms)")
+    ax.grid(False)
+    if title:
+        ax.set_title(title)
+    return im
+
+
+def along_chain(axes, results, labels):
+    """The paper's Fig. 5/7 panels: trajectory, peak velocity, local speed, max force."""
+    a, b, c, d = axes
+    for r, lab in zip(results, labels):
+        mw = main_wave(r)
+        k = np.arange(1, r.chain.n + 1)
+        sel = mw["reached"]
+        a.plot(r.peak_time[sel] * 1e3, k[sel], label=lab)
+        b.semilogy(k[sel], r.peak_velocity[sel], label=lab)
+        ks, vs = local_wave_speed(r)
+        c.plot(ks, vs, label=lab)
+        f = r.max_contact_force
+        kc = np.arange(1, r.chain.n) + 0.5
+        d.semilogy(kc[sel[1:]], f[sel[1:]], label=lab)
+    a.set_xlabel("time of peak (ms)")
+    a.set_ylabel("sphere number")
+    a.set_title("(a) wave trajectory")
+    b.set_xlabel("sphere number")
+    b.set_ylabel("peak velocity (m/s)")
+    b.set_title("(b) peak particle velocity")
+    c.set_xlabel("sphere number")
+    c.set_ylabel("wave speed (m/s)")
+    c.set_title("(c) local wave speed")
+    d.set_xlabel("contact (between spheres)")
+    d.set_ylabel("max contact force (N)")
+    d.set_title("(d) maximum contact force")
+    for ax in axes:
+        ax.legend(fontsize=7)
+
+
+def energy_shares(ax, result):
+    """Shares of the input energy against time, and the ledger residual."""
+    e0 = result.chain.energy_in
+    t = result.t * 1e3
+    en = result.energy
+    ax.stackplot(t, en["kinetic"] / e0, en["hertz"] / e0, en["shear"] / e0,
+                 en["friction"] / e0,
+                 labels=["kinetic", "Hertz elastic", "wall-shear elastic", "friction work"],
+                 alpha=0.85)
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("share of input energy")
+    ax.set_ylim(0, 1.05)
+    ax.legend(loc="center right", fontsize=7)

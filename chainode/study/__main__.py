@@ -1,0 +1,64 @@
+"""Command line: ``python -m chainode.study NAME [options]``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from . import STUDIES, describe, run_study
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        self.exit(2, f"chainode.study: error: {message} (see --help)\n")
+
+
+def _parser():
+    p = _Parser(prog="python -m chainode.study",
+                description="Regenerate the studies of Wang et al. (2024) with chainode.")
+    p.add_argument("name", nargs="?", help="study to run, or 'all' (see --list)")
+    p.add_argument("--list", action="store_true", help="list the studies and exit")
+    p.add_argument("--out", default="chainode-out",
+                   help="output root (default ./chainode-out; the study writes OUT/NAME/)")
+    p.add_argument("--quick", action="store_true", help="reduced version that runs in seconds")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: the machine's cores)")
+    p.add_argument("--method", choices=["cvode", "central_difference"], default="cvode",
+                   help="integrator for the cases (default cvode)")
+    p.add_argument("--cache", default=None, help="case cache (default OUT/.cache)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point; returns the exit status."""
+    p = _parser()
+    a = p.parse_args(argv)
+    if a.list:
+        for name in STUDIES:
+            print(f"{name:22s}{describe(name)}")
+        print(f"{'all':22s}every study above, with an index report")
+        return 0
+    if a.name is None:
+        p.error("a study name is required")
+    if a.name not in STUDIES + ["all"]:
+        p.error(f"unknown study {a.name!r}; choose from {', '.join(STUDIES + ['all'])}")
+    if a.jobs < 1:
+        p.error(f"--jobs must be >= 1, got {a.jobs}")
+    try:
+        summary = run_study(a.name, a.out, quick=a.quick, jobs=a.jobs, method=a.method,
+                            quiet=a.quiet, cache=a.cache)
+    except KeyboardInterrupt:
+        print("chainode.study: interrupted; finished cases are cached, rerun to resume",
+              file=sys.stderr)
+        return 130
+    if not a.quiet:
+        where = os.path.join(a.out, a.name)
+        print(f"chainode.study: {a.name} done in {summary.get('wall_time', 0):.1f} s -> "
+              f"{where}/report.md", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

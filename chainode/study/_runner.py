@@ -1,0 +1,169 @@
+"""Cases, the on-disk cache and parallel execution for the studies.
+
+A *case* is one call of :func:`chainode.simulate`.  Finished cases are stored
+under ``<cache>/<key>.npz``, the key being a hash of the full parameters and
+the package version, written atomically (temporary file, then rename) with a
+checksum, so an interrupted run loses nothing that had finished and a damaged
+entry is detected and recomputed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import __version__
+from ..chain import Chain
+from ..result import Result, result_from_arrays, result_to_arrays
+from ..simulate import simulate
+
+__all__ = ["Case", "Runner"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One simulation: a chain, a final time, an integrator and its options."""
+
+    label: str
+    chain: Chain
+    t_end: float
+    method: str = "cvode"
+    options: tuple = ()
+    n_out: int = 301
+    extra: tuple = field(default=(), compare=False)
+
+    def params(self) -> dict:
+        """Everything that determines the result (JSON-friendly)."""
+        return {"chain": self.chain.as_dict(), "t_end": self.t_end, "method": self.method,
+                "options": dict(self.options), "n_out": self.n_out, "version": __version__}
+
+    def key(self) -> str:
+        """Cache key: hash of :meth:`params`."""
+        blob = json.dumps(self.params(), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:24]
+
+    def run(self) -> Result:
+        """Simulate the case."""
+        return simulate(self.chain, self.t_end, self.method, n_out=self.n_out,
+                        **dict(self.options))
+
+
+def _checksum(arrays: dict) -> str:
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(k.encode())
+        h.update(str(a.dtype).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _save(path: str, res: Result, params: dict) -> None:
+    arrays, meta = result_to_arrays(res)
+    meta["params"] = params
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)),
+                            __checksum__=np.array(_checksum(arrays)), **arrays)
+    os.replace(tmp, path)
+
+
+def _load(path: str):
+    """The cached result, or None if absent or damaged."""
+    if not os.path.exists(path):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files if not k.startswith("__")}
+            meta = json.loads(str(z["__meta__"]))
+            ok = str(z["__checksum__"]) == _checksum(arrays)
+        if not ok:
+            raise ValueError("checksum mismatch")
+        return result_from_arrays(arrays, meta)
+    except Exception:
+        return None
+
+
+def _work(case: Case, path: str):
+    t0 = time.perf_counter()
+    res = case.run()
+    _save(path, res, case.params())
+    return res, time.perf_counter() - t0
+
+
+class Runner:
+    """Runs cases through the cache, in parallel, with a progress line per case.
+
+    Parameters
+    ----------
+    cache_dir : str
+        Where finished cases are kept.
+    jobs : int
+        Worker processes (1 runs in this process).
+    quiet : bool
+        No progress lines on stderr.
+    """
+
+    def __init__(self, cache_dir: str, jobs: int = 1, quiet: bool = False):
+        self.cache_dir = cache_dir
+        self.jobs = max(1, int(jobs))
+        self.quiet = quiet
+        self.computed = 0
+        self.cached = 0
+        self.damaged = 0
+        os.makedirs(cache_dir, exist_ok=True)
+
+    def _say(self, msg: str) -> None:
+        if not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    def path(self, case: Case) -> str:
+        """Cache file of a case."""
+        return os.path.join(self.cache_dir, case.key() + ".npz")
+
+    def run(self, cases: list[Case], study: str = "") -> list[Result]:
+        """Results of ``cases`` in order, computing only what the cache lacks."""
+        out: list[Result | None] = [None] * len(cases)
+        todo = []
+        for i, c in enumerate(cases):
+            p = self.path(c)
+            r = _load(p)
+            if r is None:
+                if os.path.exists(p):
+                    self.damaged += 1
+                    self._say(f"[{study}] cache entry for {c.label} is damaged: recomputing")
+                todo.append(i)
+            else:
+                out[i] = r
+                self.cached += 1
+        if cases and len(todo) < len(cases):
+            self._say(f"[{study}] {len(cases) - len(todo)}/{len(cases)} cases from the cache")
+        done = 0
+        if self.jobs == 1 or len(todo) <= 1:
+            for i in todo:
+                r, dt = _work(cases[i], self.path(cases[i]))
+                out[i] = r
+                done += 1
+                self._progress(study, done, len(todo), cases[i], r, dt)
+        else:
+            with ProcessPoolExecutor(max_workers=min(self.jobs, len(todo))) as ex:
+                futs = {ex.submit(_work, cases[i], self.path(cases[i])): i for i in todo}
+                for f in as_completed(futs):
+                    i = futs[f]
+                    r, dt = f.result()
+                    out[i] = r
+                    done += 1
+                    self._progress(study, done, len(todo), cases[i], r, dt)
+        self.computed += len(todo)
+        return out  # type: ignore[return-value]
+
+    def _progress(self, study, done, total, case, r, dt):
+        self._say(f"[{study}] {done}/{total} {case.label}: {dt:.1f} s, depth {r.depth}, "
+                  f"dissipated {r.dissipated_fraction:.4f}, residual {r.energy_residual:.1e}")
