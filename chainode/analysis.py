@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 __all__ = ["nesterenko_speed", "wave_speed_check", "main_wave", "local_wave_speed",
-           "wave_energy_track"]
+           "wave_energy_track", "leading_pulse", "power_law_fit"]
 
 
 def nesterenko_speed(chain, f_max: float) -> float:
@@ -130,3 +130,77 @@ def wave_energy_track(result, half_width: int = 4):
         es.append(ke + he)
         last = i
     return np.array(ts), np.array(ps), np.array(es)
+
+
+def leading_pulse(result, floor: float = 1e-3) -> dict:
+    """The leading (main) pulse at every sphere, from the recorded frames.
+
+    For each sphere the first local maximum of velocity above ``floor * v0``
+    is the main wave's peak; the largest later maximum, after the velocity
+    has fallen below half of that peak, is the following wave's.  Times and
+    amplitudes are those of the frames (use a dense ``t_eval``).
+
+    The main wave is alive at a sphere while (1) its peak is above the floor
+    (the paper's amplitude criterion) and (2) no later wave is at least as
+    large there (the second wave has caught up with it).
+
+    Returns
+    -------
+    dict
+        ``amplitude``, ``time``, ``second_amplitude`` (arrays, NaN where
+        absent), ``depth`` (last sphere, paper numbering, where the main wave
+        is alive) and ``reason`` ("amplitude", "caught up" or "alive at
+        t_end": still travelling when the run ended).
+    """
+    v = result.v
+    n = result.chain.n
+    fl = floor * result.chain.v0
+    amp = np.full(n, np.nan)
+    tim = np.full(n, np.nan)
+    amp2 = np.full(n, np.nan)
+    for i in range(1, n):
+        vi = v[:, i]
+        above = np.flatnonzero((vi[1:-1] >= fl) & (vi[1:-1] >= vi[:-2]) & (vi[1:-1] >= vi[2:]))
+        if not above.size:
+            continue
+        k = above[0] + 1
+        amp[i] = vi[k]
+        tim[i] = result.t[k]
+        after = np.flatnonzero(vi[k:] < 0.5 * vi[k])
+        if after.size:
+            rest = vi[k + after[0]:]
+            amp2[i] = rest.max()
+    depth, reason = 1, "alive at t_end"
+    for i in range(1, n):
+        if not np.isfinite(amp[i]):
+            # no pulse above the floor: it decayed below it, unless it had not
+            # arrived yet (the previous sphere peaked in the last 5 % of the run)
+            late = tim[i - 1] > result.t[0] + 0.95 * (result.t[-1] - result.t[0])
+            reason = "alive at t_end" if late else "amplitude"
+            break
+        if np.isfinite(amp2[i]) and amp2[i] >= amp[i]:
+            reason = "caught up"
+            break
+        depth = i + 1
+    return {"amplitude": amp, "time": tim, "second_amplitude": amp2, "depth": depth,
+            "reason": reason}
+
+
+def power_law_fit(x, y) -> dict:
+    """Least-squares fit of ``y = a x^b`` in log space, with the standard error of ``b``."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    ok = (x > 0) & (y > 0)
+    lx, ly = np.log(x[ok]), np.log(y[ok])
+    if lx.size < 3:
+        return {"exponent": math.nan, "exponent_stderr": math.nan, "prefactor": math.nan,
+                "points": int(lx.size)}
+    A = np.vstack([lx, np.ones_like(lx)]).T
+    coef, res, *_ = np.linalg.lstsq(A, ly, rcond=None)
+    resid = ly - A @ coef
+    dof = lx.size - 2
+    s2 = float(resid @ resid) / dof if dof > 0 else math.nan
+    cov = s2 * np.linalg.inv(A.T @ A)
+    return {"exponent": float(coef[0]), "exponent_stderr": float(math.sqrt(cov[0, 0])),
+            "prefactor": float(math.exp(coef[1])), "points": int(lx.size),
+            "r2": float(1 - resid @ resid / np.sum((ly - ly.mean()) ** 2))}

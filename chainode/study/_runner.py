@@ -15,7 +15,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,12 +37,13 @@ class Case:
     method: str = "cvode"
     options: tuple = ()
     n_out: int = 301
-    extra: tuple = field(default=(), compare=False)
+    frames: tuple = ("x", "v", "s", "mode")
 
     def params(self) -> dict:
         """Everything that determines the result (JSON-friendly)."""
         return {"chain": self.chain.as_dict(), "t_end": self.t_end, "method": self.method,
-                "options": dict(self.options), "n_out": self.n_out, "version": __version__}
+                "options": dict(self.options), "n_out": self.n_out,
+                "frames": list(self.frames), "version": __version__}
 
     def key(self) -> str:
         """Cache key: hash of :meth:`params`."""
@@ -50,9 +51,14 @@ class Case:
         return hashlib.sha256(blob).hexdigest()[:24]
 
     def run(self) -> Result:
-        """Simulate the case."""
-        return simulate(self.chain, self.t_end, self.method, n_out=self.n_out,
-                        **dict(self.options))
+        """Simulate the case; recorded frames not in ``frames`` are dropped."""
+        r = simulate(self.chain, self.t_end, self.method, n_out=self.n_out,
+                     **dict(self.options))
+        for name in ("x", "v", "s", "mode"):
+            if name not in self.frames:
+                a = getattr(r, name)
+                setattr(r, name, np.zeros((0, a.shape[1]), a.dtype))
+        return r
 
 
 def _checksum(arrays: dict) -> str:
