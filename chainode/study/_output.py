@@ -102,6 +102,7 @@ class StudyOutput:
                 "case_wall_time": float(sum(s["wall_time"] for s in stats)),
                 "computed": runner.computed if runner else None,
                 "from_cache": runner.cached if runner else None,
+                "damaged_recomputed": runner.damaged if runner else None,
             },
             **headline,
             "files": sorted(set(self.files)),
