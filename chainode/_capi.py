@@ -178,6 +178,7 @@ class CApiStepper:
         if max_order is not None:
             self._check(L["CVodeSetMaxOrd"](self._mem, int(max_order)), "SetMaxOrd")
         self._rootsfound = np.zeros(ng, np.intc)
+        self._rootsfound_p = self._rootsfound.ctypes.data_as(C.POINTER(C.c_int))
         self._tret = C.c_double()
         self._acc = np.zeros(3, np.int64)  # steps, rhs, g of finished segments
 
@@ -202,8 +203,7 @@ class CApiStepper:
 
     def roots(self):
         """Which root functions fired at the last root return."""
-        self._lib["CVodeGetRootInfo"](
-            self._mem, self._rootsfound.ctypes.data_as(C.POINTER(C.c_int)))
+        self._lib["CVodeGetRootInfo"](self._mem, self._rootsfound_p)
         return self._rootsfound
 
     def _counts(self):

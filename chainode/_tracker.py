@@ -34,29 +34,32 @@ def rhs_interleaved(y, mode, anchor, p, yp):
     """CVODE right-hand side on the interleaved state [x_i, v_i].
 
     Wall force per walled sphere: ``-2 k_t (x_i - anchor_i)`` in stick,
-    ``-+2 mu F_y`` in slip+/slip-.
+    ``-+2 mu F_y`` in slip+/slip-.  One pass over the spheres.
     """
     n = y.size // 2
-    kn = p[P_KN]
-    k2 = p[P_K2]
-    f2 = p[P_F2]
-    inv_m = 1.0 / p[P_M]
+    kn_m = p[P_KN] / p[P_M]
+    k2m = p[P_K2] / p[P_M]
+    f2m = p[P_F2] / p[P_M]
     w0 = int(p[P_W0])
+    carry = 0.0  # force of the contact behind sphere i, per unit mass
     for i in range(n):
+        x = y[2 * i]
+        a = carry
+        carry = 0.0
+        if i < n - 1:
+            d = x - y[2 * i + 2]
+            if d > 0.0:
+                f = kn_m * d * math.sqrt(d)
+                a -= f
+                carry = f
+        if i >= w0:
+            m = mode[i]
+            if m == 0:
+                a -= k2m * (x - anchor[i])
+            else:
+                a -= m * f2m
         yp[2 * i] = y[2 * i + 1]
-        yp[2 * i + 1] = 0.0
-    for i in range(n - 1):
-        d = y[2 * i] - y[2 * i + 2]
-        if d > 0.0:
-            f = kn * d * math.sqrt(d) * inv_m
-            yp[2 * i + 1] -= f
-            yp[2 * i + 3] += f
-    for i in range(w0, n):
-        m = mode[i]
-        if m == 0:
-            yp[2 * i + 1] -= k2 * inv_m * (y[2 * i] - anchor[i])
-        else:
-            yp[2 * i + 1] -= m * f2 * inv_m
+        yp[2 * i + 1] = a
 
 
 @njit(cache=True)
@@ -97,8 +100,8 @@ EDGE_X = 1e-30
 EDGE_LAG = 4
 
 # scalar slots of the tracker array ``ts``
-T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES = range(5)
-N_TS = 5
+T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES, T_CUR = range(6)
+N_TS = 6
 
 
 @njit(cache=True)
@@ -137,56 +140,67 @@ def _hermite_max(f0, d0, c0, f1, d1, c1, h):
 def set_point(t, y, mode, anchor, p, pt, xstart, wsph, ts, slot):
     """Fill sample ``pt`` (rows: v, a, jerk, overlap, its rate, its 2nd derivative).
 
-    Also updates the running maximum of the ledger residual.
+    One pass over the spheres (this runs at every step); also updates the
+    running maximum of the ledger residual.
     """
     n = y.size // 2
     kn = p[P_KN]
     inv_m = 1.0 / p[P_M]
-    k2 = p[P_K2]
+    k2m = p[P_K2] * inv_m
     f2 = p[P_F2]
+    f2m = f2 * inv_m
     smax = p[P_SMAX]
     w0 = int(p[P_W0])
     ke = 0.0
     he = 0.0
     se = 0.0
     work = 0.0
+    carry_a = 0.0  # contribution of the contact behind sphere i
+    carry_j = 0.0
+    a_prev = 0.0
     for i in range(n):
+        x = y[2 * i]
         v = y[2 * i + 1]
+        a = carry_a
+        jk = carry_j
+        carry_a = 0.0
+        carry_j = 0.0
+        if i < n - 1:
+            d = x - y[2 * i + 2]
+            dd = v - y[2 * i + 3]
+            pt[3, i] = d
+            pt[4, i] = dd
+            if d > 0.0:
+                sq = math.sqrt(d)
+                f = kn * d * sq * inv_m
+                df = 1.5 * kn * sq * inv_m * dd
+                a -= f
+                jk -= df
+                carry_a = f
+                carry_j = df
+                he += d * d * sq
+        if i >= w0:
+            m = mode[i]
+            if m == 0:
+                s = x - anchor[i]
+                a -= k2m * s
+                jk -= k2m * v
+            else:
+                s = m * smax
+                a -= m * f2m
+                work += f2 * m * (x - xstart[i])
+            se += s * s
+            work += wsph[i]
         pt[0, i] = v
-        pt[1, i] = 0.0
-        pt[2, i] = 0.0
+        pt[1, i] = a
+        pt[2, i] = jk
+        if i > 0:
+            pt[5, i - 1] = a_prev - a
+        a_prev = a
         ke += v * v
-    for i in range(n - 1):
-        d = y[2 * i] - y[2 * i + 2]
-        dd = y[2 * i + 1] - y[2 * i + 3]
-        pt[3, i] = d
-        pt[4, i] = dd
-        if d > 0.0:
-            sq = math.sqrt(d)
-            f = kn * d * sq * inv_m
-            df = 1.5 * kn * sq * inv_m * dd
-            pt[1, i] -= f
-            pt[1, i + 1] += f
-            pt[2, i] -= df
-            pt[2, i + 1] += df
-            he += d * d * sq
-    for i in range(w0, n):
-        m = mode[i]
-        if m == 0:
-            s = y[2 * i] - anchor[i]
-            pt[1, i] -= k2 * inv_m * s
-            pt[2, i] -= k2 * inv_m * y[2 * i + 1]
-        else:
-            s = m * smax
-            pt[1, i] -= m * f2 * inv_m
-            work += f2 * m * (y[2 * i] - xstart[i])
-        se += s * s
-        work += wsph[i]
-    for i in range(n - 1):
-        pt[5, i] = pt[1, i] - pt[1, i + 1]
     ts[slot] = t
     e0 = p[P_E0]
-    res = abs((0.5 * p[P_M] * ke + 0.4 * kn * he + 0.5 * k2 * se + work - e0) / e0)
+    res = abs((0.5 * p[P_M] * ke + 0.4 * kn * he + 0.5 * p[P_K2] * se + work - e0) / e0)
     if res > ts[MAX_RES]:
         ts[MAX_RES] = res
 
@@ -225,7 +239,7 @@ def commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, n):
 #   n               mode (0 stick, +1 slip+, -1 slip-), as floats
 #   n               anchor (stick: s = x - anchor)
 #   N_TS            tracker scalars (T_PREV, T_PEND, ...)
-#   6 n, 6 n        previous and pending samples
+#   6 n, 6 n        the two sample buffers (previous / pending, see T_CUR)
 #   n, n, n, n      vmax, tvmax, dmax, tdmax (d* use the first n - 1)
 #   n, n            xstart (where the current slip began), wsph (closed
 #                   friction work per sphere)
@@ -248,10 +262,12 @@ def views(w):
     o += 2 * n
     ts = w[o:o + N_TS]
     o += N_TS
-    prev = w[o:o + 6 * n].reshape((6, n))
+    buf_a = w[o:o + 6 * n].reshape((6, n))
     o += 6 * n
-    pend = w[o:o + 6 * n].reshape((6, n))
+    buf_b = w[o:o + 6 * n].reshape((6, n))
     o += 6 * n
+    # double buffer: ts[T_CUR] says which of the two holds the previous sample
+    prev, pend = (buf_a, buf_b) if ts[T_CUR] == 0.0 else (buf_b, buf_a)
     vmax = w[o:o + n]
     tvmax = w[o + n:o + 2 * n]
     dmax = w[o + 2 * n:o + 3 * n - 1]
@@ -315,7 +331,8 @@ def ws_guards(t, y, w, g):
         if ts[HAS_PEND] > 0.0:
             commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
             ts[T_PREV] = ts[T_PEND]
-            prev[:, :] = pend
+            ts[T_CUR] = 1.0 - ts[T_CUR]  # the pending sample becomes the previous one
+            prev, pend = pend, prev
         set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
         ts[HAS_PEND] = 1.0
         ts[N_SAMPLES] += 1.0
@@ -464,3 +481,23 @@ def ws_switch(t, y, w, fired, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev,
         if not any_switch:
             return SW_OK, nev, new_slip, 0
     return SW_UNSETTLED, nev, new_slip, 0
+
+
+@njit(cache=True)
+def ws_root(t, y, w, fired, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev, recent,
+            zeno_window, rounds, frictional):
+    """Everything at a root return, in one call: close the segment, switch, reopen.
+
+    Returns the tuple of :func:`ws_switch` (``(SW_OK, nev, False, 0)`` when the
+    chain is frictionless).  On a non-OK status the segment is left closed.
+    """
+    ws_close(t, y, w)
+    if frictional:
+        out = ws_switch(t, y, w, fired, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev,
+                        recent, zeno_window, rounds)
+        if out[0] != SW_OK:
+            return out
+    else:
+        out = (SW_OK, nev, False, 0)
+    ws_open(t, y, w)
+    return out

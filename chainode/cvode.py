@@ -47,7 +47,8 @@ __all__ = ["run_cvode", "ChatteringError", "IntegrationError", "default_atol",
 
 _CV_ROOT = 2
 _SETTLE_ROUNDS = 8  # rounds of guard re-evaluation after a switch before giving up
-_WINDOW_MARGIN = 12  # spheres kept beyond the farthest one that moves
+_WINDOW_MARGIN = 18  # spheres kept beyond the farthest one that moves
+_WINDOW_SLACK = 6  # the window grows (at a restart) once fewer than this many are left
 
 #: default ``max_step`` as a fraction of :attr:`Chain.contact_time`
 MAX_STEP_FRACTION = 1.0 / 20.0
@@ -239,33 +240,33 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
             y[:2 * K] = yv
             ya = y[:2 * K]
             if flag == _CV_ROOT:
-                trk.ws_close(t, ya, w)
                 fired = stepper.roots()
-                new_slip = False
-                if frictional:
-                    while True:
-                        status, nev, new_slip, who = trk.ws_switch(
-                            t, ya, w, fired, gbuf, first_slip, ev[0], ev[1], ev[2], ev[3], nev,
-                            recent, zeno_window, _SETTLE_ROUNDS)
-                        if status != trk.SW_FULL:
-                            break
-                        ev = [np.concatenate([a, np.empty_like(a)]) for a in ev]
-                    _check_switch(status, t, who, zeno_switches, zeno_window)
-                    if nev > max_events:
-                        raise ChatteringError(
-                            f"more than max_events={max_events} switches by t={t:.6e} s")
+                if ev[0].size - nev < n * _SETTLE_ROUNDS:  # room for any switching round
+                    ev = [np.concatenate([a, np.empty(max(a.size, n * _SETTLE_ROUNDS),
+                                                      a.dtype)]) for a in ev]
+                status, nev, new_slip, who = trk.ws_root(
+                    t, ya, w, fired, gbuf, first_slip, ev[0], ev[1], ev[2], ev[3], nev,
+                    recent, zeno_window, _SETTLE_ROUNDS, frictional)
+                _check_switch(status, t, who, zeno_switches, zeno_window)
+                if nev > max_events:
+                    raise ChatteringError(
+                        f"more than max_events={max_events} switches by t={t:.6e} s")
                 grow = ng > ns and fired[ns] != 0
+                K_changed = False
                 if (new_slip or always or grow) and window and K < n:
                     K_new = window_for(y)
                     if grow:
                         K_new = max(K_new, min(n, K + _WINDOW_MARGIN))
-                    if K_new > K:
+                    if K_new > K and (grow or K_new > K + _WINDOW_MARGIN - _WINDOW_SLACK
+                                      or K_new == n):
                         acc += stepper.counters(raw=True)
                         stepper.close()
                         K = K_new
                         stepper, ns, ng = make_stepper(K)
-                ya = y[:2 * K]
-                trk.ws_open(t, ya, w)
+                        K_changed = True
+                if K_changed:
+                    ya = y[:2 * K]
+                    trk.ws_open(t, ya, w)
                 if new_slip or always or grow:
                     stepper.reinit(t, ya)
                     restarts += 1
@@ -322,6 +323,8 @@ def _check_switch(status, t, sphere, zeno_switches, zeno_window):
         raise ChatteringError(
             f"event storm at t={t:.9e} s: sphere {sphere} switched mode {zeno_switches} "
             f"times within {zeno_window:.3e} s (chattering / Zeno)")
+    if status == trk.SW_FULL:  # cannot happen: room is made before every call
+        raise IntegrationError(f"event log overflow at t={t:.9e} s")
     if status == trk.SW_UNSETTLED:
         raise ChatteringError(
             f"guards did not settle after {_SETTLE_ROUNDS} rounds of switching at t={t:.9e} s")

@@ -1,0 +1,77 @@
+"""Core benchmark: CVODE and central difference on N = 80, mu = 0.3, F_y = 4 N, 3 ms.
+
+Prints the median wall time over interleaved repeats (the machines are shared
+and noisy), each as a ratio to the central-difference run at dt = 2e-8 measured
+in the same run, with the energy residual and the dissipated fraction.
+
+    python benchmarks/bench_core.py [--repeats 7] [--backend capi|sksundae]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import chainode as cn
+
+CHAIN = cn.Chain(n=80, mu=0.3, normal_force=4.0)
+T_END = 3e-3
+T_EVAL = np.linspace(0.0, T_END, 31)
+
+
+def configs(backend):
+    out = [(f"cvode rtol={r:g}", dict(rtol=r, backend=backend)) for r in (1e-6, 1e-8, 1e-10)]
+    out += [(f"central_difference dt={dt:g}", dict(method="central_difference", dt=dt))
+            for dt in (1e-7, 2e-8, 5e-9)]
+    return out
+
+
+def run(opts):
+    opts = dict(opts)
+    method = opts.pop("method", "cvode")
+    if opts.get("backend") is None:
+        opts.pop("backend", None)
+    t0 = time.perf_counter()
+    r = cn.simulate(CHAIN, T_END, method, t_eval=T_EVAL, **opts)
+    return time.perf_counter() - t0, r
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--backend", default=None, choices=[None, "capi", "sksundae"])
+    a = ap.parse_args()
+    cfg = configs(a.backend)
+    for _, o in cfg:  # compile and warm up
+        run(o)
+    times = {name: [] for name, _ in cfg}
+    last = {}
+    for _ in range(a.repeats):
+        for name, o in cfg:
+            dt, r = run(o)
+            times[name].append(dt)
+            last[name] = r
+    ref = statistics.median(times["central_difference dt=2e-08"])
+    print(f"case: N={CHAIN.n}, mu={CHAIN.mu}, F_y={CHAIN.normal_force} N, t_end={T_END * 1e3:g} ms;"
+          f" median of {a.repeats} interleaved repeats")
+    print(f"{'run':32s} {'time (s)':>9s} {'ratio':>7s} {'residual':>9s} {'dissipated':>12s}"
+          f" {'steps':>8s} {'rhs':>8s} {'restarts':>8s}")
+    for name, _ in cfg:
+        r = last[name]
+        t = statistics.median(times[name])
+        print(f"{name:32s} {t:9.4f} {t / ref:7.2f} {r.energy_residual:9.2e} "
+              f"{r.dissipated_fraction:12.9f} {r.stats.steps:8d} {r.stats.rhs_evals:8d} "
+              f"{r.stats.restarts:8d}")
+    cd = last["central_difference dt=2e-08"]
+    print(f"central difference: {ref / (cd.stats.steps * CHAIN.n) * 1e9:.1f} ns per sphere per "
+          f"step (recording, ledger and peak tracking included)")
+    r = last["cvode rtol=1e-10"]
+    print(f"cvode rtol=1e-10 backend: {r.stats.settings['backend']}; ratio to CD dt=2e-8: "
+          f"{statistics.median(times['cvode rtol=1e-10']) / ref:.2f}")
+
+
+if __name__ == "__main__":
+    main()
