@@ -7,11 +7,11 @@ SUNDIALS CVODE with exact switch times, with the paper's fixed-step
 central-difference scheme as a reference.
 """
 
+from .analysis import nesterenko_speed, wave_speed_check
 from .chain import Chain, hertz_kn
 from .cvode import ChatteringError, IntegrationError, default_atol
 from .result import EVENT_DTYPE, Result, SolverStats
 from .simulate import METHODS, simulate, stability_limit
-from .analysis import nesterenko_speed, wave_speed_check
 
 __version__ = "0.1.0"
 

@@ -19,6 +19,7 @@ import glob
 import os
 
 import numpy as np
+
 from ._tracker import H_NG, H_NY, H_OFF, H_W, H_WLEN, _rhs_c, _root_c  # noqa: F401
 
 __all__ = ["available", "CApiStepper", "load_error"]

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .physics import P_F2, P_K2, P_KN, P_M, P_SMAX, P_W0, P_E0
+from .physics import P_E0, P_F2, P_K2, P_KN, P_M, P_SMAX, P_W0
 
 
 @njit(cache=True)

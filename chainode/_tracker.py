@@ -29,6 +29,7 @@ from numba.extending import intrinsic
 
 from .physics import N_PARAMS, P_E0, P_F2, P_GH, P_K2, P_KN, P_M, P_SMAX, P_W0
 
+
 @njit(cache=True)
 def rhs_interleaved(y, mode, anchor, p, yp):
     """CVODE right-hand side on the interleaved state [x_i, v_i].

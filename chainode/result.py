@@ -136,7 +136,7 @@ class Result:
 
     @property
     def slipped(self) -> np.ndarray:
-        """Boolean per sphere: did it ever slip?"""
+        """Boolean per sphere: True if it ever slipped."""
         return np.isfinite(self.first_slip_time)
 
     @property
