@@ -9,6 +9,7 @@ central-difference scheme as a reference.
 
 from .analysis import nesterenko_speed, wave_speed_check
 from .chain import Chain, hertz_kn
+from .compare import compare, errors, fit_order, reference
 from .cvode import ChatteringError, IntegrationError, default_atol
 from .result import EVENT_DTYPE, Result, SolverStats
 from .simulate import METHODS, simulate, stability_limit
@@ -18,5 +19,5 @@ __version__ = "0.1.0"
 __all__ = [
     "Chain", "hertz_kn", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
-    "wave_speed_check", "__version__",
+    "wave_speed_check", "compare", "errors", "reference", "fit_order", "__version__",
 ]

@@ -96,24 +96,24 @@ def cd_loop(x, v, s, p, dt, nsteps, rec_steps, rec_x, rec_v, rec_s, rec_mode, re
                     work_sphere[i] += f2 * slid
                     work += f2 * slid
                 if new_mode != mode[i]:
+                    if new_mode != 0 and mode[i] == 0:
+                        # stick -> slip: when s reached the cap inside the step
+                        frac = (new_mode * smax - s[i]) / dx
+                        tev = t - dt + frac * dt
+                    else:
+                        # slip -> stick (or reversal): velocity sign change
+                        vb = v[i]
+                        tev = t - dt
+                        if vb != vh[i]:
+                            tev = t - dt + 0.5 * dt * vb / (vb - vh[i])
                     if nev < cap:
-                        if new_mode != 0 and mode[i] == 0:
-                            # stick -> slip: when s reached the cap inside the step
-                            frac = (new_mode * smax - s[i]) / dx
-                            tev = t - dt + frac * dt
-                        else:
-                            # slip -> stick (or reversal): velocity sign change
-                            vb = v[i]
-                            tev = t - dt
-                            if vb != vh[i]:
-                                tev = t - dt + 0.5 * dt * vb / (vb - vh[i])
                         ev_t[nev] = tev
                         ev_i[nev] = i
                         ev_from[nev] = mode[i]
                         ev_to[nev] = new_mode
                     nev += 1
                     if new_mode != 0 and first_slip[i] < 0.0:
-                        first_slip[i] = t
+                        first_slip[i] = tev
                     mode[i] = new_mode
                 s[i] = st
         # forces at the new positions

@@ -120,8 +120,8 @@ class StudyOutput:
 def _footer(summary: dict) -> str:
     v = summary["versions"]
     s = summary["solver_statistics"]
+    cases = (f"{s['cases']} cases ({s['computed']} computed, {s['from_cache']} from the "
+             f"cache), " if s["computed"] is not None else "")
     return (f"Made by `python -m chainode.study {summary['study']}` with chainode "
             f"{v['chainode']} (numpy {v['numpy']}, scikit-sundae {v['sksundae']}, numba "
-            f"{v['numba']}) on {v['machine']}; {s['cases']} cases "
-            f"({s['computed']} computed, {s['from_cache']} from the cache), "
-            f"{summary['wall_time']:.1f} s.\n")
+            f"{v['numba']}) on {v['machine']}; {cases}{summary['wall_time']:.1f} s.\n")

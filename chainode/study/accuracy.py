@@ -1,0 +1,339 @@
+"""Accuracy and cost of both integrators on the quantities that matter."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..chain import Chain
+from ..compare import QUANTITIES, errors, fit_order
+from ..plotting import new_figure
+from ..simulate import simulate, stability_limit
+from ._output import StudyOutput
+
+DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
+
+TARGETS = (1e-3, 1e-6, 1e-9)
+REF_RTOL, CHECK_RTOL = 1e-12, 1e-11
+RELATIVE = ("dissipated_fraction", "energy_residual", "wave_speed", "peak_velocity",
+            "max_contact_force")
+
+
+def _cases(quick):
+    if quick:
+        return {"frictionless": (Chain(n=30, mu=0.0), 1e-3, (5, 25)),
+                "mu0.3_F4": (Chain(n=30, mu=0.3, normal_force=4.0), 1e-3, (5, 25))}
+    return {
+        "frictionless": (Chain(n=80, mu=0.0), 3e-3, (10, 70)),
+        "mu0.3_F4": (Chain(n=80, mu=0.3, normal_force=4.0), 3e-3, (10, 70)),
+        "mu0.3_F8": (Chain(n=80, mu=0.3, normal_force=8.0), 3e-3, (10, 70)),
+        "long_mu0.3_F4": (Chain(n=200, mu=0.3, normal_force=4.0), 6e-3, (10, 70)),
+    }
+
+
+def _sweeps(quick):
+    if quick:
+        return (1e-4, 1e-6, 1e-8, 1e-10), (1e-4, 1e-7), (1e-7, 4e-8, 2e-8, 1e-8)
+    rt = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12)
+    bdf = (1e-4, 1e-6, 1e-8, 1e-10)
+    dts = (4e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2.5e-9)
+    return rt, bdf, dts
+
+
+def _sensitive_case(quick, say):
+    """Find a mu where the slip depth is about to change (the wave dies at a boundary)."""
+    n, t_end = (30, 1e-3) if quick else (60, 2.5e-3)
+    base = Chain(n=n, mu=0.7, normal_force=8.0)
+
+    def depth(mu):
+        return simulate(base.replace(mu=mu), t_end, rtol=1e-10, n_out=2).depth
+
+    lo, hi = 0.70, 0.80
+    dlo, dhi = depth(lo), depth(hi)
+    if dlo == dhi:
+        return base, t_end, None
+    for _ in range(8 if quick else 14):
+        mid = 0.5 * (lo + hi)
+        dm = depth(mid)
+        if dm == dlo:
+            lo = mid
+        else:
+            hi = mid
+    say(f"[accuracy] depth jumps {dlo} -> {dhi} between mu={lo:.8f} and {hi:.8f}")
+    return base.replace(mu=lo), t_end, {"mu_low": lo, "mu_high": hi, "depth_low": dlo,
+                                        "depth_high": dhi}
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    r = fn()
+    return r, time.perf_counter() - t0
+
+
+def _cheapest(rows, quantity, target):
+    best = {}
+    for r in rows:
+        e = r[quantity]
+        if not (isinstance(e, float) and math.isfinite(e)) or e > target:
+            continue
+        key = r["method"] if r["method"] == "central_difference" else f"cvode-{r['integrator']}"
+        if key not in best or r["wall_time"] < best[key]["wall_time"]:
+            best[key] = r
+    return best
+
+
+def _crossover(rows, quantity):
+    """Largest error level below which CVODE (Adams) is always the cheaper integrator.
+
+    Levels that CVODE does not reach are skipped; where only CVODE reaches a
+    level it counts as cheaper.
+    """
+    levels = np.geomspace(1e-1, 1e-12, 45)
+    cross = None
+    for e in levels:
+        b = _cheapest(rows, quantity, e)
+        cv, cd = b.get("cvode-adams"), b.get("central_difference")
+        if cv is None:
+            continue
+        if cd is None or cv["wall_time"] < cd["wall_time"]:
+            if cross is None:
+                cross = float(e)
+        else:
+            cross = None
+    return cross
+
+
+def _cd_time_at(rows, target):
+    """Central-difference cost at an energy residual ``target``, from its order-2 law.
+
+    Uses the finest run of the sweep: ``dt_needed = dt (target / residual)^(1/2)``
+    and a cost proportional to ``1 / dt``.  Returns (time, dt_needed, measured).
+    """
+    cd = sorted((r for r in rows if r["method"] == "central_difference"),
+                key=lambda r: r["setting"])
+    ok = [r for r in cd if r["energy_residual"] <= target]
+    if ok:
+        r = max(ok, key=lambda r: r["setting"])
+        return r["wall_time"], r["setting"], True
+    r = cd[0]
+    dt = r["setting"] * math.sqrt(target / r["energy_residual"])
+    return r["wall_time"] * r["setting"] / dt, dt, False
+
+
+def run(ctx):
+    """Run the study; returns its summary."""
+    out = StudyOutput(ctx.out, "accuracy")
+    q = ctx.quick
+    say = ctx.runner._say
+    rtols, bdf_rtols, dts = _sweeps(q)
+    cases = _cases(q)
+    chain_s, t_s, sens = _sensitive_case(q, say)
+    cases["sensitive_depth"] = (chain_s, t_s, (5, min(25, chain_s.n)))
+    all_rows, refs = [], {}
+    for name, (chain, t_end, (first, last)) in cases.items():
+        t_eval = np.linspace(0.0, t_end, 31)
+        ref, t_ref = _timed(lambda: simulate(chain, t_end, rtol=REF_RTOL, t_eval=t_eval,
+                                             restart="always"))
+        chk = simulate(chain, t_end, rtol=CHECK_RTOL, t_eval=t_eval, restart="always")
+        self_err = errors(chk, ref, first, last)
+        # Richardson extrapolation of the two finest central-difference runs (order 2)
+        cd1 = simulate(chain, t_end, "central_difference", dt=dts[-2], t_eval=t_eval)
+        cd2 = simulate(chain, t_end, "central_difference", dt=dts[-1], t_eval=t_eval)
+        rich = cd2.dissipated_fraction + (cd2.dissipated_fraction - cd1.dissipated_fraction) / 3
+        refs[name] = {
+            "chain": chain.as_dict(), "t_end": t_end, "rtol": REF_RTOL,
+            "dissipated_fraction": ref.dissipated_fraction, "depth": ref.depth,
+            "energy_residual": ref.energy_residual, "wall_time": t_ref,
+            "self_check_rtol": CHECK_RTOL, "self_check_errors": self_err,
+            "richardson_dissipated_fraction": rich,
+            "richardson_difference": abs(rich - ref.dissipated_fraction)
+            / max(ref.dissipated_fraction, 1e-300) if ref.dissipated_fraction else
+            abs(rich - ref.dissipated_fraction),
+        }
+        runs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
+        runs += [("central_difference", "leapfrog", dt) for dt in dts]
+        for method, integ, setting in runs:
+            if method == "cvode":
+                r, wt = _timed(lambda: simulate(chain, t_end, rtol=setting, integrator=integ,
+                                                t_eval=t_eval))
+            else:
+                r, wt = _timed(lambda: simulate(chain, t_end, "central_difference", dt=setting,
+                                                t_eval=t_eval))
+            row = {"case": name, "method": method, "integrator": integ,
+                   "setting": float(setting), **errors(r, ref, first, last),
+                   "wall_time": wt, "rhs_evals": r.stats.rhs_evals, "steps": r.stats.steps,
+                   "events": r.stats.events, "restarts": r.stats.restarts}
+            all_rows.append(row)
+        say(f"[accuracy] {name}: {len(runs)} runs against the rtol={REF_RTOL:g} reference")
+    keys = list(all_rows[0])
+    out.csv("runs.csv", {k: [r[k] for r in all_rows] for k in keys})
+
+    # convergence orders
+    orders = {}
+    for name in cases:
+        cd = [r for r in all_rows if r["case"] == name and r["method"] == "central_difference"]
+        fine = [r for r in cd if r["setting"] <= 1e-7]
+        h = [r["setting"] for r in fine]
+        orders[name] = {
+            "cd_energy_residual": fit_order(h, [r["energy_residual"] for r in fine]),
+            "cd_dissipated_fraction": fit_order(h, [r["dissipated_fraction"] for r in fine]),
+            "cd_peak_velocity": fit_order(h, [r["peak_velocity"] for r in fine]),
+        }
+        ad = [r for r in all_rows if r["case"] == name and r["integrator"] == "adams"]
+        orders[name]["cvode_energy_residual_vs_rtol"] = fit_order(
+            [r["setting"] for r in ad], [r["energy_residual"] for r in ad])
+
+    # stability: the largest dt whose run stayed bounded
+    stable = [r["setting"] for r in all_rows if r["method"] == "central_difference"
+              and r["case"] == "mu0.3_F4" and r["energy_residual"] < 1.0]
+    est_limit = stability_limit(cases["mu0.3_F4"][0])
+
+    # figures: work-precision and convergence for the main case
+    main = "mu0.3_F4"
+    rows_m = [r for r in all_rows if r["case"] == main]
+    figs = []
+    fig, axes = new_figure(2, 4, 14, 6.5)
+    for ax, qn in zip(axes.ravel(), QUANTITIES):
+        for (method, integ), mk in ((("cvode", "adams"), "o-"), (("cvode", "bdf"), "s-"),
+                                    (("central_difference", "leapfrog"), "^-")):
+            rr = [r for r in rows_m if r["method"] == method and r["integrator"] == integ]
+            x = [r["wall_time"] for r in rr]
+            y = [abs(r[qn]) if qn != "depth" else abs(r[qn]) + 1e-1 for r in rr]
+            ax.loglog(x, y, mk, ms=3, label=f"{method} {integ}" if method == "cvode" else
+                      "central difference")
+        ax.set_title(qn + (" (|error| + 0.1)" if qn == "depth" else ""))
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel("error")
+    axes.ravel()[0].legend(fontsize=7)
+    figs.append(out.figure(fig, "work_precision"))
+    fig, (a, b) = new_figure(1, 2, 10, 4)
+    for name in cases:
+        cd = [r for r in all_rows if r["case"] == name and r["method"] == "central_difference"]
+        a.loglog([r["setting"] for r in cd], [r["energy_residual"] for r in cd], ".-",
+                 label=f"{name} residual (order {orders[name]['cd_energy_residual']:.2f})")
+        if name != "frictionless":
+            a.loglog([r["setting"] for r in cd], [r["dissipated_fraction"] for r in cd], "x--",
+                     label=f"{name} dissipated (order {orders[name]['cd_dissipated_fraction']:.2f})")
+        ad = [r for r in all_rows if r["case"] == name and r["integrator"] == "adams"]
+        b.loglog([r["setting"] for r in ad], [r["energy_residual"] for r in ad], ".-",
+                 label=f"{name} residual")
+        b.loglog([r["setting"] for r in ad], [max(r["dissipated_fraction"], 1e-17) for r in ad],
+                 "x--", label=f"{name} dissipated")
+    a.set_xlabel("dt (s)")
+    a.set_ylabel("error")
+    a.set_title("central difference")
+    b.set_xlabel("rtol")
+    b.set_title("CVODE Adams")
+    a.legend(fontsize=6)
+    b.legend(fontsize=6)
+    figs.append(out.figure(fig, "convergence"))
+
+    # conclusions
+    concl = {}
+    for qn in RELATIVE + ("switch_times", "farthest_onset"):
+        concl[qn] = {}
+        for tg in TARGETS:
+            b = _cheapest(rows_m, qn, tg)
+            concl[qn][f"{tg:g}"] = {k: {"setting": v["setting"], "wall_time": v["wall_time"]}
+                                    for k, v in b.items()}
+        concl[qn]["crossover"] = _crossover(rows_m, qn)
+    b9 = _cheapest(rows_m, "energy_residual", 1e-9)
+    cd9_time, cd9_dt, cd9_measured = _cd_time_at(rows_m, 1e-9)
+    cv9 = b9.get("cvode-adams")
+    ratio9 = cd9_time / cv9["wall_time"] if cv9 else None
+
+    def cell(qn, tg):
+        d = concl[qn][f"{tg:g}"]
+
+        def one(k, unit):
+            if k not in d:
+                return "not reached"
+            return f"{unit}={d[k]['setting']:g} ({1e3 * d[k]['wall_time']:.1f} ms)"
+        return f"{one('cvode-adams', 'rtol')}; {one('central_difference', 'dt')}"
+
+    table = "\n".join(f"| {qn} | " + " | ".join(cell(qn, tg) for tg in TARGETS)
+                      + (f" | {concl[qn]['crossover']:.1e} |" if concl[qn]["crossover"] else " | - |")
+                      for qn in concl)
+    ref_rows = "\n".join(
+        f"| {k} | {v['dissipated_fraction']:.12f} | {v['depth']} | {v['energy_residual']:.1e} "
+        f"| {v['self_check_errors']['dissipated_fraction']:.1e} | "
+        f"{v['richardson_difference']:.1e} |" for k, v in refs.items())
+    ord_rows = "\n".join(
+        f"| {k} | {o['cd_energy_residual']:.2f} | {o['cd_dissipated_fraction']:.2f} | "
+        f"{o['cd_peak_velocity']:.2f} | {o['cvode_energy_residual_vs_rtol']:.2f} |"
+        for k, o in orders.items())
+    headline = {"references": refs, "orders": orders, "conclusions": concl,
+                "crossover": {qn: concl[qn]["crossover"] for qn in concl},
+                "residual_1e-9_cd_over_cvode_time": ratio9,
+                "residual_1e-9": {"cvode_rtol": cv9["setting"] if cv9 else None,
+                                  "cvode_time_s": cv9["wall_time"] if cv9 else None,
+                                  "cd_dt": cd9_dt, "cd_time_s": cd9_time,
+                                  "cd_measured": cd9_measured},
+                "stability_limit_estimate_s": est_limit,
+                "largest_stable_dt_in_sweep_s": max(stable) if stable else None,
+                "sensitive_case": sens, "runs": all_rows}
+    params = {"cases": {k: {"chain": v[0].as_dict(), "t_end": v[1], "spheres": v[2]}
+                        for k, v in cases.items()},
+              "rtols_adams": rtols, "rtols_bdf": bdf_rtols, "dts": dts,
+              "atol": "default_atol(chain, rtol): ATOL_FACTOR * rtol * natural scale",
+              "quick": q}
+    report = f"""# Accuracy: how wrong is each integrator, on what, at what cost
+
+References: CVODE (Adams) at rtol {REF_RTOL:g}, restarted at every switch,
+checked against itself at rtol {CHECK_RTOL:g} and against the Richardson
+extrapolation (order 2) of the two finest central-difference runs:
+
+| case | dissipated fraction | depth | its residual | self-check error | Richardson difference |
+| --- | --- | --- | --- | --- | --- |
+{ref_rows}
+
+Sweeps: CVODE Adams rtol {rtols[0]:g} .. {rtols[-1]:g}, BDF {bdf_rtols[0]:g} ..
+{bdf_rtols[-1]:g} (absolute tolerances tied to rtol: `ATOL_FACTOR * rtol` times the
+natural scale of each component, see `chainode.default_atol`); central difference
+dt {dts[0]:g} .. {dts[-1]:g} s.  The stability limit estimated from the stiffest
+contact (2 / omega_max, omega_max^2 = 4 * 1.5 Kn delta^0.5 / m at twice the
+head-on overlap) is {est_limit:.2e} s; the largest dt of the sweep that stayed
+bounded was {max(stable) if stable else float('nan'):.1e} s (far too coarse to be accurate).
+
+![work-precision]({figs[0]})
+
+![convergence]({figs[1]})
+
+Measured orders (central difference from dt <= 1e-7; CVODE: slope of the
+residual against rtol):
+
+| case | CD residual | CD dissipated fraction | CD peak velocity | CVODE residual vs rtol |
+| --- | --- | --- | --- | --- |
+{ord_rows}
+
+What limits each integrator: the central difference is second order for the
+energy with whole-step velocities in the ledger; the clipping of the shear
+increment inside a step costs a little (dissipation order about 1.9) because
+the switch happens somewhere inside the step.  A variant that locates the
+switch inside the step was not built: its gain would be a constant factor on
+a term that is already second order.  CVODE is limited by its restarts
+(one per stick -> slip switch: the order ramps up again from 1) and by the
+weak non-smoothness of the Hertz force where contacts open and close, which
+keeps its steps small in the vibrating tail; its energy error is a drift
+that depends on the step/order path.
+
+At an energy residual of 1e-9 on this case the central difference costs
+{ratio9 if ratio9 else float('nan'):.1f} times as much as CVODE: CVODE reaches it at rtol
+{cv9['setting'] if cv9 else float('nan'):g} in {1e3 * (cv9['wall_time'] if cv9 else float('nan')):.1f} ms; the central difference needs dt =
+{cd9_dt:.2e} s, {1e3 * cd9_time:.0f} ms ({'measured' if cd9_measured else 'extrapolated from the finest run with its order-2 law'}).
+
+## Conclusions (case mu = 0.3, F_y = 4 N, N = 80, 3 ms)
+
+Cheapest setting reaching each relative error (time in ms), and the error
+level below which CVODE is the cheaper one (crossover):
+
+| quantity | 1e-3 | 1e-6 | 1e-9 | crossover |
+| --- | --- | --- | --- | --- |
+{table}
+
+`switch_times` and `farthest_onset` are absolute errors in seconds; the rest
+are relative.  All runs: `runs.csv`.
+"""
+    return out.finish(params, headline, report, None, [])

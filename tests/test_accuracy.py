@@ -1,0 +1,61 @@
+"""The accuracy study and chainode.compare: orders, monotone errors, references."""
+
+import json
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode.study.__main__ import main
+
+
+@pytest.fixture(scope="module")
+def acc(tmp_path_factory):
+    d = tmp_path_factory.mktemp("acc")
+    assert main(["accuracy", "--quick", "--out", str(d), "--quiet"]) == 0
+    return json.loads((d / "accuracy" / "summary.json").read_text())
+
+
+def test_orders_of_the_central_difference(acc):
+    o = acc["orders"]
+    # whole-step ledger: order 2 (measured 1.99 everywhere); a half-step
+    # ledger would give 1 and fail
+    for case in o.values():
+        assert case["cd_energy_residual"] == pytest.approx(2.0, abs=0.1)
+    # with slip clipping the dissipated fraction converges at a measured
+    # 1.9-2.1 (quick case); below 1.7 would mean the clipping lost an order
+    assert 1.7 < o["mu0.3_F4"]["cd_dissipated_fraction"] < 2.6
+
+
+def test_cvode_error_falls_with_rtol(acc):
+    rows = [r for r in acc["runs"] if r["case"] == "mu0.3_F4" and r["integrator"] == "adams"]
+    rows.sort(key=lambda r: -r["setting"])
+    errs = [r["dissipated_fraction"] for r in rows]
+    assert all(a > b for a, b in zip(errs, errs[1:])), errs
+    res = [r["energy_residual"] for r in rows]
+    assert res[0] > 100 * res[-1]
+
+
+def test_reference_is_self_consistent(acc):
+    for name, ref in acc["references"].items():
+        # rtol 1e-11 against 1e-12: measured <= 1e-9; the Richardson value of
+        # the two finest CD runs agrees to ~1e-8 at the quick sweep's dt
+        assert ref["self_check_errors"]["dissipated_fraction"] < 1e-8, name
+        assert ref["richardson_difference"] < 1e-6, name
+        assert ref["energy_residual"] < 1e-9, name
+
+
+def test_compare_library_function():
+    chain = cn.Chain(n=30, mu=0.5, normal_force=6.0)
+    rows = cn.compare(chain, 1e-3, rtols=(1e-5, 1e-8), dts=(4e-8, 2e-8), first=5, last=25)
+    assert [r["method"] for r in rows] == ["cvode"] * 2 + ["central_difference"] * 2
+    for r in rows:
+        for q in cn.compare.__globals__["QUANTITIES"]:
+            assert q in r
+        assert r["wall_time"] > 0 and r["rhs_evals"] > 0
+    cv, cd = rows[:2], rows[2:]
+    assert cv[0]["dissipated_fraction"] > cv[1]["dissipated_fraction"]
+    # CD halves dt: order 2 means ~4x smaller error (3-5 allowed for the clipping)
+    ratio = cd[0]["dissipated_fraction"] / cd[1]["dissipated_fraction"]
+    assert 3.0 < ratio < 5.5
+    assert np.isfinite(cd[1]["switch_times"])
