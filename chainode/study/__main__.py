@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     if a.name is None:
         p.error("a study name is required")
     if a.name not in STUDIES + ["all"]:
-        p.error(f"unknown study {a.name!r}; choose from {', '.join(STUDIES + ["all"])}")
+        p.error(f"unknown study {a.name!r}; choose from {', '.join(STUDIES + ['all'])}")
     if a.jobs < 1:
         p.error(f"--jobs must be >= 1, got {a.jobs}")
     try:
