@@ -18,6 +18,7 @@ KEYS = {
     "depth": ["cases", "exponent"],
     "wave_law": ["cases"],
     "energy_balance": ["dissipated_fraction", "energy_residual", "cutoff_sphere"],
+    "accuracy": ["orders", "crossover", "references"],
 }
 
 
@@ -45,7 +46,8 @@ def test_quick_study_writes_summary_report_data_and_figures(out, name):
     for k in KEYS[name]:
         assert k in s, k
         assert _finite(s[k]), (k, s[k])
-    assert s["versions"]["chainode"] and s["solver_statistics"]["cases"] >= 1
+    assert s["versions"]["chainode"]
+    assert s["solver_statistics"]["cases"] >= (0 if name == "accuracy" else 1)
     files = os.listdir(d)
     assert "report.md" in files
     assert any(f.endswith(".csv") for f in files)
