@@ -45,11 +45,12 @@ def main_wave(result, floor: float = 1e-3) -> dict:
     """Where the main (first) solitary wave goes and where it dies.
 
     The main wave's peak at sphere ``i`` is taken as the sphere's velocity
-    peak while peak times keep increasing along the chain.  It counts as gone
-    at the first sphere where (1) its peak velocity falls below
-    ``floor * v0`` (the amplitude criterion of the paper) or (2) the peak
-    times stop increasing, i.e. a later wave overtakes it as the sphere's
-    largest motion (the second wave catching up).
+    peak (exact, from the integration) while peak times keep increasing along
+    the chain.  It counts as gone at the first sphere where (1) its peak
+    velocity falls below ``floor * v0`` (the amplitude criterion of the paper)
+    or (2) the peak times stop increasing, i.e. a later wave overtakes it as
+    the sphere's largest motion (the second wave catching up).  When frames
+    are recorded the reach also ends where :func:`leading_pulse` says so.
 
     Returns
     -------
@@ -72,6 +73,12 @@ def main_wave(result, floor: float = 1e-3) -> dict:
             reason = "overtaken"
             break
         reached[i] = True
+    if result.v.shape[0] > 2:
+        # frames recorded: stop where the leading pulse dies or is caught up
+        lp = leading_pulse(result, floor)
+        if lp["depth"] < n and lp["depth"] < int(np.flatnonzero(reached)[-1] + 1):
+            reached[lp["depth"]:] = False
+            reason = lp["reason"]
     depth = int(np.flatnonzero(reached)[-1] + 1)
     return {"reached": reached, "depth": depth, "reason": reason}
 

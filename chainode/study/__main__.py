@@ -54,9 +54,9 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 130
     if not a.quiet:
-        where = os.path.join(a.out, a.name)
+        where = a.out if a.name == "all" else os.path.join(a.out, a.name)
         print(f"chainode.study: {a.name} done in {summary.get('wall_time', 0):.1f} s -> "
-              f"{where}/report.md", file=sys.stderr)
+              f"{os.path.join(where, 'report.md')}", file=sys.stderr)
     return 0
 
 

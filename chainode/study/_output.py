@@ -77,8 +77,10 @@ class StudyOutput:
         """Save a figure as PNG and SVG; returns the PNG name."""
         from ..plotting import plt
 
-        for ext in ("png", "svg"):
-            fig.savefig(os.path.join(self.dir, f"{stem}.{ext}"))
+        fig.savefig(os.path.join(self.dir, f"{stem}.png"))
+        # the layout is settled by the first save; do not solve it again
+        fig.set_layout_engine("none")
+        fig.savefig(os.path.join(self.dir, f"{stem}.svg"))
         plt.close(fig)
         self.files += [f"{stem}.png", f"{stem}.svg"]
         return f"{stem}.png"

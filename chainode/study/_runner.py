@@ -134,8 +134,13 @@ class Runner:
         """Cache file of a case."""
         return os.path.join(self.cache_dir, case.key() + ".npz")
 
-    def run(self, cases: list[Case], study: str = "") -> list[Result]:
-        """Results of ``cases`` in order, computing only what the cache lacks."""
+    def run(self, cases: list[Case], study: str = "", jobs: int | None = None) -> list[Result]:
+        """Results of ``cases`` in order, computing only what the cache lacks.
+
+        ``jobs`` overrides the runner's worker count (1 for cases whose wall
+        time is itself a result, so that they do not share the cores).
+        """
+        jobs = self.jobs if jobs is None else max(1, int(jobs))
         out: list[Result | None] = [None] * len(cases)
         todo = []
         for i, c in enumerate(cases):
@@ -152,14 +157,14 @@ class Runner:
         if cases and len(todo) < len(cases):
             self._say(f"[{study}] {len(cases) - len(todo)}/{len(cases)} cases from the cache")
         done = 0
-        if self.jobs == 1 or len(todo) <= 1:
+        if jobs == 1 or len(todo) <= 1:
             for i in todo:
                 r, dt = _work(cases[i], self.path(cases[i]))
                 out[i] = r
                 done += 1
                 self._progress(study, done, len(todo), cases[i], r, dt)
         else:
-            with ProcessPoolExecutor(max_workers=min(self.jobs, len(todo))) as ex:
+            with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as ex:
                 futs = {ex.submit(_work, cases[i], self.path(cases[i])): i for i in todo}
                 for f in as_completed(futs):
                     i = futs[f]

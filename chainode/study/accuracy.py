@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from ..chain import Chain
 from ..compare import QUANTITIES, errors, fit_order
 from ..plotting import new_figure
-from ..simulate import simulate, stability_limit
+from ..simulate import stability_limit
 from ._output import StudyOutput
+from ._runner import Case
 
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
 
@@ -42,13 +42,15 @@ def _sweeps(quick):
     return rt, bdf, dts
 
 
-def _sensitive_case(quick, say):
+def _sensitive_case(quick, runner):
     """Find a mu where the slip depth is about to change (the wave dies at a boundary)."""
     n, t_end = (30, 1e-3) if quick else (60, 2.5e-3)
     base = Chain(n=n, mu=0.7, normal_force=8.0)
 
     def depth(mu):
-        return simulate(base.replace(mu=mu), t_end, rtol=1e-10, n_out=2).depth
+        c = Case(f"bisect mu={mu:.8f}", base.replace(mu=mu), t_end, "cvode",
+                 (("rtol", 1e-10),), 2, frames=())
+        return runner.run([c], "accuracy")[0].depth
 
     lo, hi = 0.70, 0.80
     dlo, dhi = depth(lo), depth(hi)
@@ -61,15 +63,9 @@ def _sensitive_case(quick, say):
             lo = mid
         else:
             hi = mid
-    say(f"[accuracy] depth jumps {dlo} -> {dhi} between mu={lo:.8f} and {hi:.8f}")
+    runner._say(f"[accuracy] depth jumps {dlo} -> {dhi} between mu={lo:.8f} and {hi:.8f}")
     return base.replace(mu=lo), t_end, {"mu_low": lo, "mu_high": hi, "depth_low": dlo,
                                         "depth_high": dhi}
-
-
-def _timed(fn):
-    t0 = time.perf_counter()
-    r = fn()
-    return r, time.perf_counter() - t0
 
 
 def _cheapest(rows, quantity, target):
@@ -129,44 +125,43 @@ def run(ctx):
     say = ctx.runner._say
     rtols, bdf_rtols, dts = _sweeps(q)
     cases = _cases(q)
-    chain_s, t_s, sens = _sensitive_case(q, say)
+    chain_s, t_s, sens = _sensitive_case(q, ctx.runner)
     cases["sensitive_depth"] = (chain_s, t_s, (5, min(25, chain_s.n)))
     all_rows, refs = [], {}
     for name, (chain, t_end, (first, last)) in cases.items():
-        t_eval = np.linspace(0.0, t_end, 31)
-        ref, t_ref = _timed(lambda: simulate(chain, t_end, rtol=REF_RTOL, t_eval=t_eval,
-                                             restart="always"))
-        chk = simulate(chain, t_end, rtol=CHECK_RTOL, t_eval=t_eval, restart="always")
+        def case(label, method, opts, chain=chain, t_end=t_end):
+            return Case(f"{name} {label}", chain, t_end, method, opts, 31, frames=())
+
+        specs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
+        specs += [("central_difference", "leapfrog", dt) for dt in dts]
+        todo = [case("reference", "cvode", (("rtol", REF_RTOL), ("restart", "always"))),
+                case("self-check", "cvode", (("rtol", CHECK_RTOL), ("restart", "always")))]
+        for method, integ, setting in specs:
+            opts = ((("rtol", setting), ("integrator", integ)) if method == "cvode"
+                    else (("dt", setting),))
+            todo.append(case(f"{integ} {setting:g}", method, opts))
+        # one at a time: the wall time of every run is part of the result
+        ref, chk, *runs = ctx.runner.run(todo, "accuracy", jobs=1)
         self_err = errors(chk, ref, first, last)
         # Richardson extrapolation of the two finest central-difference runs (order 2)
-        cd1 = simulate(chain, t_end, "central_difference", dt=dts[-2], t_eval=t_eval)
-        cd2 = simulate(chain, t_end, "central_difference", dt=dts[-1], t_eval=t_eval)
+        cd1, cd2 = runs[-2], runs[-1]
         rich = cd2.dissipated_fraction + (cd2.dissipated_fraction - cd1.dissipated_fraction) / 3
+        d_ref = ref.dissipated_fraction
         refs[name] = {
             "chain": chain.as_dict(), "t_end": t_end, "rtol": REF_RTOL,
-            "dissipated_fraction": ref.dissipated_fraction, "depth": ref.depth,
-            "energy_residual": ref.energy_residual, "wall_time": t_ref,
+            "dissipated_fraction": d_ref, "depth": ref.depth,
+            "energy_residual": ref.energy_residual, "wall_time": ref.stats.wall_time,
             "self_check_rtol": CHECK_RTOL, "self_check_errors": self_err,
             "richardson_dissipated_fraction": rich,
-            "richardson_difference": abs(rich - ref.dissipated_fraction)
-            / max(ref.dissipated_fraction, 1e-300) if ref.dissipated_fraction else
-            abs(rich - ref.dissipated_fraction),
+            "richardson_difference": abs(rich - d_ref) / d_ref if d_ref else abs(rich - d_ref),
         }
-        runs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
-        runs += [("central_difference", "leapfrog", dt) for dt in dts]
-        for method, integ, setting in runs:
-            if method == "cvode":
-                r, wt = _timed(lambda: simulate(chain, t_end, rtol=setting, integrator=integ,
-                                                t_eval=t_eval))
-            else:
-                r, wt = _timed(lambda: simulate(chain, t_end, "central_difference", dt=setting,
-                                                t_eval=t_eval))
-            row = {"case": name, "method": method, "integrator": integ,
-                   "setting": float(setting), **errors(r, ref, first, last),
-                   "wall_time": wt, "rhs_evals": r.stats.rhs_evals, "steps": r.stats.steps,
-                   "events": r.stats.events, "restarts": r.stats.restarts}
-            all_rows.append(row)
-        say(f"[accuracy] {name}: {len(runs)} runs against the rtol={REF_RTOL:g} reference")
+        for (method, integ, setting), r in zip(specs, runs):
+            all_rows.append({"case": name, "method": method, "integrator": integ,
+                             "setting": float(setting), **errors(r, ref, first, last),
+                             "wall_time": r.stats.wall_time, "rhs_evals": r.stats.rhs_evals,
+                             "steps": r.stats.steps, "events": r.stats.events,
+                             "restarts": r.stats.restarts})
+        say(f"[accuracy] {name}: {len(specs)} runs against the rtol={REF_RTOL:g} reference")
     keys = list(all_rows[0])
     out.csv("runs.csv", {k: [r[k] for r in all_rows] for k in keys})
 
@@ -336,4 +331,4 @@ level below which CVODE is the cheaper one (crossover):
 `switch_times` and `farthest_onset` are absolute errors in seconds; the rest
 are relative.  All runs: `runs.csv`.
 """
-    return out.finish(params, headline, report, None, [])
+    return out.finish(params, headline, report, ctx.runner, [])

@@ -30,9 +30,11 @@ def run(ctx):
 
     out.csv("velocity_time.csv", {"t_s": r.t, f"v_sphere_{first}": r.v[:, first - 1],
                                   f"v_sphere_{last}": r.v[:, last - 1]})
-    out.csv("spacetime_velocity.csv", {"t_s": np.repeat(r.t, chain.n),
-                                       "sphere": np.tile(np.arange(1, chain.n + 1), r.t.size),
-                                       "v": r.v.ravel()})
+    every = max(1, (r.t.size - 1) // 500)  # the map's data at up to ~500 frames
+    tt, vv = r.t[::every], r.v[::every]
+    out.csv("spacetime_velocity.csv", {"t_s": np.repeat(tt, chain.n),
+                                       "sphere": np.tile(np.arange(1, chain.n + 1), tt.size),
+                                       "v": vv.ravel()})
     out.csv("peaks.csv", {"sphere": np.arange(1, chain.n + 1), "peak_velocity": r.peak_velocity,
                           "peak_time_s": r.peak_time})
     fig, (a, b) = new_figure(1, 2, 10, 3.8)
