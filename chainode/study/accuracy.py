@@ -29,7 +29,8 @@ def _cases(quick):
         "frictionless": (Chain(n=80, mu=0.0), 3e-3, (10, 70)),
         "mu0.3_F4": (Chain(n=80, mu=0.3, normal_force=4.0), 3e-3, (10, 70)),
         "mu0.3_F8": (Chain(n=80, mu=0.3, normal_force=8.0), 3e-3, (10, 70)),
-        "long_mu0.3_F4": (Chain(n=200, mu=0.3, normal_force=4.0), 6e-3, (10, 70)),
+        # the depth study's chain (N = 500), over the main wave's life
+        "long_mu0.3_F4": (Chain(n=500, mu=0.3, normal_force=4.0), 6e-3, (10, 70)),
     }
 
 
@@ -38,7 +39,8 @@ def _sweeps(quick):
         return (1e-4, 1e-6, 1e-8, 1e-10), (1e-4, 1e-7), (1e-7, 4e-8, 2e-8, 1e-8)
     rt = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12)
     bdf = (1e-4, 1e-6, 1e-8, 1e-10)
-    dts = (4e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2.5e-9)
+    # from just below the stability limit (1.5e-5 s estimated; 1.4e-5 still ran)
+    dts = (1.2e-5, 8e-6, 4e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2.5e-9)
     return rt, bdf, dts
 
 
