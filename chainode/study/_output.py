@@ -80,7 +80,7 @@ class StudyOutput:
         fig.savefig(os.path.join(self.dir, f"{stem}.png"))
         # the layout is settled by the first save; do not solve it again
         fig.set_layout_engine("none")
-        fig.savefig(os.path.join(self.dir, f"{stem}.svg"))
+        fig.savefig(os.path.join(self.dir, f"{stem}.svg"), metadata={"Date": None})
         plt.close(fig)
         self.files += [f"{stem}.png", f"{stem}.svg"]
         return f"{stem}.png"

@@ -22,17 +22,26 @@ def _pairs(quick):
     return [(0.3, 4.0), (0.5, 6.0), (0.7, 8.0)] if quick else pairs
 
 
-def run(ctx):
-    """Run the study; returns its summary."""
-    out = StudyOutput(ctx.out, "depth")
+def long_chain_cases(ctx, pairs):
+    """The long-chain cases (also used by the wave_law study: one cache entry each)."""
     q = ctx.quick
     n = 120 if q else 500
     t_end = 3e-3 if q else 12e-3
     n_out = 601 if q else 2401
     opts = ctx.options(rtol=1e-8)
-    pairs = _pairs(q)
     cases = [Case(f"mu={mu:g} F_y={fy:g} N", Chain(n=n, mu=mu, normal_force=fy), t_end,
                   ctx.method, opts, n_out, frames=("v",)) for mu, fy in pairs]
+    return cases, {"n": n, "t_end": t_end, "n_out": n_out, "method": ctx.method,
+                   "options": dict(opts), "quick": q}
+
+
+def run(ctx):
+    """Run the study; returns its summary."""
+    out = StudyOutput(ctx.out, "depth")
+    q = ctx.quick
+    pairs = _pairs(q)
+    cases, common = long_chain_cases(ctx, pairs)
+    n, t_end, n_out, opts = common["n"], common["t_end"], common["n_out"], cases[0].options
     res = ctx.runner.run(cases, "depth")
 
     rows = []
@@ -93,8 +102,7 @@ def run(ctx):
         "fits": fits, "roughly_inverse": bool(inverse),
         "end_reached_any": any(c["end_reached"] for c in rows),
     }
-    params = {"n": n, "t_end": t_end, "n_out": n_out, "floor_v0": FLOOR, "pairs": pairs,
-              "method": ctx.method, "options": dict(opts), "quick": q}
+    params = {**common, "floor_v0": FLOOR, "pairs": pairs}
     report = f"""# Penetration depth (paper Fig. 8)
 
 {len(rows)} (mu, F_y) pairs, N = {n} (the wave front never reaches the far end:

@@ -5,11 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import leading_pulse, nesterenko_speed
-from ..chain import Chain
 from ..plotting import new_figure
 from ._output import StudyOutput
-from ._runner import Case
-from .depth import FLOOR
+from .depth import FLOOR, long_chain_cases
 
 DESCRIPTION = "Fig 10-11: log wave speed against log max contact force, three stages"
 
@@ -64,17 +62,11 @@ def run(ctx):
     """Run the study; returns its summary."""
     out = StudyOutput(ctx.out, "wave_law")
     q = ctx.quick
-    # the very cases of the depth study (shared cache)
-    n = 120 if q else 500
-    t_end = 3e-3 if q else 12e-3
-    n_out = 601 if q else 2401
-    opts = ctx.options(rtol=1e-8)
     series = {"normal_force": [(0.3, fy) for fy in ((4.0, 8.0) if q else (2.0, 4.0, 6.0, 8.0))],
               "friction_coefficient": [(mu, 4.0) for mu in ((0.3, 0.7) if q else
                                                            (0.1, 0.3, 0.5, 0.7))]}
     pairs = sorted({p for ps in series.values() for p in ps})
-    cases = [Case(f"mu={mu:g} F_y={fy:g} N", Chain(n=n, mu=mu, normal_force=fy), t_end,
-                  ctx.method, opts, n_out, frames=("v",)) for mu, fy in pairs]
+    cases, common = long_chain_cases(ctx, pairs)  # the very cases of the depth study
     res = dict(zip(pairs, ctx.runner.run(cases, "wave_law")))
 
     fig, axes = new_figure(1, 2, 10.0, 4.2)
@@ -116,9 +108,7 @@ def run(ctx):
         f"{r['stage3_start_force']:.2f} | {r['stage3_slope']:.3f} |" for r in results.values())
     headline = {"cases": list(results.values()), "stage3_slope_by_normal_force": slopes_fy,
                 "stage3_slope_by_mu": slopes_mu}
-    params = {"n": n, "t_end": t_end, "n_out": n_out, "series": series, "method": ctx.method,
-              "options": dict(opts), "stage1_tol": STAGE1_TOL, "stage3_tol": STAGE3_TOL,
-              "quick": q}
+    params = {**common, "series": series, "stage1_tol": STAGE1_TOL, "stage3_tol": STAGE3_TOL}
     report = f"""# Wave speed against maximum contact force (paper Fig. 10 and 11)
 
 Along the main wave's reach (see the depth study; the same runs), the local
