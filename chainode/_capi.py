@@ -217,7 +217,7 @@ class CApiStepper:
             out[k] = c.value
         return out
 
-    def counters(self, raw=False):
+    def counters(self):
         """(steps, rhs evaluations, jacobian evaluations) since construction."""
         s, f, _ = self._acc + self._counts()
         return np.array([s, f, 0], np.int64)

@@ -137,7 +137,7 @@ class SksundaeStepper:
     def roots(self):
         return self._roots
 
-    def counters(self, raw=False):
+    def counters(self):
         f, j = self._nfev, self._njev
         if self._last is not None:
             f += int(self._last.nfev)
@@ -259,7 +259,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
                         K_new = max(K_new, min(n, K + _WINDOW_MARGIN))
                     if K_new > K and (grow or K_new > K + _WINDOW_MARGIN - _WINDOW_SLACK
                                       or K_new == n):
-                        acc += stepper.counters(raw=True)
+                        acc += stepper.counters()
                         stepper.close()
                         K = K_new
                         stepper, ns, ng = make_stepper(K)
@@ -276,7 +276,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
                 j += 1
             ti += 1
         trk.ws_close(t, y[:2 * K], w)
-        acc += stepper.counters(raw=True)
+        acc += stepper.counters()
         steps, nfev, njev = (int(v) for v in acc)
     finally:
         stepper.close()
