@@ -79,7 +79,8 @@ def run(ctx):
     for key, (mk, lab) in styles.items():
         y = np.array([c[key] for c in rows], float)
         f = fits[key]
-        line = ax.loglog(lim, y, mk, ms=5, label=f"{lab}: exponent {f['exponent']:.2f} "
+        hollow = {"mfc": "none", "ms": 9} if mk == "o" else {"ms": 4}  # may coincide
+        line = ax.loglog(lim, y, mk, **hollow, label=f"{lab}: exponent {f['exponent']:.2f} "
                          f"+- {f['exponent_stderr']:.2f}")[0]
         if np.isfinite(f["exponent"]):
             ax.loglog(xs, f["prefactor"] * xs ** f["exponent"], "-", lw=0.8,
