@@ -302,6 +302,19 @@ def ws_jac(y, w, jj):
 
 
 @njit(cache=True)
+def guard(i, y, mode, anchor, gh):
+    """Switching function of walled sphere ``i``, positive while its mode holds.
+
+    Stick: ``s_max (1 + GUARD_BAND) - |x - anchor|`` (``gh`` is the banded
+    cap); slip+: ``v``; slip-: ``-v``.
+    """
+    m = mode[i]
+    if m == 0:
+        return gh - abs(y[2 * i] - anchor[i])
+    return m * y[2 * i + 1]
+
+
+@njit(cache=True)
 def ws_guards(t, y, w, g):
     """CVODE root function: guards into ``g`` and, at a new step end, a sample.
 
@@ -320,11 +333,7 @@ def ws_guards(t, y, w, g):
     else:
         ne = n - 1
         for i in range(1, n):
-            m = mode[i]
-            if m == 0:
-                g[i - 1] = gh - abs(y[2 * i] - anchor[i])
-            else:
-                g[i - 1] = m * y[2 * i + 1]
+            g[i - 1] = guard(i, y, mode, anchor, gh)
     if g.size > ne:
         g[ne] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
     last = ts[T_PEND] if ts[HAS_PEND] > 0.0 else ts[T_PREV]
@@ -446,10 +455,7 @@ def ws_switch(t, y, w, fired, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev,
         any_switch = False
         for i in range(1, n):
             m = mode[i]
-            if m == 0:
-                g = gh - abs(y[2 * i] - anchor[i])
-            else:
-                g = m * y[2 * i + 1]
+            g = guard(i, y, mode, anchor, gh)
             gbuf[i - 1] = g
             if not (g <= 0.0 or (use_fired and fired[i - 1] != 0)):
                 continue

@@ -57,25 +57,6 @@ def pack_params(chain) -> np.ndarray:
 
 
 @njit(cache=True)
-def forces(x, s, p, out):
-    """Net force on every sphere (Hertz contacts and the two walls)."""
-    n = x.size
-    kn = p[P_KN]
-    k2 = p[P_K2]
-    for i in range(n):
-        out[i] = 0.0
-    for i in range(n - 1):
-        d = x[i] - x[i + 1]
-        if d > 0.0:
-            f = kn * d * math.sqrt(d)
-            out[i] -= f
-            out[i + 1] += f
-    w0 = int(p[P_W0])
-    for i in range(w0, n):
-        out[i] -= k2 * s[i]
-
-
-@njit(cache=True)
 def shear(x, mode, anchor, p, s):
     """Wall shear displacement: ``x - anchor`` in stick, ``+-s_max`` in slip."""
     n = x.size
@@ -85,23 +66,6 @@ def shear(x, mode, anchor, p, s):
     for i in range(int(p[P_W0]), n):
         m = mode[i]
         s[i] = x[i] - anchor[i] if m == 0 else m * smax
-
-
-@njit(cache=True)
-def guards(x, v, mode, anchor, p, g):
-    """Switching functions, positive while a walled sphere keeps its mode.
-
-    ``g[k]`` belongs to sphere ``k + 1``.  Stick: ``s_max (1 + band) - |x - anchor|``;
-    slip+: ``v``; slip-: ``-v``.
-    """
-    n = x.size
-    gh = p[P_GH]
-    for i in range(1, n):
-        m = mode[i]
-        if m == 0:
-            g[i - 1] = gh - abs(x[i] - anchor[i])
-        else:
-            g[i - 1] = m * v[i]
 
 
 @njit(cache=True)
