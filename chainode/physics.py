@@ -1,4 +1,4 @@
-"""Compiled model kernels: forces, Jacobian, jerk, guards and the energy ledger.
+"""The model's constants and the shared kernels (shear displacement, energy ledger).
 
 The continuous state of sphere ``i`` (array index, striker = 0) is its
 displacement ``x_i`` from the touching start position and its velocity
@@ -13,7 +13,10 @@ switch, and at slip -> stick (where ``v = 0``) even its time derivative is, so
 the integrator's history stays valid there and no restart is needed.
 
 Parameters travel as one float array ``p`` (see :func:`pack_params`) so the
-kernels take few arguments and stay cheap to call.
+kernels take few arguments and stay cheap to call.  The CVODE-side kernels
+(right-hand side, Jacobian, guards, peak tracking) are in
+:mod:`chainode._tracker`, the central-difference loop in
+:mod:`chainode._cd_kernel`.
 """
 
 from __future__ import annotations
