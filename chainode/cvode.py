@@ -47,8 +47,8 @@ __all__ = ["run_cvode", "ChatteringError", "IntegrationError", "default_atol",
 
 _CV_ROOT = 2
 _SETTLE_ROUNDS = 8  # rounds of guard re-evaluation after a switch before giving up
-_WINDOW_MARGIN = 18  # spheres kept beyond the farthest one that moves
-_WINDOW_SLACK = 6  # the window grows (at a restart) once fewer than this many are left
+_WINDOW_MARGIN = 12  # spheres kept beyond the farthest one that moves
+_WINDOW_SLACK = 4  # the window grows (at a restart) once fewer than this many are left
 
 #: default ``max_step`` as a fraction of :attr:`Chain.contact_time`
 MAX_STEP_FRACTION = 1.0 / 20.0
