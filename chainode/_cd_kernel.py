@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .physics import P_E0, P_F2, P_K2, P_KN, P_M, P_SMAX, P_W0
+from .physics import P_E0, P_F2, P_K2, P_KN, P_M, P_SMAX, P_W0, ledger
 
 
 @njit(cache=True)
@@ -176,24 +176,13 @@ def cd_loop(x, v, s, p, dt, nsteps, rec_steps, rec_x, rec_v, rec_s, rec_mode, re
 @njit(cache=True)
 def _record(k, x, v, s, mode, rec_x, rec_v, rec_s, rec_mode, rec_led, p, work, w0):
     n = x.size
-    kn = p[P_KN]
     for i in range(n):
         rec_x[k, i] = x[i]
         rec_v[k, i] = v[i]
         rec_s[k, i] = s[i]
         rec_mode[k, i] = mode[i]
-    ke = 0.0
-    for i in range(n):
-        ke += v[i] * v[i]
-    he = 0.0
-    for i in range(n - 1):
-        d = x[i] - x[i + 1]
-        if d > 0.0:
-            he += d * d * math.sqrt(d)
-    se = 0.0
-    for i in range(w0, n):
-        se += s[i] * s[i]
-    rec_led[k, 0] = 0.5 * p[P_M] * ke
-    rec_led[k, 1] = 0.4 * kn * he
-    rec_led[k, 2] = 0.5 * p[P_K2] * se
-    rec_led[k, 3] = work
+    ke, he, se, w, _ = ledger(x, v, s, p, work)
+    rec_led[k, 0] = ke
+    rec_led[k, 1] = he
+    rec_led[k, 2] = se
+    rec_led[k, 3] = w
