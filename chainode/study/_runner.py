@@ -126,7 +126,8 @@ class Runner:
         self.damaged = 0
         os.makedirs(cache_dir, exist_ok=True)
 
-    def _say(self, msg: str) -> None:
+    def say(self, msg: str) -> None:
+        """A progress line on stderr (unless quiet)."""
         if not self.quiet:
             print(msg, file=sys.stderr, flush=True)
 
@@ -149,13 +150,13 @@ class Runner:
             if r is None:
                 if os.path.exists(p):
                     self.damaged += 1
-                    self._say(f"[{study}] cache entry for {c.label} is damaged: recomputing")
+                    self.say(f"[{study}] cache entry for {c.label} is damaged: recomputing")
                 todo.append(i)
             else:
                 out[i] = r
                 self.cached += 1
         if cases and len(todo) < len(cases):
-            self._say(f"[{study}] {len(cases) - len(todo)}/{len(cases)} cases from the cache")
+            self.say(f"[{study}] {len(cases) - len(todo)}/{len(cases)} cases from the cache")
         done = 0
         if jobs == 1 or len(todo) <= 1:
             for i in todo:
@@ -176,5 +177,5 @@ class Runner:
         return out  # type: ignore[return-value]
 
     def _progress(self, study, done, total, case, r, dt):
-        self._say(f"[{study}] {done}/{total} {case.label}: {dt:.1f} s, depth {r.depth}, "
+        self.say(f"[{study}] {done}/{total} {case.label}: {dt:.1f} s, depth {r.depth}, "
                   f"dissipated {r.dissipated_fraction:.4f}, residual {r.energy_residual:.1e}")

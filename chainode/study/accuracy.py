@@ -65,7 +65,7 @@ def _sensitive_case(quick, runner):
             lo = mid
         else:
             hi = mid
-    runner._say(f"[accuracy] depth jumps {dlo} -> {dhi} between mu={lo:.8f} and {hi:.8f}")
+    runner.say(f"[accuracy] depth jumps {dlo} -> {dhi} between mu={lo:.8f} and {hi:.8f}")
     return base.replace(mu=lo), t_end, {"mu_low": lo, "mu_high": hi, "depth_low": dlo,
                                         "depth_high": dhi}
 
@@ -124,7 +124,7 @@ def run(ctx):
     """Run the study; returns its summary."""
     out = StudyOutput(ctx.out, "accuracy")
     q = ctx.quick
-    say = ctx.runner._say
+    say = ctx.runner.say
     rtols, bdf_rtols, dts = _sweeps(q)
     cases = _cases(q)
     chain_s, t_s, sens = _sensitive_case(q, ctx.runner)
