@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from ._tracker import H_NG, H_NY, H_OFF, H_W, H_WLEN, _rhs_c, _root_c  # noqa: F401
+from ._tracker import H_NG, H_NY, H_OFF, H_W, H_WLEN, _rhs_c, _root_c
 
 __all__ = ["available", "CApiStepper", "load_error"]
 
@@ -155,7 +155,9 @@ class CApiStepper:
         self._lib = L = lib
         self._w = w
         self._t_end = float(t_end)
-        self._header = np.array([w.ctypes.data, w.size, L["_offset"], neq, ng], np.int64)
+        self._header = np.zeros(5, np.int64)  # the callbacks' user data (_tracker.H_*)
+        self._header[H_W], self._header[H_WLEN] = w.ctypes.data, w.size
+        self._header[H_OFF], self._header[H_NY], self._header[H_NG] = L["_offset"], neq, ng
         self._ctx = _vp()
         self._check(L["SUNContext_Create"](0, C.byref(self._ctx)), "SUNContext_Create")
         self._yv = L["N_VNew_Serial"](neq, self._ctx)

@@ -8,7 +8,7 @@ import numpy as np
 
 from ._cd_kernel import cd_loop
 from .physics import pack_params
-from .result import EVENT_DTYPE, Result, SolverStats
+from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["run_central_difference", "DEFAULT_DT"]
 
@@ -58,20 +58,8 @@ def run_central_difference(chain, t_end, t_eval, *, dt=DEFAULT_DT, max_events=1_
     if nev > cap:
         notes.append(f"event log truncated: {nev} switches, {cap} kept (raise max_events)")
     kept = min(nev, cap)
-    events = np.empty(kept, EVENT_DTYPE)
-    events["t"] = ev_t[:kept]
-    events["index"] = ev_i[:kept]
-    events["sphere"] = ev_i[:kept] + 1
-    events["from_mode"] = ev_from[:kept]
-    events["to_mode"] = ev_to[:kept]
-    e0 = chain.energy_in
-    energy = {
-        "kinetic": rec_led[:, 0].copy(),
-        "hertz": rec_led[:, 1].copy(),
-        "shear": rec_led[:, 2].copy(),
-        "friction": rec_led[:, 3].copy(),
-    }
-    energy["residual"] = (rec_led.sum(axis=1) - e0) / e0
+    events = event_log(ev_t[:kept], ev_i[:kept], ev_from[:kept], ev_to[:kept])
+    energy = energy_series(rec_led, chain.energy_in)
     first_slip[first_slip < 0] = np.nan
     stats = SolverStats(
         method="central_difference", steps=nsteps, rhs_evals=nsteps + 1, jac_evals=0,

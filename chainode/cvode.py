@@ -40,7 +40,7 @@ import numpy as np
 from . import _capi
 from . import _tracker as trk
 from .physics import P_F2, ledger, pack_params, shear
-from .result import EVENT_DTYPE, Result, SolverStats
+from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["run_cvode", "ChatteringError", "IntegrationError", "default_atol",
            "ATOL_FACTOR", "MAX_STEP_FRACTION"]
@@ -213,14 +213,17 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     trk.ws_open(0.0, y[:2 * K], w)
     stepper.reinit(0.0, y[:2 * K])
 
+    def work_per_sphere(xs):
+        # closed slips plus the slips still under way
+        return wsph + np.where(mode != 0, p[P_F2] * mode * (xs - xstart), 0.0)
+
     def record(j, yy):
         rec_y[j] = yy
         rec_mode[j] = mode
         xs, vs = yy[0::2], yy[1::2]
         ss = rec_s[j]
         shear(xs, mode, anchor, p, ss)
-        work = wsph.sum() + np.sum(np.where(mode != 0, p[P_F2] * mode * (xs - xstart), 0.0))
-        rec_led[j] = ledger(xs, vs, ss, p, float(work))[:4]
+        rec_led[j] = ledger(xs, vs, ss, p, float(work_per_sphere(xs).sum()))[:4]
 
     j = 0
     while j < k and t_out[j] <= 0.0:
@@ -286,19 +289,9 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     never = ~np.isfinite(vmax)
     vmax[never] = 0.0
     dmax[~np.isfinite(dmax)] = 0.0
-    mode_i = mode.astype(np.int8)
-    work_sphere = wsph.copy()
-    work_sphere += np.where(mode_i != 0, p[P_F2] * mode * (y[0::2] - xstart), 0.0)
-    events_arr = np.empty(nev, EVENT_DTYPE)
-    events_arr["t"] = ev[0][:nev]
-    events_arr["index"] = ev[1][:nev]
-    events_arr["sphere"] = ev[1][:nev] + 1
-    events_arr["from_mode"] = ev[2][:nev]
-    events_arr["to_mode"] = ev[3][:nev]
-    e0 = chain.energy_in
-    energy = {"kinetic": rec_led[:, 0].copy(), "hertz": rec_led[:, 1].copy(),
-              "shear": rec_led[:, 2].copy(), "friction": rec_led[:, 3].copy()}
-    energy["residual"] = (rec_led.sum(axis=1) - e0) / e0
+    work_sphere = work_per_sphere(y[0::2])
+    events_arr = event_log(ev[0][:nev], ev[1][:nev], ev[2][:nev], ev[3][:nev])
+    energy = energy_series(rec_led, chain.energy_in)
     stats = SolverStats(
         method="cvode", steps=int(steps), rhs_evals=int(nfev), jac_evals=int(njev),
         events=int(nev), restarts=restarts, wall_time=time.perf_counter() - wall0,

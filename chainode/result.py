@@ -180,6 +180,25 @@ class Result:
         }
 
 
+def event_log(t, index, from_mode, to_mode) -> np.ndarray:
+    """Build the event log (:data:`EVENT_DTYPE`) from its columns."""
+    ev = np.empty(len(t), EVENT_DTYPE)
+    ev["t"] = t
+    ev["index"] = index
+    ev["sphere"] = np.asarray(index) + 1
+    ev["from_mode"] = from_mode
+    ev["to_mode"] = to_mode
+    return ev
+
+
+def energy_series(rows: np.ndarray, e0: float) -> dict:
+    """The ledger dict of :class:`Result` from rows of (kinetic, Hertz, shear, friction)."""
+    energy = {k: rows[:, i].copy() for i, k in enumerate(("kinetic", "hertz", "shear",
+                                                           "friction"))}
+    energy["residual"] = (rows.sum(axis=1) - e0) / e0
+    return energy
+
+
 _ARRAYS = ("t", "x", "v", "s", "mode", "friction_work_sphere", "peak_velocity", "peak_time",
            "max_overlap", "max_overlap_time", "first_slip_time", "events")
 

@@ -14,6 +14,7 @@ def test_defaults_are_the_papers_table_1():
 
 def test_kn_from_materials_matches_model_md():
     # MODEL.md: the table values give 3.32e9 (rounded to 3.3e9 in the paper)
+    # 3.3158e9 is the formula evaluated by hand to 5 digits: 1e-4 is that rounding
     assert hertz_kn(9e-3, 72e9, 0.17) == pytest.approx(3.3158e9, rel=1e-4)
     assert Chain(kn=None).kn == pytest.approx(hertz_kn(9e-3, 72e9, 0.17), rel=1e-15)
 

@@ -64,6 +64,8 @@ def test_wave_metrics_agree(pair):
 def test_friction_work_is_the_sum_per_sphere(pair):
     _, a, b = pair
     for r in (a, b):
+        # the same sums in another order (1e-12), and the last ledger frame is
+        # taken at t_end where the open slips are closed the same way (1e-9)
         assert r.friction_work == pytest.approx(r.friction_work_sphere.sum(), rel=1e-12)
         assert r.energy["friction"][-1] == pytest.approx(r.friction_work, rel=1e-9)
         assert np.all(r.friction_work_sphere >= 0.0)
@@ -74,6 +76,8 @@ def test_friction_work_is_the_sum_per_sphere(pair):
 def test_shear_never_exceeds_the_cap(pair):
     c, a, b = pair
     for r in (a, b):
+        # the stick guard fires at s_max (1 + 1e-12) plus the root tolerance: 1e-9
+        # is ample; a slipping sphere holds s = +-s_max exactly (to rounding)
         assert np.max(np.abs(r.s)) <= c.s_max * (1 + 1e-9)
         slipping = r.mode != 0
         np.testing.assert_allclose(np.abs(r.s[slipping]), c.s_max, rtol=1e-12)

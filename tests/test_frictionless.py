@@ -32,6 +32,7 @@ def test_integrators_agree_on_the_wave(runs):
     np.testing.assert_allclose(a.peak_velocity, b.peak_velocity, rtol=0, atol=1e-6 * CHAIN.v0)
     fa, fb = a.max_contact_force, b.max_contact_force
     np.testing.assert_allclose(fa, fb, rtol=0, atol=1e-6 * fb.max())
+    # peak times differ by ~1e-10 s over ~0.15 ms between the two integrators
     assert a.wave_speed() == pytest.approx(b.wave_speed(), rel=1e-6)
 
 

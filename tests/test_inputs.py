@@ -50,6 +50,7 @@ def test_result_shapes_are_the_same_for_both_methods():
         np.testing.assert_allclose(r.t, t_eval, rtol=0, atol=1e-15)
         # the initial state: striker at v0, all else at rest, ledger = E0
         assert r.v[0, 0] == C.v0 and not np.any(r.v[0, 1:])
+        # the same product m v0^2 / 2 computed twice: equal to rounding
         assert r.energy["kinetic"][0] == pytest.approx(C.energy_in, rel=1e-15)
 
 
