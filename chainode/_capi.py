@@ -20,6 +20,7 @@ import os
 
 import numpy as np
 
+from . import _nvector
 from ._tracker import H_NG, H_NY, H_OFF, H_W, H_WLEN, _rhs_c, _root_c
 
 __all__ = ["available", "CApiStepper", "load_error"]
@@ -103,6 +104,7 @@ def _load():
                 for stem in ("sundials_core", "sundials_nvecserial", "sundials_cvode")]
         ns = _declare(libs)
         ns["_offset"] = _data_offset(ns)
+        ns["_core"], ns["_nvec"] = libs[0], libs[1]
         _LIB = ns
     except Exception as exc:  # pragma: no cover - depends on the wheel's layout
         _ERR = f"{type(exc).__name__}: {exc}"
@@ -148,7 +150,7 @@ class CApiStepper:
     name = "capi"
 
     def __init__(self, w, neq, ng, rootdir, *, rtol, atol, method, max_step, max_order,
-                 max_num_steps, t_end):
+                 max_num_steps, t_end, vector_ops="numba"):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
@@ -162,6 +164,12 @@ class CApiStepper:
         self._check(L["SUNContext_Create"](0, C.byref(self._ctx)), "SUNContext_Create")
         self._yv = L["N_VNew_Serial"](neq, self._ctx)
         self._av = L["N_VNew_Serial"](neq, self._ctx)
+        #: operation-table entries pointed at :mod:`chainode._nvector` (before
+        #: CVodeInit: CVODE and the nonlinear solver clone their vectors from these)
+        self.vector_kernels = 0
+        if vector_ops == "numba":
+            for v in (self._yv, self._av):
+                self.vector_kernels = _nvector.install(L["_nvec"], v, L["_offset"])
         self.y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
         av = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))
         av[:] = atol

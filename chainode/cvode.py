@@ -150,13 +150,15 @@ class SksundaeStepper:
 
 def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max_step=None,
               max_order=None, backend=None, restart="stick_to_slip", window=True,
-              max_events=1_000_000, zeno_switches=16, zeno_window=None):
+              max_events=1_000_000, zeno_switches=16, zeno_window=None, vector_ops="numba"):
     """Integrate the hybrid ODE with CVODE; see :func:`chainode.simulate`.
 
     With ``window=True`` only the spheres that move are integrated: CVODE sees
     the first ``K`` spheres, the rest being exactly at rest, and ``K`` grows
     (at a restart) when the edge guard reports motion near the window's end
-    (see :data:`chainode._tracker.EDGE_X`).
+    (see :data:`chainode._tracker.EDGE_X`).  ``vector_ops="numba"`` runs the
+    ``capi`` backend's hottest N_Vector operations on :mod:`chainode._nvector`
+    (``"sundials"``: the library's own kernels).
     """
     wall0 = time.perf_counter()
     n = chain.n
@@ -183,6 +185,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     ev = [np.empty(cap), np.empty(cap, np.int32), np.empty(cap, np.int8), np.empty(cap, np.int8)]
     nev = 0
     stepper_cls = _capi.CApiStepper if backend == "capi" else SksundaeStepper
+    extra = {"vector_ops": vector_ops} if backend == "capi" else {}
     max_num_steps = int(10 * t_end / max_step) + 100_000
     acc = np.zeros(3, np.int64)  # counters of the steppers already closed
 
@@ -191,7 +194,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
         ng = ns + (1 if K < n else 0)  # plus the edge guard
         st = stepper_cls(w, 2 * K, ng, [-1] * ng, rtol=rtol, atol=atol[:2 * K], method=method,
                          max_step=max_step, max_order=max_order, max_num_steps=max_num_steps,
-                         t_end=t_end)
+                         t_end=t_end, **extra)
         return st, ns, ng
 
     def window_for(yy):
@@ -201,6 +204,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
 
     K = window_for(y) if window else n
     stepper, ns, ng = make_stepper(K)
+    kernels = getattr(stepper, "vector_kernels", 0)
 
     t_out = np.asarray(t_eval, float)
     k = t_out.size
@@ -298,7 +302,8 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
         settings={"rtol": float(rtol), "atol_min": float(atol.min()),
                   "atol_max": float(atol.max()), "method": method, "backend": backend,
                   "max_step": float(max_step), "max_order": max_order, "restart": restart,
-                  "window": bool(window), "final_window": int(K)},
+                  "window": bool(window), "final_window": int(K),
+                  "vector_ops": "numba" if kernels else "sundials"},
     )
     return Result(
         chain=chain, t_end=float(t), t=t_out.copy(), x=rec_y[:, 0::2].copy(),

@@ -16,7 +16,7 @@ __all__ = ["simulate", "METHODS"]
 METHODS = ("cvode", "central_difference")
 
 _CVODE_OPTS = {"rtol", "atol", "integrator", "max_step", "max_order", "backend", "restart",
-               "max_events"}
+               "max_events", "vector_ops"}
 _CD_OPTS = {"dt", "max_events"}
 
 
@@ -54,7 +54,9 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         state component ``[x_0, v_0, x_1, ...]``), ``integrator`` ("adams" or
         "bdf"), ``max_step``, ``max_order``, ``backend`` ("capi" or
         "sksundae"), ``restart`` ("stick_to_slip" or "always"),
-        ``max_events``.  For ``"central_difference"``: ``dt`` (default 2e-8 s),
+        ``max_events``, ``vector_ops`` ("numba", default: CVODE's hottest
+        vector operations compiled for this CPU, or "sundials": the
+        library's own; ``capi`` backend only).  For ``"central_difference"``: ``dt`` (default 2e-8 s),
         ``max_events``.
 
     Returns
@@ -130,6 +132,9 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
     restart = options.get("restart", "stick_to_slip")
     if restart not in ("stick_to_slip", "always"):
         raise ValueError(f"restart must be 'stick_to_slip' or 'always', got {restart!r}")
+    vector_ops = options.get("vector_ops", "numba")
+    if vector_ops not in ("numba", "sundials"):
+        raise ValueError(f"vector_ops must be 'numba' or 'sundials', got {vector_ops!r}")
     max_step = options.get("max_step")
     if max_step is not None:
         max_step = _positive("max_step", max_step)
@@ -141,7 +146,7 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
             raise ValueError(f"max_order must be an int in [1, {hi}] for {integrator}")
     return run_cvode(chain, t_end, t_eval, rtol=rtol, atol=atol, method=integrator,
                      max_step=max_step, max_order=max_order, backend=backend, restart=restart,
-                     max_events=options.get("max_events", 1_000_000))
+                     max_events=options.get("max_events", 1_000_000), vector_ops=vector_ops)
 
 
 def stability_limit(chain: Chain, force_scale: float = 2.0) -> float:
