@@ -56,8 +56,8 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         "sksundae"), ``restart`` ("stick_to_slip" or "always"),
         ``max_events``, ``vector_ops`` ("numba", default: CVODE's hottest
         vector operations compiled for this CPU, or "sundials": the
-        library's own; ``capi`` backend only).  For ``"central_difference"``: ``dt`` (default 2e-8 s),
-        ``max_events``.
+        library's own; ``capi`` backend only).  For ``"central_difference"``:
+        ``dt`` (default 2e-8 s), ``max_events``.
 
     Returns
     -------
