@@ -130,6 +130,11 @@ def _data_offset(ns):
         ns["SUNContext_Free"](C.byref(ctx))
 
 
+def scratch_vector(L, ctx):
+    """A function returning (a new 1-entry serial vector, the function that frees it)."""
+    return lambda: (L["N_VNew_Serial"](1, ctx), L["N_VDestroy"])
+
+
 def available() -> bool:
     """True when the compiled-callback CVODE path can be used."""
     return _load() is not None
@@ -169,7 +174,8 @@ class CApiStepper:
         self.vector_kernels = 0
         if vector_ops == "numba":
             for v in (self._yv, self._av):
-                self.vector_kernels = _nvector.install(L["_nvec"], v, L["_offset"])
+                self.vector_kernels = _nvector.install(L["_nvec"], v, L["_offset"],
+                                                       scratch_vector(L, self._ctx))
         self.y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
         av = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))
         av[:] = atol
@@ -191,7 +197,14 @@ class CApiStepper:
         self._rootsfound = np.zeros(ng, np.intc)
         self._rootsfound_p = self._rootsfound.ctypes.data_as(C.POINTER(C.c_int))
         self._tret = C.c_double()
-        self._acc = np.zeros(3, np.int64)  # steps, rhs, g of finished segments
+        self._tret_ref = C.byref(self._tret)
+        self._acc = [0, 0, 0]  # steps, rhs, g of finished segments
+        # the per-root calls, looked up once (this runs hundreds of times a run)
+        self._cvode, self._reinit = L["CVode"], L["CVodeReInit"]
+        self._set_stop, self._root_info = L["CVodeSetStopTime"], L["CVodeGetRootInfo"]
+        self._count_vals = [C.c_long() for _ in range(3)]
+        self._count_calls = [(L[name], C.byref(c)) for name, c in zip(
+            ("CVodeGetNumSteps", "CVodeGetNumRhsEvals", "CVodeGetNumGEvals"), self._count_vals)]
 
     @staticmethod
     def _check(flag, what):
@@ -200,36 +213,33 @@ class CApiStepper:
 
     def reinit(self, t, y):
         """(Re)start the integration at ``t`` from state ``y``."""
-        self._acc += self._counts()
+        self._add_counts()  # CVodeReInit zeroes CVODE's counters
         self.y[:] = y
-        L = self._lib
-        self._check(L["CVodeReInit"](self._mem, float(t), self._yv), "CVodeReInit")
-        self._check(L["CVodeSetStopTime"](self._mem, self._t_end), "CVodeSetStopTime")
+        self._check(self._reinit(self._mem, float(t), self._yv), "CVodeReInit")
+        self._check(self._set_stop(self._mem, self._t_end), "CVodeSetStopTime")
 
     def advance(self, tout):
         """Integrate towards ``tout``; returns (flag, t, y)."""
-        flag = self._lib["CVode"](self._mem, float(tout), self._yv, C.byref(self._tret),
-                                  CV_NORMAL)
+        flag = self._cvode(self._mem, float(tout), self._yv, self._tret_ref, CV_NORMAL)
         return flag, self._tret.value, self.y
 
     def roots(self):
         """Which root functions fired at the last root return."""
-        self._lib["CVodeGetRootInfo"](self._mem, self._rootsfound_p)
+        self._root_info(self._mem, self._rootsfound_p)
         return self._rootsfound
 
     def _counts(self):
-        L = self._lib
-        out = np.zeros(3, np.int64)
-        c = C.c_long()
-        for k, name in enumerate(("CVodeGetNumSteps", "CVodeGetNumRhsEvals",
-                                  "CVodeGetNumGEvals")):
-            L[name](self._mem, C.byref(c))
-            out[k] = c.value
-        return out
+        for getter, ref in self._count_calls:
+            getter(self._mem, ref)
+        return [c.value for c in self._count_vals]
+
+    def _add_counts(self):
+        for k, v in enumerate(self._counts()):
+            self._acc[k] += v
 
     def counters(self):
         """(steps, rhs evaluations, jacobian evaluations) since construction."""
-        s, f, _ = self._acc + self._counts()
+        s, f, _ = (a + b for a, b in zip(self._acc, self._counts()))
         return np.array([s, f, 0], np.int64)
 
     def close(self):

@@ -164,6 +164,50 @@ def _wrms_norm(xv, wv):
     return math.sqrt(_wsqrsum(_arr(xd, n), _arr(_raw(wv)[0], n)) / n)
 
 
+@njit(cache=True, inline="always")
+def _raw_at(addr):
+    """:func:`_raw` of an N_Vector given as an int64 address."""
+    return _raw(_ptr(addr))
+
+
+@njit(cache=True)
+def _scale_add(a, x, y, z):  # z <- a x + y (z may be y)
+    for i in range(x.size):
+        z[i] = a * x[i] + y[i]
+
+
+@cfunc(types.int32(types.int32, types.CPointer(types.float64), types.voidptr,
+                   types.CPointer(types.int64), types.CPointer(types.int64)), cache=True)
+def _scale_add_multi(nvec, a, xv, yvs, zvs):
+    """Z[j] = a[j] x + Y[j] for j < nvec (fused: one call instead of nvec)."""
+    xd, n = _raw(xv)
+    x = _arr(xd, n)
+    for j in range(nvec):
+        yd = _raw_at(yvs[j])[0]
+        zd = _raw_at(zvs[j])[0]
+        if zd == yd:
+            _axpby_inplace(1.0, _arr(yd, n), a[j], x)
+        else:
+            _scale_add(a[j], x, _arr(yd, n), _arr(zd, n))
+    return 0
+
+
+@cfunc(types.int32(types.int32, types.CPointer(types.float64), types.CPointer(types.int64),
+                   types.voidptr), cache=True)
+def _linear_combination(nvec, c, xvs, zv):
+    """Z = sum_j c[j] X[j] (z may be X[0], as SUNDIALS allows)."""
+    zd, n = _raw(zv)
+    z = _arr(zd, n)
+    x0 = _raw_at(xvs[0])[0]
+    if zd == x0:
+        _scale_inplace(c[0], z)
+    else:
+        _scale_to(c[0], _arr(x0, n), z)
+    for j in range(1, nvec):
+        _axpby_inplace(1.0, z, c[j], _arr(_raw_at(xvs[j])[0], n))
+    return 0
+
+
 #: library function replaced -> compiled kernel
 KERNELS = {
     "N_VLinearSum_Serial": _linear_sum,
@@ -172,6 +216,14 @@ KERNELS = {
     "N_VInv_Serial": _inv,
     "N_VWSqrSumLocal_Serial": _wsqrsum_local,
     "N_VWrmsNorm_Serial": _wrms_norm,
+}
+
+#: fused operations, off in a new serial vector (their table entries are
+#: NULL and SUNDIALS loops over N_VLinearSum instead): entry found by
+#: switching them on in a scratch vector -> compiled kernel
+FUSED = {
+    ("N_VScaleAddMulti_Serial", "N_VEnableScaleAddMulti_Serial"): _scale_add_multi,
+    ("N_VLinearCombination_Serial", "N_VEnableLinearCombination_Serial"): _linear_combination,
 }
 
 # the generic N_Vector struct: {void *content; N_Vector_Ops ops; SUNContext sunctx}
@@ -186,33 +238,65 @@ def _address(lib, name):
     return C.cast(getattr(lib, name), C.c_void_p).value
 
 
-def install(nvec_lib, vector, data_offset) -> int:
+_SLOTS = {}  # id(library) -> [(slot index, kernel address)], found once
+
+
+def _plan(nvec_lib, slots, new_vector):
+    """Which table entries to replace, by matching the library's addresses."""
+    try:
+        first, last = _address(nvec_lib, _FIRST), _address(nvec_lib, _LAST)
+        targets = {_address(nvec_lib, name): k.address for name, k in KERNELS.items()}
+    except AttributeError:
+        return []
+    if slots[0] != first:
+        return []
+    end = next((k for k in range(_MAX_SLOTS) if slots[k] == last), None)
+    if end is None:
+        return []
+    plan = [(k, targets[slots[k]]) for k in range(end) if slots[k] in targets]
+    for (name, enable), kernel in FUSED.items():
+        k = _fused_slot(nvec_lib, name, enable, end, new_vector)
+        if k is not None and slots[k] is None:
+            plan.append((k, kernel.address))
+    return plan
+
+
+def _fused_slot(nvec_lib, name, enable, end, new_vector):
+    """Table index of a fused operation: switch it on in a scratch vector, look."""
+    try:
+        target = _address(nvec_lib, name)
+        on = getattr(nvec_lib, enable)
+    except AttributeError:
+        return None
+    on.restype, on.argtypes = C.c_int, [C.c_void_p, C.c_int]
+    v, destroy = new_vector()
+    try:
+        if on(v, 1) != 0:
+            return None
+        slots = C.cast(C.cast(v, C.POINTER(C.c_void_p))[_OPS_FIELD], C.POINTER(C.c_void_p))
+        return next((k for k in range(end) if slots[k] == target), None)
+    finally:
+        destroy(v)
+
+
+def install(nvec_lib, vector, data_offset, new_vector) -> int:
     """Point ``vector``'s operation table at the compiled kernels.
 
     ``nvec_lib`` is the loaded serial N_Vector library, ``vector`` the address
     of an ``N_Vector`` made by it, ``data_offset`` the measured offset of the
-    data pointer in its content.  Returns the number of table entries
+    data pointer in its content, ``new_vector()`` returns a scratch vector
+    and the function that frees it.  Returns the number of table entries
     replaced: 0 (and nothing touched) unless the layout is the one the
     kernels assume.
     """
     if data_offset != DATA_OFFSET:
         return 0
-    try:
-        first, last = _address(nvec_lib, _FIRST), _address(nvec_lib, _LAST)
-        targets = {_address(nvec_lib, name): k.address for name, k in KERNELS.items()}
-    except AttributeError:
-        return 0
     ops = C.cast(vector, C.POINTER(C.c_void_p))[_OPS_FIELD]
     slots = C.cast(ops, C.POINTER(C.c_void_p))
-    if slots[0] != first:
-        return 0
-    end = next((k for k in range(_MAX_SLOTS) if slots[k] == last), None)
-    if end is None:
-        return 0
-    done = 0
-    for k in range(end):
-        new = targets.get(slots[k])
-        if new is not None:
-            slots[k] = new
-            done += 1
-    return done
+    key = id(nvec_lib)
+    if key not in _SLOTS:
+        _SLOTS[key] = _plan(nvec_lib, slots, new_vector)
+    plan = _SLOTS[key]
+    for k, address in plan:
+        slots[k] = address
+    return len(plan)

@@ -100,9 +100,30 @@ def jac_band_interleaved(y, mode, anchor, p, jj):
 EDGE_X = 1e-30
 EDGE_LAG = 4
 
-# scalar slots of the tracker array ``ts``
-T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES, T_CUR = range(6)
-N_TS = 6
+
+@njit(cache=True)
+def last_moving(y):
+    """Index of the last sphere displaced by more than EDGE_X (0 if none)."""
+    for i in range(y.size // 2 - 1, -1, -1):
+        if abs(y[2 * i]) > EDGE_X:
+            return i
+    return 0
+
+
+#: default interval of the peak-tracking samples, as a fraction of the contact
+#: time.  The quintic Hermite through two samples ``h`` apart misses a pulse
+#: of angular frequency ``omega`` by at most ``(h omega)^6 / (720 * 64)`` of
+#: its amplitude: for ``h = T_c / 100`` and ``omega = 2 pi / T_c`` that is
+#: ~1e-12, below every CVODE tolerance used here.  Steps longer than this are
+#: sampled at every step end.
+SAMPLE_FRACTION = 1.0 / 100.0
+
+# scalar slots of the tracker array ``ts``: times of the previous and the
+# pending sample, whether there is a pending one, counters, the running
+# residual maximum, which buffer is current, the last step end seen and the
+# sampling interval
+T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES, T_CUR, T_LAST, N_ENDS, T_SDT = range(9)
+N_TS = 9
 
 
 @njit(cache=True)
@@ -206,6 +227,35 @@ def set_point(t, y, mode, anchor, p, pt, xstart, wsph, ts, slot):
         ts[MAX_RES] = res
 
 
+# reassociation lets the four sums vectorise (they differ from set_point's in
+# the last bits only)
+@njit(cache=True, fastmath={"reassoc", "nsz"})
+def residual(y, mode, anchor, p, xstart, wsph):
+    """The ledger residual ``|E - E0| / E0`` of state ``y`` (cheap: every step end)."""
+    n = y.size // 2
+    ke = 0.0
+    for i in range(n):
+        v = y[2 * i + 1]
+        ke += v * v
+    he = 0.0
+    for k in range(n - 1):
+        d = max(y[2 * k] - y[2 * k + 2], 0.0)
+        he += d * d * math.sqrt(d)
+    smax = p[P_SMAX]
+    f2 = p[P_F2]
+    se = 0.0
+    work = 0.0
+    for i in range(int(p[P_W0]), n):
+        m = mode[i]
+        x = y[2 * i]
+        stick = m == 0.0
+        s = x - anchor[i] if stick else m * smax
+        se += s * s
+        work += wsph[i] + (0.0 if stick else f2 * m * (x - xstart[i]))
+    e0 = p[P_E0]
+    return abs((0.5 * p[P_M] * ke + 0.4 * p[P_KN] * he + 0.5 * p[P_K2] * se + work - e0) / e0)
+
+
 @njit(cache=True)
 def commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, n):
     """Update the maxima of the first ``n`` spheres with the segment between the samples."""
@@ -213,7 +263,11 @@ def commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, n):
     t1 = ts[T_PEND]
     h = t1 - t0
     for i in range(n):
-        if prev[1, i] > 0.0 and pend[1, i] <= 0.0 and h > 0.0:
+        # a strict sign change: an acceleration that drops to exactly 0 is a
+        # free sphere (all its contacts open, no wall force) whose velocity
+        # has levelled off, a maximum at the segment's end; the interpolant
+        # across the contact's opening (where a ~ (t0 - t)^1.5) would overshoot
+        if prev[1, i] > 0.0 and pend[1, i] < 0.0 and h > 0.0:
             off, val = _hermite_max(prev[0, i], prev[1, i], prev[2, i],
                                     pend[0, i], pend[1, i], pend[2, i], h)
             if val > vmax[i]:
@@ -336,22 +390,42 @@ def ws_guards(t, y, w, g):
             g[i - 1] = guard(i, y, mode, anchor, gh)
     if g.size > ne:
         g[ne] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
-    last = ts[T_PEND] if ts[HAS_PEND] > 0.0 else ts[T_PREV]
-    if t > last:
-        if ts[HAS_PEND] > 0.0:
-            commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
-            ts[T_PREV] = ts[T_PEND]
-            ts[T_CUR] = 1.0 - ts[T_CUR]  # the pending sample becomes the previous one
+    if t > ts[T_LAST]:  # a new step end (root finding looks inside the last step)
+        ts[T_LAST] = t
+        ts[N_ENDS] += 1.0
+        res = residual(y, mode, anchor, p, xstart, wsph)
+        if res > ts[MAX_RES]:
+            ts[MAX_RES] = res
+        if ts[HAS_PEND] == 0.0:
+            set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
+            ts[HAS_PEND] = 1.0
+            ts[N_SAMPLES] += 1.0
+        elif t - ts[T_PEND] >= ts[T_SDT]:
+            _shift(ts, prev, pend, vmax, tvmax, dmax, tdmax, n)
             prev, pend = pend, prev
-        set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
-        ts[HAS_PEND] = 1.0
-        ts[N_SAMPLES] += 1.0
+            set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
+            ts[N_SAMPLES] += 1.0
+
+
+@njit(cache=True)
+def _shift(ts, prev, pend, vmax, tvmax, dmax, tdmax, n):
+    """Commit the pending segment; the pending sample becomes the previous one."""
+    commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, n)
+    ts[T_PREV] = ts[T_PEND]
+    ts[T_CUR] = 1.0 - ts[T_CUR]
 
 
 @njit(cache=True)
 def ws_close(t, y, w):
-    """End the current segment exactly at ``t`` (a root or the final time)."""
+    """End the current segment exactly at ``t`` (a root or the final time).
+
+    A pending sample before ``t`` is committed first; one past it (taken at
+    the end of the step in which the root lies) is replaced by ``t``.
+    """
     p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    if ts[HAS_PEND] > 0.0 and ts[T_PEND] < t:
+        _shift(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
+        prev, pend = pend, prev
     set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
     commit(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
     ts[HAS_PEND] = 0.0
@@ -363,14 +437,20 @@ def ws_open(t, y, w):
     p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
     set_point(t, y, mode, anchor, p, prev, xstart, wsph, ts, T_PREV)
     ts[HAS_PEND] = 0.0
+    ts[T_LAST] = t
 
 
-def new_workspace(p, n):
-    """A fresh workspace for ``n`` spheres with parameters ``p``."""
+def new_workspace(p, n, sample_dt=0.0):
+    """A fresh workspace for ``n`` spheres with parameters ``p``.
+
+    ``sample_dt``: least time between two peak-tracking samples (0: a sample
+    at every step end).
+    """
     w = np.zeros(workspace_size(n))
     w[:N_PARAMS] = p
     w[w.size - 2] = n
     v = views(w)
+    v[3][T_SDT] = sample_dt
     v[6][:] = -np.inf  # vmax
     v[8][:] = -np.inf  # dmax
     return w

@@ -150,7 +150,8 @@ class SksundaeStepper:
 
 def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max_step=None,
               max_order=None, backend=None, restart="stick_to_slip", window=True,
-              max_events=1_000_000, zeno_switches=16, zeno_window=None, vector_ops="numba"):
+              max_events=1_000_000, zeno_switches=16, zeno_window=None, vector_ops="numba",
+              sample_dt=None):
     """Integrate the hybrid ODE with CVODE; see :func:`chainode.simulate`.
 
     With ``window=True`` only the spheres that move are integrated: CVODE sees
@@ -158,7 +159,10 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     (at a restart) when the edge guard reports motion near the window's end
     (see :data:`chainode._tracker.EDGE_X`).  ``vector_ops="numba"`` runs the
     ``capi`` backend's hottest N_Vector operations on :mod:`chainode._nvector`
-    (``"sundials"``: the library's own kernels).
+    (``"sundials"``: the library's own kernels).  Peaks and maxima are
+    tracked on samples at least ``sample_dt`` apart (default
+    :data:`chainode._tracker.SAMPLE_FRACTION` of the contact time; 0 samples
+    every step end); the energy residual is evaluated at every step end.
     """
     wall0 = time.perf_counter()
     n = chain.n
@@ -173,7 +177,9 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
         zeno_window = 1e-6 * chain.contact_time
     if backend is None:
         backend = "capi" if _capi.available() else "sksundae"
-    w = trk.new_workspace(p, n)
+    if sample_dt is None:
+        sample_dt = trk.SAMPLE_FRACTION * chain.contact_time
+    w = trk.new_workspace(p, n, float(sample_dt))
     p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = trk.views(w)
 
     y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
@@ -198,9 +204,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
         return st, ns, ng
 
     def window_for(yy):
-        moving = np.flatnonzero(np.abs(yy[0::2]) > trk.EDGE_X)
-        front = int(moving[-1]) if moving.size else 0
-        return min(n, max(front + 1 + _WINDOW_MARGIN, 2 + _WINDOW_MARGIN))
+        return min(n, max(trk.last_moving(yy) + 1 + _WINDOW_MARGIN, 2 + _WINDOW_MARGIN))
 
     K = window_for(y) if window else n
     stepper, ns, ng = make_stepper(K)
@@ -288,7 +292,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     finally:
         stepper.close()
     if backend == "sksundae":  # it does not report steps: count step-end samples
-        steps = max(int(ts[trk.N_SAMPLES]) - k, 0)
+        steps = max(int(ts[trk.N_ENDS]) - k, 0)
     # spheres never reached by the window never moved (by more than ~1e-100 m)
     never = ~np.isfinite(vmax)
     vmax[never] = 0.0
@@ -303,7 +307,8 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
                   "atol_max": float(atol.max()), "method": method, "backend": backend,
                   "max_step": float(max_step), "max_order": max_order, "restart": restart,
                   "window": bool(window), "final_window": int(K),
-                  "vector_ops": "numba" if kernels else "sundials"},
+                  "vector_ops": "numba" if kernels else "sundials",
+                  "sample_dt": float(sample_dt)},
     )
     return Result(
         chain=chain, t_end=float(t), t=t_out.copy(), x=rec_y[:, 0::2].copy(),

@@ -20,7 +20,10 @@ def lib():
     core = L["_core"]
     sig = {"N_VLinearSum": (None, [_d, _vp, _d, _vp, _vp]), "N_VScale": (None, [_d, _vp, _vp]),
            "N_VAbs": (None, [_vp, _vp]), "N_VInv": (None, [_vp, _vp]),
-           "N_VWrmsNorm": (_d, [_vp, _vp]), "N_VWSqrSumLocal": (_d, [_vp, _vp])}
+           "N_VWrmsNorm": (_d, [_vp, _vp]), "N_VWSqrSumLocal": (_d, [_vp, _vp]),
+           "N_VScaleAddMulti": (C.c_int, [C.c_int, C.POINTER(_d), _vp, C.POINTER(_vp),
+                                          C.POINTER(_vp)]),
+           "N_VLinearCombination": (C.c_int, [C.c_int, C.POINTER(_d), C.POINTER(_vp), _vp])}
     fns = {}
     for name, (res, args) in sig.items():
         f = getattr(core, name)
@@ -37,7 +40,9 @@ def _vectors(L, ctx, n, patched, rng):
     for _ in range(3):
         v = L["N_VNew_Serial"](n, ctx)
         if patched:
-            assert _nvector.install(L["_nvec"], v, L["_offset"]) == len(_nvector.KERNELS)
+            n_ops = len(_nvector.KERNELS) + len(_nvector.FUSED)
+            assert _nvector.install(L["_nvec"], v, L["_offset"],
+                                    _capi.scratch_vector(L, ctx)) == n_ops
         a = np.ctypeslib.as_array(L["N_VGetArrayPointer"](v), (n,))
         a[:] = rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 2, n)
         out.append((v, a))
@@ -93,11 +98,43 @@ def test_kernels_match_library(lib, n):
         assert np.array_equal(ours[k], lib_vals[k]), k
 
 
+@pytest.mark.parametrize("in_place", [False, True])
+def test_fused_kernels_match_library(lib, in_place):
+    """ScaleAddMulti (Z_j = a_j x + Y_j) and LinearCombination (z = sum c_j X_j)."""
+    L, f, ctx = lib
+    n, k = 161, 5
+    coef = (_d * k)(0.3, -1.7, 2.5, 1.0, -0.04)
+    outs = []
+    for patched in (False, True):
+        rng = np.random.default_rng(7)
+        vecs = [_vectors(L, ctx, n, patched, rng) for _ in range(4)]
+        flat = [p for group in vecs for p in group][:2 * k + 1]
+        x, xa = flat[0]
+        ys = [v for v, _ in flat[1:k + 1]]
+        zs = ys if in_place else [v for v, _ in flat[k + 1:2 * k + 1]]
+        assert f["N_VScaleAddMulti"](k, coef, x, (_vp * k)(*ys), (_vp * k)(*zs)) == 0
+        arrays = {v: a for v, a in flat}
+        got = [arrays[z].copy() for z in zs]
+        target = ys[0] if in_place else zs[-1]
+        assert f["N_VLinearCombination"](k, coef, (_vp * k)(*ys), target) == 0
+        got.append(arrays[target].copy())
+        outs.append(got)
+        for group in vecs:
+            for v, _ in group:
+                L["N_VDestroy"](v)
+    for ref, ours in zip(*outs):
+        # a_j x + Y_j: the same operations as the library's fallback (a loop
+        # of N_VLinearSum); the combination sums in the same order too, but
+        # starts from c_0 X_0 where the library's may start from a pair
+        np.testing.assert_allclose(ours, ref, rtol=1e-15, atol=1e-15 * np.abs(ref).max())
+
+
 def test_install_refuses_unknown_layout(lib):
     L, _, ctx = lib
     v = L["N_VNew_Serial"](3, ctx)
     try:
-        assert _nvector.install(L["_nvec"], v, L["_offset"] + 8) == 0
+        assert _nvector.install(L["_nvec"], v, L["_offset"] + 8,
+                                _capi.scratch_vector(L, ctx)) == 0
     finally:
         L["N_VDestroy"](v)
 
