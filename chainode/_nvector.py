@@ -195,7 +195,7 @@ def _scale_add_multi(nvec, a, xv, yvs, zvs):
 @cfunc(types.int32(types.int32, types.CPointer(types.float64), types.CPointer(types.int64),
                    types.voidptr), cache=True)
 def _linear_combination(nvec, c, xvs, zv):
-    """Z = sum_j c[j] X[j] (z may be X[0], as SUNDIALS allows)."""
+    """Linear combination z = sum_j c[j] X[j] (z may be X[0], as SUNDIALS allows)."""
     zd, n = _raw(zv)
     z = _arr(zd, n)
     x0 = _raw_at(xvs[0])[0]
