@@ -14,7 +14,7 @@ from .cvode import ChatteringError, IntegrationError, default_atol
 from .result import EVENT_DTYPE, Result, SolverStats
 from .simulate import METHODS, simulate, stability_limit
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "Chain", "hertz_kn", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",

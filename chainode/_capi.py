@@ -69,6 +69,7 @@ def _declare(lib):
         "CVodeSetMaxStep": (C.c_int, [_vp, C.c_double]),
         "CVodeSetMaxNumSteps": (C.c_int, [_vp, C.c_long]),
         "CVodeSetMaxOrd": (C.c_int, [_vp, C.c_int]),
+        "CVodeSetNonlinConvCoef": (C.c_int, [_vp, C.c_double]),
         "CVodeSetStopTime": (C.c_int, [_vp, C.c_double]),
         "CVode": (C.c_int, [_vp, C.c_double, _vp, C.POINTER(C.c_double), C.c_int]),
         "CVodeGetRootInfo": (C.c_int, [_vp, C.POINTER(C.c_int)]),
@@ -155,7 +156,7 @@ class CApiStepper:
     name = "capi"
 
     def __init__(self, w, neq, ng, rootdir, *, rtol, atol, method, max_step, max_order,
-                 max_num_steps, t_end, vector_ops="numba"):
+                 max_num_steps, t_end, vector_ops="numba", nonlin_conv_coef=None):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
@@ -194,6 +195,9 @@ class CApiStepper:
         self._check(L["CVodeSetMaxNumSteps"](self._mem, int(max_num_steps)), "SetMaxNumSteps")
         if max_order is not None:
             self._check(L["CVodeSetMaxOrd"](self._mem, int(max_order)), "SetMaxOrd")
+        if nonlin_conv_coef is not None:
+            self._check(L["CVodeSetNonlinConvCoef"](self._mem, float(nonlin_conv_coef)),
+                        "SetNonlinConvCoef")
         self._rootsfound = np.zeros(ng, np.intc)
         self._rootsfound_p = self._rootsfound.ctypes.data_as(C.POINTER(C.c_int))
         self._tret = C.c_double()

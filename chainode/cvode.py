@@ -43,7 +43,7 @@ from .physics import P_F2, ledger, pack_params, shear
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["run_cvode", "ChatteringError", "IntegrationError", "default_atol",
-           "ATOL_FACTOR", "MAX_STEP_FRACTION"]
+           "ATOL_FACTOR", "MAX_STEP_FRACTION", "NONLIN_CONV_COEF"]
 
 _CV_ROOT = 2
 _SETTLE_ROUNDS = 8  # rounds of guard re-evaluation after a switch before giving up
@@ -55,6 +55,15 @@ MAX_STEP_FRACTION = 1.0 / 20.0
 
 #: absolute tolerance = ATOL_FACTOR * rtol * natural scale of the component
 ATOL_FACTOR = 1e-2
+
+#: CVODE's nonlinear convergence coefficient for the fixed-point corrector
+#: (CVODE's own default).  A looser 0.8 (about 1.35 instead of 1.9
+#: right-hand sides per step: mostly one corrector pass) was measured on the
+#: accuracy study's five cases: at rtol 1e-8 it gives smaller energy-residual,
+#: dissipated-fraction and peak errors in all five, but its errors fall with
+#: rtol less regularly (lucky cancellations), so it is an option, not the
+#: default; the accuracy study sweeps both.
+NONLIN_CONV_COEF = 0.1
 
 
 class IntegrationError(RuntimeError):
@@ -151,7 +160,7 @@ class SksundaeStepper:
 def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max_step=None,
               max_order=None, backend=None, restart="stick_to_slip", window=True,
               max_events=1_000_000, zeno_switches=16, zeno_window=None, vector_ops="numba",
-              sample_dt=None):
+              sample_dt=None, nonlin_conv_coef=NONLIN_CONV_COEF):
     """Integrate the hybrid ODE with CVODE; see :func:`chainode.simulate`.
 
     With ``window=True`` only the spheres that move are integrated: CVODE sees
@@ -163,6 +172,8 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     tracked on samples at least ``sample_dt`` apart (default
     :data:`chainode._tracker.SAMPLE_FRACTION` of the contact time; 0 samples
     every step end); the energy residual is evaluated at every step end.
+    ``nonlin_conv_coef`` (``capi`` backend) sets CVODE's nonlinear
+    convergence coefficient (:data:`NONLIN_CONV_COEF`).
     """
     wall0 = time.perf_counter()
     n = chain.n
@@ -191,7 +202,8 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     ev = [np.empty(cap), np.empty(cap, np.int32), np.empty(cap, np.int8), np.empty(cap, np.int8)]
     nev = 0
     stepper_cls = _capi.CApiStepper if backend == "capi" else SksundaeStepper
-    extra = {"vector_ops": vector_ops} if backend == "capi" else {}
+    extra = {"vector_ops": vector_ops, "nonlin_conv_coef": nonlin_conv_coef} \
+        if backend == "capi" else {}
     max_num_steps = int(10 * t_end / max_step) + 100_000
     acc = np.zeros(3, np.int64)  # counters of the steppers already closed
 
@@ -308,7 +320,8 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
                   "max_step": float(max_step), "max_order": max_order, "restart": restart,
                   "window": bool(window), "final_window": int(K),
                   "vector_ops": "numba" if kernels else "sundials",
-                  "sample_dt": float(sample_dt)},
+                  "sample_dt": float(sample_dt),
+                  "nonlin_conv_coef": float(nonlin_conv_coef) if backend == "capi" else None},
     )
     return Result(
         chain=chain, t_end=float(t), t=t_out.copy(), x=rec_y[:, 0::2].copy(),

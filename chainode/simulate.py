@@ -9,14 +9,14 @@ import numpy as np
 
 from .central import DEFAULT_DT, run_central_difference
 from .chain import Chain
-from .cvode import run_cvode
+from .cvode import NONLIN_CONV_COEF, run_cvode
 
 __all__ = ["simulate", "METHODS"]
 
 METHODS = ("cvode", "central_difference")
 
 _CVODE_OPTS = {"rtol", "atol", "integrator", "max_step", "max_order", "backend", "restart",
-               "max_events", "vector_ops"}
+               "max_events", "vector_ops", "nonlin_conv_coef"}
 _CD_OPTS = {"dt", "max_events"}
 
 
@@ -56,7 +56,9 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         "sksundae"), ``restart`` ("stick_to_slip" or "always"),
         ``max_events``, ``vector_ops`` ("numba", default: CVODE's hottest
         vector operations compiled for this CPU, or "sundials": the
-        library's own; ``capi`` backend only).  For ``"central_difference"``:
+        library's own; ``capi`` backend only), ``nonlin_conv_coef`` (CVODE's
+        nonlinear convergence coefficient, default
+        :data:`chainode.cvode.NONLIN_CONV_COEF`; ``capi`` only).  For ``"central_difference"``:
         ``dt`` (default 2e-8 s), ``max_events``.
 
     Returns
@@ -135,6 +137,7 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
     vector_ops = options.get("vector_ops", "numba")
     if vector_ops not in ("numba", "sundials"):
         raise ValueError(f"vector_ops must be 'numba' or 'sundials', got {vector_ops!r}")
+    coef = _positive("nonlin_conv_coef", options.get("nonlin_conv_coef", NONLIN_CONV_COEF))
     max_step = options.get("max_step")
     if max_step is not None:
         max_step = _positive("max_step", max_step)
@@ -146,7 +149,8 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
             raise ValueError(f"max_order must be an int in [1, {hi}] for {integrator}")
     return run_cvode(chain, t_end, t_eval, rtol=rtol, atol=atol, method=integrator,
                      max_step=max_step, max_order=max_order, backend=backend, restart=restart,
-                     max_events=options.get("max_events", 1_000_000), vector_ops=vector_ops)
+                     max_events=options.get("max_events", 1_000_000), vector_ops=vector_ops,
+                     nonlin_conv_coef=coef)
 
 
 def stability_limit(chain: Chain, force_scale: float = 2.0) -> float:

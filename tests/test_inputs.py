@@ -27,6 +27,8 @@ C = cn.Chain(n=10)
         ((C, 1e-4), dict(backend="gpu"), ValueError, "backend"),
         ((C, 1e-4), dict(restart="never"), ValueError, "restart"),
         ((C, 1e-4), dict(vector_ops="avx"), ValueError, "vector_ops"),
+        ((C, 1e-4), dict(nonlin_conv_coef=0.0), ValueError, "nonlin_conv_coef"),
+        ((C, 1e-4), dict(nonlin_conv_coef="big"), TypeError, "nonlin_conv_coef"),
         ((C, 1e-4), dict(max_order=13), ValueError, "max_order"),
         ((C, 1e-4), dict(max_events=0), ValueError, "max_events"),
         ((C, 1e-4), dict(t_eval=[0.0, 2e-4]), ValueError, "t_eval"),
