@@ -2,7 +2,10 @@
 
 Prints the median wall time over interleaved repeats (the machines are shared
 and noisy), each as a ratio to the central-difference run at dt = 2e-8 measured
-in the same run, with the energy residual and the dissipated fraction.
+in the same run, with the energy residual and the dissipated fraction; then
+the accuracy issue's must-reach: the cost of an energy residual of at most
+1e-9 with each integrator (the central difference at dt = 1.9e-9, CVODE with
+its default corrector at rtol 1.5e-11 and with the loose one at rtol 1e-10).
 
     python benchmarks/bench_core.py [--repeats 7] [--backend capi|sksundae]
 """
@@ -26,6 +29,9 @@ def configs(backend):
     out = [(f"cvode rtol={r:g}", dict(rtol=r, backend=backend)) for r in (1e-6, 1e-8, 1e-10)]
     out += [(f"central_difference dt={dt:g}", dict(method="central_difference", dt=dt))
             for dt in (1e-7, 2e-8, 5e-9)]
+    out += [("cvode rtol=1.5e-11", dict(rtol=1.5e-11, backend=backend)),
+            ("cvode rtol=1e-10 coef=0.8", dict(rtol=1e-10, nonlin_conv_coef=0.8, backend=backend)),
+            ("central_difference dt=1.9e-09", dict(method="central_difference", dt=1.9e-9))]
     return out
 
 
@@ -71,6 +77,13 @@ def main():
     r = last["cvode rtol=1e-10"]
     print(f"cvode rtol=1e-10 backend: {r.stats.settings['backend']}; ratio to CD dt=2e-8: "
           f"{statistics.median(times['cvode rtol=1e-10']) / ref:.2f}")
+    cd9 = statistics.median(times["central_difference dt=1.9e-09"])
+    print(f"must-reach (energy residual <= 1e-9): central difference dt=1.9e-9 "
+          f"{cd9:.3f} s (residual {last['central_difference dt=1.9e-09'].energy_residual:.2e})")
+    for name in ("cvode rtol=1.5e-11", "cvode rtol=1e-10 coef=0.8"):
+        t = statistics.median(times[name])
+        print(f"  {name}: {t:.4f} s, residual {last[name].energy_residual:.2e}: "
+              f"central difference / CVODE = {cd9 / t:.1f}")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,9 @@ from ._runner import Case
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
 
 TARGETS = (1e-3, 1e-6, 1e-9)
+#: the CVODE variants swept: name -> extra options (see chainode.cvode.NONLIN_CONV_COEF)
+LOOSE = "adams_c0.8"
+LOOSE_COEF = 0.8
 REF_RTOL, CHECK_RTOL = 1e-12, 1e-11
 RELATIVE = ("dissipated_fraction", "energy_residual", "wave_speed", "peak_velocity",
             "max_contact_force")
@@ -35,13 +38,15 @@ def _cases(quick):
 
 
 def _sweeps(quick):
+    """(Adams rtols, BDF rtols, dts, rtols of Adams with the loose corrector)."""
     if quick:
-        return (1e-4, 1e-6, 1e-8, 1e-10), (1e-4, 1e-7), (1e-7, 4e-8, 2e-8, 1e-8)
+        return (1e-4, 1e-6, 1e-8, 1e-10), (1e-4, 1e-7), (1e-7, 4e-8, 2e-8, 1e-8), (1e-6, 1e-9)
     rt = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12)
     bdf = (1e-4, 1e-6, 1e-8, 1e-10)
     # from just below the stability limit (1.5e-5 s estimated; 1.4e-5 still ran)
     dts = (1.2e-5, 8e-6, 4e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2.5e-9)
-    return rt, bdf, dts
+    loose = (1e-6, 1e-7, 1e-8, 1e-9, 3e-10, 1e-10, 3e-11, 1e-11)
+    return rt, bdf, dts, loose
 
 
 def _sensitive_case(quick, runner):
@@ -82,8 +87,14 @@ def _cheapest(rows, quantity, target):
     return best
 
 
+def _best_cvode(b):
+    """The cheapest of the CVODE variants in a :func:`_cheapest` result (or None)."""
+    cv = [v for k, v in b.items() if k.startswith("cvode-")]
+    return min(cv, key=lambda r: r["wall_time"]) if cv else None
+
+
 def _crossover(rows, quantity):
-    """Largest error level below which CVODE (Adams) is always the cheaper integrator.
+    """Largest error level below which CVODE (its cheapest variant) is always cheaper.
 
     Levels that CVODE does not reach are skipped; where only CVODE reaches a
     level it counts as cheaper.
@@ -92,7 +103,7 @@ def _crossover(rows, quantity):
     cross = None
     for e in levels:
         b = _cheapest(rows, quantity, e)
-        cv, cd = b.get("cvode-adams"), b.get("central_difference")
+        cv, cd = _best_cvode(b), b.get("central_difference")
         if cv is None:
             continue
         if cd is None or cv["wall_time"] < cd["wall_time"]:
@@ -125,7 +136,7 @@ def run(ctx):
     out = StudyOutput(ctx.out, "accuracy")
     q = ctx.quick
     say = ctx.runner.say
-    rtols, bdf_rtols, dts = _sweeps(q)
+    rtols, bdf_rtols, dts, loose_rtols = _sweeps(q)
     cases = _cases(q)
     chain_s, t_s, sens = _sensitive_case(q, ctx.runner)
     cases["sensitive_depth"] = (chain_s, t_s, (5, min(25, chain_s.n)))
@@ -135,16 +146,25 @@ def run(ctx):
             return Case(f"{name} {label}", chain, t_end, method, opts, 31, frames=())
 
         specs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
+        specs += [("cvode", LOOSE, r) for r in loose_rtols]
         specs += [("central_difference", "leapfrog", dt) for dt in dts]
         todo = [case("reference", "cvode", (("rtol", REF_RTOL), ("restart", "always"))),
-                case("self-check", "cvode", (("rtol", CHECK_RTOL), ("restart", "always")))]
+                case("self-check", "cvode", (("rtol", CHECK_RTOL), ("restart", "always"))),
+                case("reference loose", "cvode", (("rtol", REF_RTOL), ("restart", "always"),
+                                                  ("nonlin_conv_coef", LOOSE_COEF)))]
         for method, integ, setting in specs:
-            opts = ((("rtol", setting), ("integrator", integ)) if method == "cvode"
-                    else (("dt", setting),))
+            if method == "central_difference":
+                opts = (("dt", setting),)
+            elif integ == LOOSE:
+                opts = (("rtol", setting), ("integrator", "adams"),
+                        ("nonlin_conv_coef", LOOSE_COEF))
+            else:
+                opts = (("rtol", setting), ("integrator", integ))
             todo.append(case(f"{integ} {setting:g}", method, opts))
         # one at a time: the wall time of every run is part of the result
-        ref, chk, *runs = ctx.runner.run(todo, "accuracy", jobs=1)
+        ref, chk, chk_loose, *runs = ctx.runner.run(todo, "accuracy", jobs=1)
         self_err = errors(chk, ref, first, last)
+        loose_err = errors(chk_loose, ref, first, last)
         # Richardson extrapolation of the two finest central-difference runs (order 2)
         cd1, cd2 = runs[-2], runs[-1]
         rich = cd2.dissipated_fraction + (cd2.dissipated_fraction - cd1.dissipated_fraction) / 3
@@ -154,6 +174,7 @@ def run(ctx):
             "dissipated_fraction": d_ref, "depth": ref.depth,
             "energy_residual": ref.energy_residual, "wall_time": ref.stats.wall_time,
             "self_check_rtol": CHECK_RTOL, "self_check_errors": self_err,
+            "loose_corrector_reference_errors": loose_err,
             "richardson_dissipated_fraction": rich,
             "richardson_difference": abs(rich - d_ref) / d_ref if d_ref else abs(rich - d_ref),
         }
@@ -194,6 +215,7 @@ def run(ctx):
     fig, axes = new_figure(2, 4, 14, 6.5)
     for ax, qn in zip(axes.ravel(), QUANTITIES):
         for (method, integ), mk in ((("cvode", "adams"), "o-"), (("cvode", "bdf"), "s-"),
+                                    (("cvode", LOOSE), "d:"),
                                     (("central_difference", "leapfrog"), "^-")):
             rr = [r for r in rows_m if r["method"] == method and r["integrator"] == integ]
             x = [r["wall_time"] for r in rr]
@@ -238,8 +260,10 @@ def run(ctx):
         concl[qn]["crossover"] = _crossover(rows_m, qn)
     b9 = _cheapest(rows_m, "energy_residual", 1e-9)
     cd9_time, cd9_dt, cd9_measured = _cd_time_at(rows_m, 1e-9)
-    cv9 = b9.get("cvode-adams")
+    cv9 = _best_cvode(b9)
     ratio9 = cd9_time / cv9["wall_time"] if cv9 else None
+    adams9 = b9.get("cvode-adams")
+    ratio9_default = cd9_time / adams9["wall_time"] if adams9 else None
 
     def cell(qn, tg):
         d = concl[qn][f"{tg:g}"]
@@ -248,7 +272,8 @@ def run(ctx):
             if k not in d:
                 return "not reached"
             return f"{unit}={d[k]['setting']:g} ({1e3 * d[k]['wall_time']:.1f} ms)"
-        return f"{one('cvode-adams', 'rtol')}; {one('central_difference', 'dt')}"
+        return (f"{one('cvode-adams', 'rtol')}; {one(f'cvode-{LOOSE}', 'rtol')}; "
+                f"{one('central_difference', 'dt')}")
 
     table = "\n".join(f"| {qn} | " + " | ".join(cell(qn, tg) for tg in TARGETS)
                       + (f" | {concl[qn]['crossover']:.1e} |" if concl[qn]["crossover"] else " | - |")
@@ -256,6 +281,7 @@ def run(ctx):
     ref_rows = "\n".join(
         f"| {k} | {v['dissipated_fraction']:.12f} | {v['depth']} | {v['energy_residual']:.1e} "
         f"| {v['self_check_errors']['dissipated_fraction']:.1e} | "
+        f"{v['loose_corrector_reference_errors']['dissipated_fraction']:.1e} | "
         f"{v['richardson_difference']:.1e} |" for k, v in refs.items())
     ord_rows = "\n".join(
         f"| {k} | {o['cd_energy_residual']:.2f} | {o['cd_dissipated_fraction']:.2f} | "
@@ -265,7 +291,12 @@ def run(ctx):
                 "crossover": {qn: concl[qn]["crossover"] for qn in concl},
                 "residual_1e-9_cd_over_cvode_time": ratio9,
                 "residual_1e-9": {"cvode_rtol": cv9["setting"] if cv9 else None,
+                                  "cvode_integrator": cv9["integrator"] if cv9 else None,
                                   "cvode_time_s": cv9["wall_time"] if cv9 else None,
+                                  "cvode_default_corrector": {
+                                      "rtol": adams9["setting"] if adams9 else None,
+                                      "time_s": adams9["wall_time"] if adams9 else None,
+                                      "cd_over_cvode_time": ratio9_default},
                                   "cd_dt": cd9_dt, "cd_time_s": cd9_time,
                                   "cd_measured": cd9_measured},
                 "stability_limit_estimate_s": est_limit,
@@ -274,23 +305,35 @@ def run(ctx):
     params = {"cases": {k: {"chain": v[0].as_dict(), "t_end": v[1], "spheres": v[2]}
                         for k, v in cases.items()},
               "rtols_adams": rtols, "rtols_bdf": bdf_rtols, "dts": dts,
+              f"rtols_{LOOSE}": loose_rtols, "loose_nonlin_conv_coef": LOOSE_COEF,
               "atol": "default_atol(chain, rtol): ATOL_FACTOR * rtol * natural scale",
               "quick": q}
+    loose_line = ""
+    if cv9 is not None and cv9["integrator"] != "adams" and ratio9_default:
+        loose_line = (f"  With CVODE's default corrector (nonlinear convergence coefficient "
+                      f"0.1) the cheapest run at 1e-9 is rtol {adams9['setting']:g} in "
+                      f"{1e3 * adams9['wall_time']:.1f} ms: {ratio9_default:.1f} times cheaper "
+                      f"than the central difference.")
     report = f"""# Accuracy: how wrong is each integrator, on what, at what cost
 
 References: CVODE (Adams) at rtol {REF_RTOL:g}, restarted at every switch,
-checked against itself at rtol {CHECK_RTOL:g} and against the Richardson
-extrapolation (order 2) of the two finest central-difference runs:
+checked against itself at rtol {CHECK_RTOL:g}, against the same reference with
+the loose corrector (nonlinear convergence coefficient {LOOSE_COEF:g}) and
+against the Richardson extrapolation (order 2) of the two finest
+central-difference runs (columns: relative differences of the dissipated
+fraction):
 
-| case | dissipated fraction | depth | its residual | self-check error | Richardson difference |
-| --- | --- | --- | --- | --- | --- |
+| case | dissipated fraction | depth | its residual | self-check | loose-corrector reference | Richardson |
+| --- | --- | --- | --- | --- | --- | --- |
 {ref_rows}
 
 Sweeps: CVODE Adams rtol {rtols[0]:g} .. {rtols[-1]:g}, BDF {bdf_rtols[0]:g} ..
-{bdf_rtols[-1]:g} (absolute tolerances tied to rtol: `ATOL_FACTOR * rtol` times the
-natural scale of each component, see `chainode.default_atol`); central difference
-dt {dts[0]:g} .. {dts[-1]:g} s.  The stability limit estimated from the stiffest
-contact (2 / omega_max, omega_max^2 = 4 * 1.5 Kn delta^0.5 / m at twice the
+{bdf_rtols[-1]:g}, Adams with the loose corrector (`{LOOSE}`:
+`nonlin_conv_coef={LOOSE_COEF:g}`, CVODE's default is 0.1) {loose_rtols[0]:g} ..
+{loose_rtols[-1]:g} (absolute tolerances tied to rtol: `ATOL_FACTOR * rtol` times
+the natural scale of each component, see `chainode.default_atol`); central
+difference dt {dts[0]:g} .. {dts[-1]:g} s.  The stability limit estimated from the
+stiffest contact (2 / omega_max, omega_max^2 = 4 * 1.5 Kn delta^0.5 / m at twice the
 head-on overlap) is {est_limit:.2e} s; the largest dt of the sweep that stayed
 bounded was {max(stable) if stable else float('nan'):.1e} s (far too coarse to be accurate).
 
@@ -314,17 +357,24 @@ a term that is already second order.  CVODE is limited by its restarts
 (one per stick -> slip switch: the order ramps up again from 1) and by the
 weak non-smoothness of the Hertz force where contacts open and close, which
 keeps its steps small in the vibrating tail; its energy error is a drift
-that depends on the step/order path.
+that depends on the step/order path.  Its cost per step (about 2.7 us on 160
+unknowns) is CVODE's vector operations (compiled for this CPU by
+`chainode._nvector`), the right-hand side and the root function (guards,
+the ledger residual at every step end, peak samples every contact_time/100).
+The loose corrector stops the fixed-point iteration after about one pass
+(1.35 instead of 1.9 right-hand sides per step); on this problem that makes
+the energy drift smaller, not larger, though less regularly in rtol.
 
 At an energy residual of 1e-9 on this case the central difference costs
-{ratio9 if ratio9 else float('nan'):.1f} times as much as CVODE: CVODE reaches it at rtol
+{ratio9 if ratio9 else float('nan'):.1f} times as much as CVODE: CVODE (`{cv9['integrator'] if cv9 else '-'}`) reaches it at rtol
 {cv9['setting'] if cv9 else float('nan'):g} in {1e3 * (cv9['wall_time'] if cv9 else float('nan')):.1f} ms; the central difference needs dt =
-{cd9_dt:.2e} s, {1e3 * cd9_time:.0f} ms ({'measured' if cd9_measured else 'extrapolated from the finest run with its order-2 law'}).
+{cd9_dt:.2e} s, {1e3 * cd9_time:.0f} ms ({'measured' if cd9_measured else 'extrapolated from the finest run with its order-2 law'}).{loose_line}
 
 ## Conclusions (case mu = 0.3, F_y = 4 N, N = 80, 3 ms)
 
-Cheapest setting reaching each relative error (time in ms), and the error
-level below which CVODE is the cheaper one (crossover):
+Cheapest setting reaching each relative error (time in ms): CVODE Adams;
+CVODE Adams with the loose corrector; central difference.  Crossover: the
+error level below which CVODE (its cheapest variant) is the cheaper one.
 
 | quantity | 1e-3 | 1e-6 | 1e-9 | crossover |
 | --- | --- | --- | --- | --- |
