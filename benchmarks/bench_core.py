@@ -4,7 +4,7 @@ Prints the median wall time over interleaved repeats (the machines are shared
 and noisy), each as a ratio to the central-difference run at dt = 2e-8 measured
 in the same run, with the energy residual and the dissipated fraction; then
 the accuracy issue's must-reach: the cost of an energy residual of at most
-1e-9 with each integrator (the central difference at dt = 1.9e-9, CVODE with
+1e-9 with each integrator (the central difference at dt = 3 ms / 1.56e6 = 1.923e-9, CVODE with
 its default corrector at rtol 1.5e-11 and with the loose one at rtol 1e-10).
 
     python benchmarks/bench_core.py [--repeats 7] [--backend capi|sksundae]
@@ -23,6 +23,9 @@ import chainode as cn
 CHAIN = cn.Chain(n=80, mu=0.3, normal_force=4.0)
 T_END = 3e-3
 T_EVAL = np.linspace(0.0, T_END, 31)
+# a whole number of steps in T_END (the central difference stops at the nearest
+# whole step); its energy residual is just below 1e-9
+CD_DT = T_END / 1_560_000
 
 
 def configs(backend):
@@ -31,7 +34,7 @@ def configs(backend):
             for dt in (1e-7, 2e-8, 5e-9)]
     out += [("cvode rtol=1.5e-11", dict(rtol=1.5e-11, backend=backend)),
             ("cvode rtol=1e-10 coef=0.8", dict(rtol=1e-10, nonlin_conv_coef=0.8, backend=backend)),
-            ("central_difference dt=1.9e-09", dict(method="central_difference", dt=1.9e-9))]
+            (f"central_difference dt={CD_DT:.4g}", dict(method="central_difference", dt=CD_DT))]
     return out
 
 
@@ -77,9 +80,10 @@ def main():
     r = last["cvode rtol=1e-10"]
     print(f"cvode rtol=1e-10 backend: {r.stats.settings['backend']}; ratio to CD dt=2e-8: "
           f"{statistics.median(times['cvode rtol=1e-10']) / ref:.2f}")
-    cd9 = statistics.median(times["central_difference dt=1.9e-09"])
-    print(f"must-reach (energy residual <= 1e-9): central difference dt=1.9e-9 "
-          f"{cd9:.3f} s (residual {last['central_difference dt=1.9e-09'].energy_residual:.2e})")
+    cd_name = f"central_difference dt={CD_DT:.4g}"
+    cd9 = statistics.median(times[cd_name])
+    print(f"must-reach (energy residual <= 1e-9): central difference dt={CD_DT:.4g} "
+          f"{cd9:.3f} s (residual {last[cd_name].energy_residual:.2e})")
     for name in ("cvode rtol=1.5e-11", "cvode rtol=1e-10 coef=0.8"):
         t = statistics.median(times[name])
         print(f"  {name}: {t:.4f} s, residual {last[name].energy_residual:.2e}: "

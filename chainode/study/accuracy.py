@@ -18,6 +18,12 @@ DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central 
 TARGETS = (1e-3, 1e-6, 1e-9)
 #: the CVODE variants swept: name -> extra options (see chainode.cvode.NONLIN_CONV_COEF)
 LOOSE = "adams_c0.8"
+#: an extra central-difference step on the main case, where its residual
+#: reaches 1e-9 (order-2 estimate 9.8e-10), so the must-reach is measured on
+#: both sides; a whole number of steps in 3 ms (the central difference ends at
+#: the nearest whole step: with dt = 1.9e-9 it would stop 0.7 ns early, which
+#: alone is a 2e-8 error in the dissipated fraction)
+MUST_REACH_DT = 3e-3 / 1_560_000
 LOOSE_COEF = 0.8
 REF_RTOL, CHECK_RTOL = 1e-12, 1e-11
 RELATIVE = ("dissipated_fraction", "energy_residual", "wave_speed", "peak_velocity",
@@ -41,7 +47,7 @@ def _sweeps(quick):
     """(Adams rtols, BDF rtols, dts, rtols of Adams with the loose corrector)."""
     if quick:
         return (1e-4, 1e-6, 1e-8, 1e-10), (1e-4, 1e-7), (1e-7, 4e-8, 2e-8, 1e-8), (1e-6, 1e-9)
-    rt = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12)
+    rt = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 3e-11, 1.5e-11, 1e-11, 3e-12, 1e-12)
     bdf = (1e-4, 1e-6, 1e-8, 1e-10)
     # from just below the stability limit (1.5e-5 s estimated; 1.4e-5 still ran)
     dts = (1.2e-5, 8e-6, 4e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2.5e-9)
@@ -148,6 +154,8 @@ def run(ctx):
         specs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
         specs += [("cvode", LOOSE, r) for r in loose_rtols]
         specs += [("central_difference", "leapfrog", dt) for dt in dts]
+        if name == "mu0.3_F4" and not q:  # the must-reach point, measured, not extrapolated
+            specs.append(("central_difference", "leapfrog", MUST_REACH_DT))
         todo = [case("reference", "cvode", (("rtol", REF_RTOL), ("restart", "always"))),
                 case("self-check", "cvode", (("rtol", CHECK_RTOL), ("restart", "always"))),
                 case("reference loose", "cvode", (("rtol", REF_RTOL), ("restart", "always"),
@@ -165,8 +173,9 @@ def run(ctx):
         ref, chk, chk_loose, *runs = ctx.runner.run(todo, "accuracy", jobs=1)
         self_err = errors(chk, ref, first, last)
         loose_err = errors(chk_loose, ref, first, last)
-        # Richardson extrapolation of the two finest central-difference runs (order 2)
-        cd1, cd2 = runs[-2], runs[-1]
+        # Richardson extrapolation of the two finest sweep runs (order 2, dt ratio 2)
+        by_dt = {s[2]: r for s, r in zip(specs, runs) if s[0] == "central_difference"}
+        cd1, cd2 = by_dt[dts[-2]], by_dt[dts[-1]]
         rich = cd2.dissipated_fraction + (cd2.dissipated_fraction - cd1.dissipated_fraction) / 3
         d_ref = ref.dissipated_fraction
         refs[name] = {
