@@ -9,7 +9,7 @@ import numpy as np
 from ..chain import Chain
 from ..compare import QUANTITIES, errors, fit_order
 from ..plotting import new_figure
-from ..simulate import stability_limit
+from ..simulate import simulate, stability_limit
 from ._output import StudyOutput
 from ._runner import Case
 
@@ -137,6 +137,33 @@ def _cd_time_at(rows, target):
     return r["wall_time"] * r["setting"] / dt, dt, False
 
 
+def _opts(row):
+    """simulate() options of a sweep row."""
+    if row["method"] == "central_difference":
+        return {"dt": row["setting"]}
+    opts = {"rtol": row["setting"], "integrator": "bdf" if row["integrator"] == "bdf" else "adams"}
+    if row["integrator"] == LOOSE:
+        opts["nonlin_conv_coef"] = LOOSE_COEF
+    return opts
+
+
+def _retime(chain, t_end, rows, repeats):
+    """Median wall times of ``rows`` re-run ``repeats`` times, interleaved.
+
+    The sweep times every run once; the headline ratio is worth more than one
+    sample on a shared machine.
+    """
+    te = np.linspace(0.0, t_end, 31)
+    times = [[] for _ in rows]
+    for r in rows:  # warm up: the first call in a process loads the compiled kernels
+        simulate(chain, min(t_end, 1e-4), r["method"], **_opts(r))
+    for _ in range(repeats):
+        for k, r in enumerate(rows):
+            times[k].append(simulate(chain, t_end, r["method"], t_eval=te,
+                                     **_opts(r)).stats.wall_time)
+    return [float(np.median(t)) for t in times]
+
+
 def run(ctx):
     """Run the study; returns its summary."""
     out = StudyOutput(ctx.out, "accuracy")
@@ -144,6 +171,13 @@ def run(ctx):
     say = ctx.runner.say
     rtols, bdf_rtols, dts, loose_rtols = _sweeps(q)
     cases = _cases(q)
+    # load every compiled kernel before anything is timed (the first call in a
+    # process costs ~0.3 s)
+    warm = Chain(n=10, mu=0.3)
+    for opts in ({"integrator": "adams"}, {"integrator": "bdf"},
+                 {"integrator": "adams", "nonlin_conv_coef": LOOSE_COEF}):
+        simulate(warm, 1e-4, "cvode", **opts)
+    simulate(warm, 1e-4, "central_difference")
     chain_s, t_s, sens = _sensitive_case(q, ctx.runner)
     cases["sensitive_depth"] = (chain_s, t_s, (5, min(25, chain_s.n)))
     all_rows, refs = [], {}
@@ -270,8 +304,20 @@ def run(ctx):
     b9 = _cheapest(rows_m, "energy_residual", 1e-9)
     cd9_time, cd9_dt, cd9_measured = _cd_time_at(rows_m, 1e-9)
     cv9 = _best_cvode(b9)
-    ratio9 = cd9_time / cv9["wall_time"] if cv9 else None
     adams9 = b9.get("cvode-adams")
+    timing9 = None
+    if cd9_measured and cv9 is not None and adams9 is not None:
+        cd_row = next(r for r in rows_m if r["method"] == "central_difference"
+                      and r["setting"] == cd9_dt)
+        repeats = 3
+        say(f"[accuracy] re-timing the 1e-9 runs ({repeats} interleaved repeats)")
+        t_cd, t_cv, t_ad = _retime(cases[main][0], cases[main][1], [cd_row, cv9, adams9],
+                                   repeats)
+        timing9 = {"repeats": repeats, "cd_s": t_cd, "cvode_s": t_cv, "cvode_default_s": t_ad}
+        cd9_time = t_cd
+        cv9 = {**cv9, "wall_time": t_cv}
+        adams9 = {**adams9, "wall_time": t_ad}
+    ratio9 = cd9_time / cv9["wall_time"] if cv9 else None
     ratio9_default = cd9_time / adams9["wall_time"] if adams9 else None
 
     def cell(qn, tg):
@@ -307,7 +353,8 @@ def run(ctx):
                                       "time_s": adams9["wall_time"] if adams9 else None,
                                       "cd_over_cvode_time": ratio9_default},
                                   "cd_dt": cd9_dt, "cd_time_s": cd9_time,
-                                  "cd_measured": cd9_measured},
+                                  "cd_measured": cd9_measured,
+                                  "timing": timing9},
                 "stability_limit_estimate_s": est_limit,
                 "largest_stable_dt_in_sweep_s": max(stable) if stable else None,
                 "sensitive_case": sens, "runs": all_rows}
@@ -377,7 +424,7 @@ the energy drift smaller, not larger, though less regularly in rtol.
 At an energy residual of 1e-9 on this case the central difference costs
 {ratio9 if ratio9 else float('nan'):.1f} times as much as CVODE: CVODE (`{cv9['integrator'] if cv9 else '-'}`) reaches it at rtol
 {cv9['setting'] if cv9 else float('nan'):g} in {1e3 * (cv9['wall_time'] if cv9 else float('nan')):.1f} ms; the central difference needs dt =
-{cd9_dt:.2e} s, {1e3 * cd9_time:.0f} ms ({'measured' if cd9_measured else 'extrapolated from the finest run with its order-2 law'}).{loose_line}
+{cd9_dt:.3e} s, {1e3 * cd9_time:.0f} ms ({'measured' if cd9_measured else 'extrapolated from the finest run with its order-2 law'}){' (medians of ' + str(timing9['repeats']) + ' interleaved repeats)' if timing9 else ''}.{loose_line}
 
 ## Conclusions (case mu = 0.3, F_y = 4 N, N = 80, 3 ms)
 
