@@ -1,14 +1,18 @@
 """Compiled bookkeeping for CVODE: guards, peaks, maxima and the ledger.
 
 CVODE evaluates the root functions once at the end of every accepted step (and
-at interior points while it locates a root).  :func:`guards_and_sample` is that
-root function: besides the switching guards it records each new step end as a
-*pending* sample.  When the next step end arrives the segment between the two
-samples is *committed*: velocity and overlap maxima inside it are found on the
-quintic Hermite interpolant built from value, first and second derivative at
-both ends (acceleration and jerk are exact functions of the state), so peaks
-are resolved inside steps, not on the output grid.  At a root return the
-pending sample (which lies past the root) is replaced by the root point.
+at interior points while it locates a root).  :func:`ws_guards` is that root
+function: besides the switching guards it evaluates the ledger residual at
+every new step end (:func:`residual`) and, once at least ``T_SDT`` (by default
+:data:`SAMPLE_FRACTION` of the contact time) has passed since the last
+sample, takes a new *pending* sample and *commits* the segment between the
+previous and the old pending one: velocity and overlap maxima inside it are
+found on the quintic Hermite interpolant built from value, first and second
+derivative at both ends (acceleration and jerk are exact functions of the
+state), so peaks are resolved between samples, not on the output grid.  At a
+root return (:func:`ws_close`) a pending sample before the root is committed
+first, and one past it (taken at the end of the step in which the root lies)
+is replaced by the root point.
 
 Everything lives in one float64 *workspace* array so that a compiled C
 callback receives it as a single pointer; :func:`views` splits it.
@@ -16,7 +20,8 @@ callback receives it as a single pointer; :func:`views` splits it.
 All CVODE-side compiled code (right-hand side, Jacobian, guards, tracker and
 the C callbacks of :mod:`chainode._capi`) sits in this one module on purpose:
 numba's on-disk cache is invalidated only when the defining file changes, so
-callbacks and the kernels they inline must share a file.
+callbacks and the kernels they inline must share a file (the vector kernels
+of :mod:`chainode._nvector` share nothing with it).
 """
 
 from __future__ import annotations
