@@ -3,7 +3,7 @@
 CVODE evaluates the root functions once at the end of every accepted step (and
 at interior points while it locates a root).  :func:`ws_guards` is that root
 function: besides the switching guards it evaluates the ledger residual at
-every new step end (:func:`residual`) and, once at least ``T_SDT`` (by default
+every new step end and, once at least ``T_SDT`` (by default
 :data:`SAMPLE_FRACTION` of the contact time) has passed since the last
 sample, takes a new *pending* sample and *commits* the segment between the
 previous and the old pending one: velocity and overlap maxima inside it are
@@ -232,11 +232,37 @@ def set_point(t, y, mode, anchor, p, pt, xstart, wsph, ts, slot):
         ts[MAX_RES] = res
 
 
-# reassociation lets the four sums vectorise (they differ from set_point's in
-# the last bits only)
+@njit(cache=True)
+def _guards_and_wall_energy(y, mode, anchor, p, xstart, wsph, g):
+    """The stick/slip guards into ``g``, and the shear energy plus friction work.
+
+    One pass at a step end: the guards read the same displacements as the
+    wall's share of the ledger (the residual at every step end is
+    :func:`_moving_energy` plus this, against E0).
+    """
+    gh = p[P_GH]
+    smax = p[P_SMAX]
+    f2 = p[P_F2]
+    se = 0.0
+    work = 0.0
+    for i in range(1, y.size // 2):
+        m = mode[i]
+        x = y[2 * i]
+        if m == 0.0:
+            s = x - anchor[i]
+            g[i - 1] = gh - abs(s)
+        else:
+            s = m * smax
+            g[i - 1] = m * y[2 * i + 1]
+            work += f2 * m * (x - xstart[i])
+        se += s * s
+        work += wsph[i]
+    return 0.5 * p[P_K2] * se + work
+
+
 @njit(cache=True, fastmath={"reassoc", "nsz"})
-def residual(y, mode, anchor, p, xstart, wsph):
-    """The ledger residual ``|E - E0| / E0`` of state ``y`` (cheap: every step end)."""
+def _moving_energy(y, p):
+    """Kinetic plus Hertz energy of state ``y``."""
     n = y.size // 2
     ke = 0.0
     for i in range(n):
@@ -246,19 +272,7 @@ def residual(y, mode, anchor, p, xstart, wsph):
     for k in range(n - 1):
         d = max(y[2 * k] - y[2 * k + 2], 0.0)
         he += d * d * math.sqrt(d)
-    smax = p[P_SMAX]
-    f2 = p[P_F2]
-    se = 0.0
-    work = 0.0
-    for i in range(int(p[P_W0]), n):
-        m = mode[i]
-        x = y[2 * i]
-        stick = m == 0.0
-        s = x - anchor[i] if stick else m * smax
-        se += s * s
-        work += wsph[i] + (0.0 if stick else f2 * m * (x - xstart[i]))
-    e0 = p[P_E0]
-    return abs((0.5 * p[P_M] * ke + 0.4 * p[P_KN] * he + 0.5 * p[P_K2] * se + work - e0) / e0)
+    return 0.5 * p[P_M] * ke + 0.4 * p[P_KN] * he
 
 
 @njit(cache=True)
@@ -383,33 +397,52 @@ def ws_guards(t, y, w, g):
     the active window is shorter than the chain, the last guard is the edge
     guard ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before the window's end.
     """
-    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    nt = int(w[w.size - 2])
     n = y.size // 2
-    gh = p[P_GH]
-    if int(p[P_W0]) >= n_total(w):
+    o = N_PARAMS
+    # plain slices here; the full views only when a sample is due (this runs
+    # at every step end and at every root-finding point)
+    mode = w[o:o + nt]
+    anchor = w[o + nt:o + 2 * nt]
+    ts = w[o + 2 * nt:o + 2 * nt + N_TS]
+    new_end = t > ts[T_LAST]  # a new step end (root finding looks inside the last step)
+    frictional = int(w[P_W0]) < nt
+    wall = 0.0
+    if not frictional:
         g[0] = 1.0
         ne = 1
+    elif new_end:
+        ne = n - 1
+        o_x = o + 2 * nt + N_TS + 16 * nt  # xstart, then wsph (see views)
+        wall = _guards_and_wall_energy(y, mode, anchor, w[:o], w[o_x:o_x + nt],
+                                       w[o_x + nt:o_x + 2 * nt], g)
     else:
         ne = n - 1
+        gh = w[P_GH]
         for i in range(1, n):
             g[i - 1] = guard(i, y, mode, anchor, gh)
     if g.size > ne:
         g[ne] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
-    if t > ts[T_LAST]:  # a new step end (root finding looks inside the last step)
+    if new_end:
         ts[T_LAST] = t
         ts[N_ENDS] += 1.0
-        res = residual(y, mode, anchor, p, xstart, wsph)
+        res = abs((_moving_energy(y, w[:o]) + wall - w[P_E0]) / w[P_E0])
         if res > ts[MAX_RES]:
             ts[MAX_RES] = res
-        if ts[HAS_PEND] == 0.0:
-            set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
-            ts[HAS_PEND] = 1.0
-            ts[N_SAMPLES] += 1.0
-        elif t - ts[T_PEND] >= ts[T_SDT]:
-            _shift(ts, prev, pend, vmax, tvmax, dmax, tdmax, n)
-            prev, pend = pend, prev
-            set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
-            ts[N_SAMPLES] += 1.0
+        if ts[HAS_PEND] == 0.0 or t - ts[T_PEND] >= ts[T_SDT]:
+            _sample(t, y, w)
+
+
+@njit(cache=True)
+def _sample(t, y, w):
+    """Take a sample at ``t`` (committing the pending segment, if any)."""
+    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    if ts[HAS_PEND] > 0.0:
+        _shift(ts, prev, pend, vmax, tvmax, dmax, tdmax, y.size // 2)
+        prev, pend = pend, prev
+    set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
+    ts[HAS_PEND] = 1.0
+    ts[N_SAMPLES] += 1.0
 
 
 @njit(cache=True)
