@@ -8,13 +8,36 @@ import numpy as np
 
 from .simulate import simulate
 
-__all__ = ["compare", "reference", "errors", "QUANTITIES", "fit_order"]
+__all__ = ["compare", "reference", "errors", "QUANTITIES", "fit_order", "cvode_options"]
 
 #: the error quantities of :func:`errors` (all relative unless noted)
 QUANTITIES = ("dissipated_fraction", "energy_residual", "depth", "farthest_onset",
               "wave_speed", "peak_velocity", "max_contact_force", "switch_times")
 
 _KEYS = ["sphere", "from_mode", "to_mode"]
+
+
+def cvode_options(integrator: str) -> dict:
+    """simulate() options of a CVODE variant name of :func:`compare`.
+
+    ``"adams"``, ``"bdf"``, or ``"adams_c<coef>"`` / ``"bdf_c<coef>"``: that
+    integrator with CVODE's nonlinear convergence coefficient set to
+    ``coef`` (e.g. ``"adams_c0.8"``, the loose corrector of the accuracy study).
+    """
+    if not isinstance(integrator, str):
+        raise TypeError(f"integrator must be a str, got {type(integrator).__name__}")
+    base, sep, rest = integrator.partition("_c")
+    if base not in ("adams", "bdf") or (sep and not rest):
+        raise ValueError(f"integrator must be 'adams', 'bdf' or e.g. 'adams_c0.8', "
+                         f"got {integrator!r}")
+    opts = {"integrator": base}
+    if sep:
+        try:
+            opts["nonlin_conv_coef"] = float(rest)
+        except ValueError:
+            raise ValueError(f"bad convergence coefficient in integrator {integrator!r}") \
+                from None
+    return opts
 
 
 def reference(chain, t_end, *, rtol=1e-12, check_rtol=1e-11, n_out=31):
@@ -90,9 +113,9 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), integrators=("adam
     t_end : float
         Final time (s).
     rtols, integrators : sequence
-        CVODE settings: each integrator ("adams", "bdf") at each ``rtol``
-        (absolute tolerances follow from ``rtol``, see
-        :func:`chainode.default_atol`).
+        CVODE settings: each integrator ("adams", "bdf", or a variant such as
+        "adams_c0.8", see :func:`cvode_options`) at each ``rtol`` (absolute
+        tolerances follow from ``rtol``, see :func:`chainode.default_atol`).
     dts : sequence of float
         Central-difference steps.
     ref : Result, optional
@@ -113,13 +136,14 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), integrators=("adam
     """
     if ref is None:
         ref, _ = reference(chain, t_end, n_out=n_out)
+    opts = {integ: cvode_options(integ) for integ in integrators}  # names checked first
     t_eval = np.linspace(0.0, t_end, n_out)
     rows = []
     runs = [("cvode", integ, r) for integ in integrators for r in rtols]
     runs += [("central_difference", "leapfrog", dt) for dt in dts]
     for method, integ, setting in runs:
         if method == "cvode":
-            r = simulate(chain, t_end, rtol=setting, integrator=integ, t_eval=t_eval)
+            r = simulate(chain, t_end, rtol=setting, t_eval=t_eval, **opts[integ])
         else:
             r = simulate(chain, t_end, "central_difference", dt=setting, t_eval=t_eval)
         row = {"method": method, "integrator": integ, "setting": float(setting),

@@ -59,3 +59,24 @@ def test_compare_library_function():
     ratio = cd[0]["dissipated_fraction"] / cd[1]["dissipated_fraction"]
     assert 3.0 < ratio < 5.5
     assert np.isfinite(cd[1]["switch_times"])
+
+
+def test_cvode_variant_names():
+    assert cn.cvode_options("adams") == {"integrator": "adams"}
+    assert cn.cvode_options("bdf_c0.3") == {"integrator": "bdf", "nonlin_conv_coef": 0.3}
+    for bad in ("rk45", "adams_c", "adams_cfast"):
+        with pytest.raises(ValueError, match="integrator"):
+            cn.cvode_options(bad)
+    with pytest.raises(TypeError, match="integrator"):
+        cn.cvode_options(3)
+
+
+def test_compare_runs_the_loose_corrector():
+    chain = cn.Chain(n=30, mu=0.5, normal_force=6.0)
+    rows = cn.compare(chain, 1e-3, rtols=(1e-8,), integrators=("adams", "adams_c0.8"), dts=())
+    a, b = rows
+    assert (a["integrator"], b["integrator"]) == ("adams", "adams_c0.8")
+    # one corrector pass instead of about two: fewer right-hand sides per step
+    assert b["rhs_evals"] / b["steps"] < a["rhs_evals"] / a["steps"] - 0.3
+    # both still accurate to well within the rtol 1e-8 error level
+    assert a["dissipated_fraction"] < 1e-5 and b["dissipated_fraction"] < 1e-5

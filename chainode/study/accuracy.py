@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..chain import Chain
-from ..compare import QUANTITIES, errors, fit_order
+from ..compare import QUANTITIES, cvode_options, errors, fit_order
 from ..plotting import new_figure
 from ..simulate import simulate, stability_limit
 from ._output import StudyOutput
@@ -16,15 +16,15 @@ from ._runner import Case
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
 
 TARGETS = (1e-3, 1e-6, 1e-9)
-#: the CVODE variants swept: name -> extra options (see chainode.cvode.NONLIN_CONV_COEF)
-LOOSE = "adams_c0.8"
+#: the loose-corrector CVODE variant swept (see chainode.cvode.NONLIN_CONV_COEF)
+LOOSE_COEF = 0.8
+LOOSE = f"adams_c{LOOSE_COEF:g}"  # see chainode.compare.cvode_options
 #: an extra central-difference step on the main case, where its residual
 #: reaches 1e-9 (order-2 estimate 9.8e-10), so the must-reach is measured on
 #: both sides; a whole number of steps in 3 ms (the central difference ends at
 #: the nearest whole step: with dt = 1.9e-9 it would stop 0.7 ns early, which
 #: alone is a 2e-8 error in the dissipated fraction)
 MUST_REACH_DT = 3e-3 / 1_560_000
-LOOSE_COEF = 0.8
 REF_RTOL, CHECK_RTOL = 1e-12, 1e-11
 RELATIVE = ("dissipated_fraction", "energy_residual", "wave_speed", "peak_velocity",
             "max_contact_force")
@@ -141,10 +141,7 @@ def _opts(row):
     """simulate() options of a sweep row."""
     if row["method"] == "central_difference":
         return {"dt": row["setting"]}
-    opts = {"rtol": row["setting"], "integrator": "bdf" if row["integrator"] == "bdf" else "adams"}
-    if row["integrator"] == LOOSE:
-        opts["nonlin_conv_coef"] = LOOSE_COEF
-    return opts
+    return {"rtol": row["setting"], **cvode_options(row["integrator"])}
 
 
 def _retime(chain, t_end, rows, repeats):
@@ -197,11 +194,8 @@ def run(ctx):
         for method, integ, setting in specs:
             if method == "central_difference":
                 opts = (("dt", setting),)
-            elif integ == LOOSE:
-                opts = (("rtol", setting), ("integrator", "adams"),
-                        ("nonlin_conv_coef", LOOSE_COEF))
             else:
-                opts = (("rtol", setting), ("integrator", integ))
+                opts = (("rtol", setting), *cvode_options(integ).items())
             todo.append(case(f"{integ} {setting:g}", method, opts))
         # one at a time: the wall time of every run is part of the result
         ref, chk, chk_loose, *runs = ctx.runner.run(todo, "accuracy", jobs=1)
@@ -245,6 +239,17 @@ def run(ctx):
         ad = [r for r in all_rows if r["case"] == name and r["integrator"] == "adams"]
         orders[name]["cvode_energy_residual_vs_rtol"] = fit_order(
             [r["setting"] for r in ad], [r["energy_residual"] for r in ad])
+
+    # what the clipping costs the central difference: its residual with
+    # friction over its residual without, dt by dt (1 = nothing)
+    def _cd_res(name):
+        return {r["setting"]: r["energy_residual"] for r in all_rows
+                if r["case"] == name and r["method"] == "central_difference"}
+    with_f, without_f = _cd_res("mu0.3_F4"), _cd_res("frictionless")
+    clip_ratio = {f"{dt:g}": with_f[dt] / without_f[dt] for dt in dts
+                  if dt in with_f and dt in without_f and without_f[dt] > 0}
+    fine_ratios = [v for k, v in clip_ratio.items() if float(k) <= 1e-7]
+    clip_span = (min(fine_ratios), max(fine_ratios)) if fine_ratios else (float("nan"),) * 2
 
     # stability: the largest dt whose run stayed bounded
     stable = [r["setting"] for r in all_rows if r["method"] == "central_difference"
@@ -355,6 +360,7 @@ def run(ctx):
                                   "cd_dt": cd9_dt, "cd_time_s": cd9_time,
                                   "cd_measured": cd9_measured,
                                   "timing": timing9},
+                "cd_residual_with_over_without_friction": clip_ratio,
                 "stability_limit_estimate_s": est_limit,
                 "largest_stable_dt_in_sweep_s": max(stable) if stable else None,
                 "sensitive_case": sens, "runs": all_rows}
@@ -405,11 +411,16 @@ residual against rtol):
 {ord_rows}
 
 What limits each integrator: the central difference is second order for the
-energy with whole-step velocities in the ledger; the clipping of the shear
-increment inside a step costs a little (dissipation order about 1.9) because
-the switch happens somewhere inside the step.  A variant that locates the
-switch inside the step was not built: its gain would be a constant factor on
-a term that is already second order.  CVODE is limited by its restarts
+energy with whole-step velocities in the ledger, and its residual is set by
+the Hertz dynamics of the impact, not by the friction: with friction
+(mu = 0.3, F_y = 4 N) it is {clip_span[0]:.4f} to {clip_span[1]:.4f} times the
+frictionless chain's at every dt <= 1e-7 (`cd_residual_with_over_without_friction`
+in summary.json).  The clipping of the shear increment inside a step shows
+only in the dissipated fraction, still at order about 2 and below the
+residual.  A variant that locates the switches inside the step was therefore
+not built: it could not move the residual at all, and on the dissipated
+fraction it would change the constant of a term that is already second order
+and smaller.  CVODE is limited by its restarts
 (one per stick -> slip switch: the order ramps up again from 1) and by the
 weak non-smoothness of the Hertz force where contacts open and close, which
 keeps its steps small in the vibrating tail; its energy error is a drift
