@@ -7,7 +7,11 @@ the accuracy issue's must-reach: the cost of an energy residual of at most
 1e-9 with each integrator (the central difference at dt = 3 ms / 1.56e6 = 1.923e-9, CVODE with
 its default corrector at rtol 1.5e-11 and with the loose one at rtol 1e-10).
 
-    python benchmarks/bench_core.py [--repeats 7] [--backend capi|sksundae]
+    python benchmarks/bench_core.py [--repeats 7] [--backend capi|sksundae] [--ablation]
+
+``--ablation`` also times CVODE at rtol 1.5e-11 with each speed measure of
+0.2.0 switched off in turn (the library's vector kernels, peak samples at every
+step end), as ratios to the default in the same run.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import time
 import numpy as np
 
 import chainode as cn
+from chainode.cvode import run_cvode
 
 CHAIN = cn.Chain(n=80, mu=0.3, normal_force=4.0)
 T_END = 3e-3
@@ -52,6 +57,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--backend", default=None, choices=[None, "capi", "sksundae"])
+    ap.add_argument("--ablation", action="store_true")
     a = ap.parse_args()
     cfg = configs(a.backend)
     for _, o in cfg:  # compile and warm up
@@ -88,6 +94,27 @@ def main():
         t = statistics.median(times[name])
         print(f"  {name}: {t:.4f} s, residual {last[name].energy_residual:.2e}: "
               f"central difference / CVODE = {cd9 / t:.1f}")
+    if a.ablation:
+        ablation(a.repeats)
+
+
+def ablation(repeats):
+    cfg = {"default": {}, "vector_ops=sundials": {"vector_ops": "sundials"},
+           "sample every step": {"sample_dt": 0.0},
+           "both": {"vector_ops": "sundials", "sample_dt": 0.0}}
+    for o in cfg.values():
+        run_cvode(CHAIN, T_END, T_EVAL, rtol=1.5e-11, **o)
+    times = {k: [] for k in cfg}
+    for _ in range(repeats):
+        for k, o in cfg.items():
+            t0 = time.perf_counter()
+            run_cvode(CHAIN, T_END, T_EVAL, rtol=1.5e-11, **o)
+            times[k].append(time.perf_counter() - t0)
+    base = statistics.median(times["default"])
+    print(f"ablation, cvode rtol=1.5e-11 (median of {repeats}):")
+    for k in cfg:
+        t = statistics.median(times[k])
+        print(f"  {k:22s} {t:.4f} s  {t / base:.2f}x the default")
 
 
 if __name__ == "__main__":
