@@ -48,7 +48,7 @@ def _sweeps(quick):
     if quick:
         return (1e-4, 1e-6, 1e-8, 1e-10), (1e-4, 1e-7), (1e-7, 4e-8, 2e-8, 1e-8), (1e-6, 1e-9)
     rt = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 3e-11, 1.5e-11, 1e-11, 3e-12, 1e-12)
-    bdf = (1e-4, 1e-6, 1e-8, 1e-10)
+    bdf = (1e-4, 1e-6, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
     # from just below the stability limit (1.5e-5 s estimated; 1.4e-5 still ran)
     dts = (1.2e-5, 8e-6, 4e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2.5e-9)
     loose = (1e-6, 1e-7, 1e-8, 1e-9, 3e-10, 1e-10, 3e-11, 1e-11)
