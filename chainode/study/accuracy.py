@@ -144,6 +144,11 @@ def _opts(row):
     return {"rtol": row["setting"], **cvode_options(row["integrator"])}
 
 
+def _main_rows(rows):
+    """The sweep rows of the main case."""
+    return [r for r in rows if r["case"] == "mu0.3_F4"]
+
+
 def _retime(chain, t_end, rows, repeats):
     """Median wall times of ``rows`` re-run ``repeats`` times, interleaved.
 
@@ -210,6 +215,7 @@ def run(ctx):
             "chain": chain.as_dict(), "t_end": t_end, "rtol": REF_RTOL,
             "dissipated_fraction": d_ref, "depth": ref.depth,
             "energy_residual": ref.energy_residual, "wall_time": ref.stats.wall_time,
+            "steps": ref.stats.steps, "restarts": ref.stats.restarts,
             "self_check_rtol": CHECK_RTOL, "self_check_errors": self_err,
             "loose_corrector_reference_errors": loose_err,
             "richardson_dissipated_fraction": rich,
@@ -239,6 +245,14 @@ def run(ctx):
         ad = [r for r in all_rows if r["case"] == name and r["integrator"] == "adams"]
         orders[name]["cvode_energy_residual_vs_rtol"] = fit_order(
             [r["setting"] for r in ad], [r["energy_residual"] for r in ad])
+
+    # what a CVODE restart costs: the reference (restart at every switch) against
+    # the sweep's run at the same rtol (restart at stick -> slip only)
+    same = next((r for r in _main_rows(all_rows) if r["integrator"] == "adams"
+                 and r["setting"] == REF_RTOL), None)
+    rm = refs["mu0.3_F4"]
+    restart_cost = ((rm["steps"] - same["steps"]) / (rm["restarts"] - same["restarts"])
+                    if same and rm["restarts"] > same["restarts"] else None)
 
     # what the clipping costs the central difference: its residual with
     # friction over its residual without, dt by dt (1 = nothing)
@@ -361,6 +375,7 @@ def run(ctx):
                                   "cd_measured": cd9_measured,
                                   "timing": timing9},
                 "cd_residual_with_over_without_friction": clip_ratio,
+                "cvode_steps_per_restart": restart_cost,
                 "stability_limit_estimate_s": est_limit,
                 "largest_stable_dt_in_sweep_s": max(stable) if stable else None,
                 "sensitive_case": sens, "runs": all_rows}
@@ -421,7 +436,9 @@ residual.  A variant that locates the switches inside the step was therefore
 not built: it could not move the residual at all, and on the dissipated
 fraction it would change the constant of a term that is already second order
 and smaller.  CVODE is limited by its restarts
-(one per stick -> slip switch: the order ramps up again from 1) and by the
+(one per stick -> slip switch: the order ramps up again from 1; each costs
+about {restart_cost if restart_cost else float('nan'):.1f} steps, from the reference, restarted at every
+switch, against the run at the same rtol restarted at stick -> slip only) and by the
 weak non-smoothness of the Hertz force where contacts open and close, which
 keeps its steps small in the vibrating tail; its energy error is a drift
 that depends on the step/order path.  Its cost per step (about 2.7 us on 160
