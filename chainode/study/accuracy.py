@@ -328,7 +328,7 @@ def run(ctx):
     if cd9_measured and cv9 is not None and adams9 is not None:
         cd_row = next(r for r in rows_m if r["method"] == "central_difference"
                       and r["setting"] == cd9_dt)
-        repeats = 3
+        repeats = 5
         say(f"[accuracy] re-timing the 1e-9 runs ({repeats} interleaved repeats)")
         t_cd, t_cv, t_ad = _retime(cases[main][0], cases[main][1], [cd_row, cv9, adams9],
                                    repeats)
