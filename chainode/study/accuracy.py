@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from ..chain import Chain
-from ..compare import QUANTITIES, cvode_options, errors, fit_order
-from ..plotting import new_figure
+from ..compare import cvode_options, errors, fit_order
 from ..simulate import simulate, stability_limit
+from ._accuracy_tables import (
+    best_cvode,
+    cd_time_at,
+    cheapest,
+    crossover,
+    figures,
+    main_rows,
+    retime,
+)
 from ._output import StudyOutput
 from ._runner import Case
 
@@ -79,91 +83,6 @@ def _sensitive_case(quick, runner):
     runner.say(f"[accuracy] depth jumps {dlo} -> {dhi} between mu={lo:.8f} and {hi:.8f}")
     return base.replace(mu=lo), t_end, {"mu_low": lo, "mu_high": hi, "depth_low": dlo,
                                         "depth_high": dhi}
-
-
-def _cheapest(rows, quantity, target):
-    best = {}
-    for r in rows:
-        e = r[quantity]
-        if not (isinstance(e, float) and math.isfinite(e)) or e > target:
-            continue
-        key = r["method"] if r["method"] == "central_difference" else f"cvode-{r['integrator']}"
-        if key not in best or r["wall_time"] < best[key]["wall_time"]:
-            best[key] = r
-    return best
-
-
-def _best_cvode(b):
-    """The cheapest of the CVODE variants in a :func:`_cheapest` result (or None)."""
-    cv = [v for k, v in b.items() if k.startswith("cvode-")]
-    return min(cv, key=lambda r: r["wall_time"]) if cv else None
-
-
-def _crossover(rows, quantity):
-    """Largest error level below which CVODE (its cheapest variant) is always cheaper.
-
-    Levels that CVODE does not reach are skipped; where only CVODE reaches a
-    level it counts as cheaper.
-    """
-    levels = np.geomspace(1e-1, 1e-12, 45)
-    cross = None
-    for e in levels:
-        b = _cheapest(rows, quantity, e)
-        cv, cd = _best_cvode(b), b.get("central_difference")
-        if cv is None:
-            continue
-        if cd is None or cv["wall_time"] < cd["wall_time"]:
-            if cross is None:
-                cross = float(e)
-        else:
-            cross = None
-    return cross
-
-
-def _cd_time_at(rows, target):
-    """Central-difference cost at an energy residual ``target``, from its order-2 law.
-
-    Uses the finest run of the sweep: ``dt_needed = dt (target / residual)^(1/2)``
-    and a cost proportional to ``1 / dt``.  Returns (time, dt_needed, measured).
-    """
-    cd = sorted((r for r in rows if r["method"] == "central_difference"),
-                key=lambda r: r["setting"])
-    ok = [r for r in cd if r["energy_residual"] <= target]
-    if ok:
-        r = max(ok, key=lambda r: r["setting"])
-        return r["wall_time"], r["setting"], True
-    r = cd[0]
-    dt = r["setting"] * math.sqrt(target / r["energy_residual"])
-    return r["wall_time"] * r["setting"] / dt, dt, False
-
-
-def _opts(row):
-    """simulate() options of a sweep row."""
-    if row["method"] == "central_difference":
-        return {"dt": row["setting"]}
-    return {"rtol": row["setting"], **cvode_options(row["integrator"])}
-
-
-def _main_rows(rows):
-    """The sweep rows of the main case."""
-    return [r for r in rows if r["case"] == "mu0.3_F4"]
-
-
-def _retime(chain, t_end, rows, repeats):
-    """Median wall times of ``rows`` re-run ``repeats`` times, interleaved.
-
-    The sweep times every run once; the headline ratio is worth more than one
-    sample on a shared machine.
-    """
-    te = np.linspace(0.0, t_end, 31)
-    times = [[] for _ in rows]
-    for r in rows:  # warm up: the first call in a process loads the compiled kernels
-        simulate(chain, min(t_end, 1e-4), r["method"], **_opts(r))
-    for _ in range(repeats):
-        for k, r in enumerate(rows):
-            times[k].append(simulate(chain, t_end, r["method"], t_eval=te,
-                                     **_opts(r)).stats.wall_time)
-    return [float(np.median(t)) for t in times]
 
 
 def run(ctx):
@@ -248,7 +167,7 @@ def run(ctx):
 
     # what a CVODE restart costs: the reference (restart at every switch) against
     # the sweep's run at the same rtol (restart at stick -> slip only)
-    same = next((r for r in _main_rows(all_rows) if r["integrator"] == "adams"
+    same = next((r for r in main_rows(all_rows) if r["integrator"] == "adams"
                  and r["setting"] == REF_RTOL), None)
     rm = refs["mu0.3_F4"]
     restart_cost = ((rm["steps"] - same["steps"]) / (rm["restarts"] - same["restarts"])
@@ -273,56 +192,20 @@ def run(ctx):
     # figures: work-precision and convergence for the main case
     main = "mu0.3_F4"
     rows_m = [r for r in all_rows if r["case"] == main]
-    figs = []
-    fig, axes = new_figure(2, 4, 14, 6.5)
-    for ax, qn in zip(axes.ravel(), QUANTITIES):
-        for (method, integ), mk in ((("cvode", "adams"), "o-"), (("cvode", "bdf"), "s-"),
-                                    (("cvode", LOOSE), "d:"),
-                                    (("central_difference", "leapfrog"), "^-")):
-            rr = [r for r in rows_m if r["method"] == method and r["integrator"] == integ]
-            x = [r["wall_time"] for r in rr]
-            y = [abs(r[qn]) if qn != "depth" else abs(r[qn]) + 1e-1 for r in rr]
-            ax.loglog(x, y, mk, ms=3, label=f"{method} {integ}" if method == "cvode" else
-                      "central difference")
-        ax.set_title(qn + (" (|error| + 0.1)" if qn == "depth" else ""))
-        ax.set_xlabel("wall time (s)")
-        ax.set_ylabel("error")
-    axes.ravel()[0].legend(fontsize=7)
-    figs.append(out.figure(fig, "work_precision"))
-    fig, (a, b) = new_figure(1, 2, 10, 4)
-    for name in cases:
-        cd = [r for r in all_rows if r["case"] == name and r["method"] == "central_difference"]
-        a.loglog([r["setting"] for r in cd], [r["energy_residual"] for r in cd], ".-",
-                 label=f"{name} residual (order {orders[name]['cd_energy_residual']:.2f})")
-        if name != "frictionless":
-            a.loglog([r["setting"] for r in cd], [r["dissipated_fraction"] for r in cd], "x--",
-                     label=f"{name} dissipated (order {orders[name]['cd_dissipated_fraction']:.2f})")
-        ad = [r for r in all_rows if r["case"] == name and r["integrator"] == "adams"]
-        b.loglog([r["setting"] for r in ad], [r["energy_residual"] for r in ad], ".-",
-                 label=f"{name} residual")
-        b.loglog([r["setting"] for r in ad], [max(r["dissipated_fraction"], 1e-17) for r in ad],
-                 "x--", label=f"{name} dissipated")
-    a.set_xlabel("dt (s)")
-    a.set_ylabel("error")
-    a.set_title("central difference")
-    b.set_xlabel("rtol")
-    b.set_title("CVODE Adams")
-    a.legend(fontsize=6)
-    b.legend(fontsize=6)
-    figs.append(out.figure(fig, "convergence"))
+    figs = figures(out, rows_m, all_rows, list(cases), orders, LOOSE)
 
     # conclusions
     concl = {}
     for qn in RELATIVE + ("switch_times", "farthest_onset"):
         concl[qn] = {}
         for tg in TARGETS:
-            b = _cheapest(rows_m, qn, tg)
+            b = cheapest(rows_m, qn, tg)
             concl[qn][f"{tg:g}"] = {k: {"setting": v["setting"], "wall_time": v["wall_time"]}
                                     for k, v in b.items()}
-        concl[qn]["crossover"] = _crossover(rows_m, qn)
-    b9 = _cheapest(rows_m, "energy_residual", 1e-9)
-    cd9_time, cd9_dt, cd9_measured = _cd_time_at(rows_m, 1e-9)
-    cv9 = _best_cvode(b9)
+        concl[qn]["crossover"] = crossover(rows_m, qn)
+    b9 = cheapest(rows_m, "energy_residual", 1e-9)
+    cd9_time, cd9_dt, cd9_measured = cd_time_at(rows_m, 1e-9)
+    cv9 = best_cvode(b9)
     adams9 = b9.get("cvode-adams")
     timing9 = None
     if cd9_measured and cv9 is not None and adams9 is not None:
@@ -330,7 +213,7 @@ def run(ctx):
                       and r["setting"] == cd9_dt)
         repeats = 5
         say(f"[accuracy] re-timing the 1e-9 runs ({repeats} interleaved repeats)")
-        t_cd, t_cv, t_ad = _retime(cases[main][0], cases[main][1], [cd_row, cv9, adams9],
+        t_cd, t_cv, t_ad = retime(cases[main][0], cases[main][1], [cd_row, cv9, adams9],
                                    repeats)
         timing9 = {"repeats": repeats, "cd_s": t_cd, "cvode_s": t_cv, "cvode_default_s": t_ad}
         cd9_time = t_cd
