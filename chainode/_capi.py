@@ -21,7 +21,24 @@ import os
 import numpy as np
 
 from . import _nvector
-from ._tracker import H_NG, H_NY, H_OFF, H_W, H_WLEN, _rhs_c, _root_c
+from ._tracker import (
+    F_CVODE,
+    F_NG,
+    F_NRHS,
+    F_NSTEPS,
+    F_REINIT,
+    F_ROOTINFO,
+    F_STOP,
+    H_NG,
+    H_NY,
+    H_OFF,
+    H_W,
+    H_WLEN,
+    N_FP,
+    _rhs_c,
+    _root_c,
+    add_counts,
+)
 
 __all__ = ["available", "CApiStepper", "load_error"]
 
@@ -198,17 +215,24 @@ class CApiStepper:
         if nonlin_conv_coef is not None:
             self._check(L["CVodeSetNonlinConvCoef"](self._mem, float(nonlin_conv_coef)),
                         "SetNonlinConvCoef")
-        self._rootsfound = np.zeros(ng, np.intc)
-        self._rootsfound_p = self._rootsfound.ctypes.data_as(C.POINTER(C.c_int))
-        self._tret = C.c_double()
-        self._tret_ref = C.byref(self._tret)
-        self._acc = [0, 0, 0]  # steps, rhs, g of finished segments
-        # the per-root calls, looked up once (this runs hundreds of times a run)
+        # what the compiled driver (chainode._tracker.drive) needs: addresses of
+        # the CVODE functions and objects, and buffers it reads and writes
+        self.rootsfound = np.zeros(ng, np.intc)
+        self.tret = np.zeros(1)
+        self.t = 0.0  # the last time reached, when the Python event loop drives
+        self.cnt = np.zeros(1, np.dtype(f"i{C.sizeof(C.c_long)}"))  # one C long
+        self.acc = np.zeros(3, np.int64)  # steps, rhs, g of finished segments
+        self.mem_addr, self.yv_addr = int(self._mem.value), int(self._yv)
+        self.fp = np.zeros(N_FP, np.int64)
+        for slot, name in ((F_CVODE, "CVode"), (F_ROOTINFO, "CVodeGetRootInfo"),
+                           (F_REINIT, "CVodeReInit"), (F_STOP, "CVodeSetStopTime"),
+                           (F_NSTEPS, "CVodeGetNumSteps"), (F_NRHS, "CVodeGetNumRhsEvals"),
+                           (F_NG, "CVodeGetNumGEvals")):
+            self.fp[slot] = C.cast(L[name], _vp).value
         self._cvode, self._reinit = L["CVode"], L["CVodeReInit"]
         self._set_stop, self._root_info = L["CVodeSetStopTime"], L["CVodeGetRootInfo"]
-        self._count_vals = [C.c_long() for _ in range(3)]
-        self._count_calls = [(L[name], C.byref(c)) for name, c in zip(
-            ("CVodeGetNumSteps", "CVodeGetNumRhsEvals", "CVodeGetNumGEvals"), self._count_vals)]
+        self._tret_p = self.tret.ctypes.data_as(C.POINTER(C.c_double))
+        self._roots_p = self.rootsfound.ctypes.data_as(C.POINTER(C.c_int))
 
     @staticmethod
     def _check(flag, what):
@@ -217,34 +241,26 @@ class CApiStepper:
 
     def reinit(self, t, y):
         """(Re)start the integration at ``t`` from state ``y``."""
-        self._add_counts()  # CVodeReInit zeroes CVODE's counters
+        add_counts(self.fp, self.mem_addr, self.cnt, self.acc)  # CVodeReInit zeroes them
         self.y[:] = y
         self._check(self._reinit(self._mem, float(t), self._yv), "CVodeReInit")
         self._check(self._set_stop(self._mem, self._t_end), "CVodeSetStopTime")
 
     def advance(self, tout):
         """Integrate towards ``tout``; returns (flag, t, y)."""
-        flag = self._cvode(self._mem, float(tout), self._yv, self._tret_ref, CV_NORMAL)
-        return flag, self._tret.value, self.y
+        flag = self._cvode(self._mem, float(tout), self._yv, self._tret_p, CV_NORMAL)
+        return flag, float(self.tret[0]), self.y
 
     def roots(self):
         """Which root functions fired at the last root return."""
-        self._root_info(self._mem, self._rootsfound_p)
-        return self._rootsfound
-
-    def _counts(self):
-        for getter, ref in self._count_calls:
-            getter(self._mem, ref)
-        return [c.value for c in self._count_vals]
-
-    def _add_counts(self):
-        for k, v in enumerate(self._counts()):
-            self._acc[k] += v
+        self._root_info(self._mem, self._roots_p)
+        return self.rootsfound
 
     def counters(self):
         """(steps, rhs evaluations, jacobian evaluations) since construction."""
-        s, f, _ = (a + b for a, b in zip(self._acc, self._counts()))
-        return np.array([s, f, 0], np.int64)
+        tot = self.acc.copy()
+        add_counts(self.fp, self.mem_addr, self.cnt, tot)
+        return np.array([tot[0], tot[1], 0], np.int64)
 
     def close(self):
         """Free the SUNDIALS objects."""

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
@@ -626,3 +627,180 @@ def ws_root(t, y, w, fired, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev, r
         out = (SW_OK, nev, False, 0)
     ws_open(t, y, w)
     return out
+
+
+# ------------------------------------------------ the compiled CVODE driver
+# C functions of the CVODE library called from compiled code by address (all
+# pointer arguments as int64 addresses): the event loop of :mod:`chainode.cvode`
+# runs here for the ``capi`` backend, so a root return costs no Python.
+F_CVODE, F_ROOTINFO, F_REINIT, F_STOP, F_NSTEPS, F_NRHS, F_NG = range(7)
+N_FP = 7
+CV_ROOT_RETURN = 2
+# exits of :func:`drive`
+EXIT_DONE, EXIT_FAIL, EXIT_SWITCH, EXIT_EVENTS, EXIT_ROOM, EXIT_WINDOW = range(6)
+# slots of the driver's int64 state array
+S_TI, S_J, S_NEV, S_RESTARTS, S_EXIT, S_STATUS, S_WHO, S_KNEW = range(8)
+N_ST = 8
+
+_I8P = ir.IntType(8).as_pointer()
+
+
+def _fn(builder, addr, ret, params):
+    return builder.inttoptr(addr, ir.FunctionType(ret, params).as_pointer())
+
+
+@intrinsic
+def _c_cvode(typingctx, fn, mem, tout, yv, tret, itask):
+    """CVode(mem, tout, yout, &tret, itask)."""
+    sig = types.int32(types.int64, types.int64, types.float64, types.int64, types.int64,
+                      types.int32)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32),
+                [_I8P, ir.DoubleType(), _I8P, _I8P, ir.IntType(32)])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2],
+                                builder.inttoptr(args[3], _I8P),
+                                builder.inttoptr(args[4], _I8P), args[5]])
+
+    return sig, codegen
+
+
+@intrinsic
+def _c_pp(typingctx, fn, a, b):
+    """Call ``int f(void *, void *)``: CVodeGetRootInfo, CVodeGetNum*."""
+    sig = types.int32(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P, _I8P])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P),
+                                builder.inttoptr(args[2], _I8P)])
+
+    return sig, codegen
+
+
+@intrinsic
+def _c_pdp(typingctx, fn, a, d, b):
+    """Call ``int f(void *, double, void *)``: CVodeReInit."""
+    sig = types.int32(types.int64, types.int64, types.float64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P, ir.DoubleType(), _I8P])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2],
+                                builder.inttoptr(args[3], _I8P)])
+
+    return sig, codegen
+
+
+@intrinsic
+def _c_pd(typingctx, fn, a, d):
+    """Call ``int f(void *, double)``: CVodeSetStopTime."""
+    sig = types.int32(types.int64, types.int64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P, ir.DoubleType()])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2]])
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def add_counts(fp, mem, cnt, acc):
+    """Add CVODE's step, right-hand-side and root-function counters to ``acc``.
+
+    (Before every CVodeReInit, which zeroes them.)  ``cnt``: one C long.
+    """
+    for k, f in enumerate((F_NSTEPS, F_NRHS, F_NG)):
+        _c_pp(fp[f], mem, cnt.ctypes.data)
+        acc[k] += cnt[0]
+
+
+@njit(cache=True)
+def snapshot(j, y, w, rec_y, rec_mode, rec_anchor, rec_xstart, rec_wsph):
+    """Store output frame ``j``: the state and what its ledger needs."""
+    p, mode, anchor, ts, prev, pend, vmax, tvmax, dmax, tdmax, xstart, wsph = views(w)
+    rec_y[j, :] = y
+    for i in range(mode.size):
+        rec_mode[j, i] = int(mode[i])
+    rec_anchor[j, :] = anchor
+    rec_xstart[j, :] = xstart
+    rec_wsph[j, :] = wsph
+
+
+@njit(cache=True)
+def window_size(y, K, n, grow, margin, slack):
+    """The active window after a restart: ``K`` or more (see :mod:`chainode.cvode`)."""
+    k_new = min(n, max(last_moving(y) + 1 + margin, 2 + margin))
+    if grow:
+        k_new = max(k_new, min(n, K + margin))
+    if k_new > K and (grow or k_new > K + margin - slack or k_new == n):
+        return k_new
+    return K
+
+
+@njit(cache=True)
+def drive(fp, mem, yv, ydata, tret, roots, cnt, acc, t_end, targets, outputs, st, y, K, n,
+          ns, ng, w, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, recent, zeno_window,
+          rounds, frictional, always, window, max_events, margin, slack,
+          rec_y, rec_mode, rec_anchor, rec_xstart, rec_wsph):
+    """The event loop of :func:`chainode.cvode.run_cvode` on the C API, compiled.
+
+    Integrates to ``targets[st[S_TI]:]`` (snapshots at those flagged in
+    ``outputs``), handling every root return (switches, restarts) here; exits
+    with ``st[S_EXIT]`` when done, on a failure, when the event log needs more
+    room, or when the active window must grow (which needs a new CVODE
+    instance, made in Python).  The counters in ``st`` carry over between calls.
+    """
+    ti = st[S_TI]
+    j = st[S_J]
+    nev = st[S_NEV]
+    restarts = st[S_RESTARTS]
+    st[S_EXIT] = EXIT_DONE
+    m = 2 * K
+    while ti < targets.size:
+        if ev_t.size - nev < n * rounds:  # room for any switching round
+            st[S_EXIT] = EXIT_ROOM
+            break
+        flag = _c_cvode(fp[F_CVODE], mem, targets[ti], yv, tret.ctypes.data, 1)
+        if flag < 0:
+            st[S_EXIT] = EXIT_FAIL
+            st[S_STATUS] = flag
+            break
+        t = tret[0]
+        for q in range(m):
+            y[q] = ydata[q]
+        if flag == CV_ROOT_RETURN:
+            _c_pp(fp[F_ROOTINFO], mem, roots.ctypes.data)
+            ya = y[:m]
+            status, nev, new_slip, who = ws_root(
+                t, ya, w, roots, gbuf, first_slip, ev_t, ev_i, ev_from, ev_to, nev, recent,
+                zeno_window, rounds, frictional)
+            if status != SW_OK:
+                st[S_EXIT] = EXIT_SWITCH
+                st[S_STATUS] = status
+                st[S_WHO] = who
+                break
+            if nev > max_events:
+                st[S_EXIT] = EXIT_EVENTS
+                break
+            grow = ng > ns and roots[ns] != 0
+            restart = new_slip or always or grow
+            if restart and window and K < n:
+                k_new = window_size(y, K, n, grow, margin, slack)
+                if k_new > K:
+                    st[S_EXIT] = EXIT_WINDOW
+                    st[S_KNEW] = k_new
+                    break
+            if restart:
+                add_counts(fp, mem, cnt, acc)
+                _c_pdp(fp[F_REINIT], mem, t, yv)
+                _c_pd(fp[F_STOP], mem, t_end)
+                restarts += 1
+            continue
+        if outputs[ti]:
+            snapshot(j, y, w, rec_y, rec_mode, rec_anchor, rec_xstart, rec_wsph)
+            j += 1
+        ti += 1
+    st[S_TI] = ti
+    st[S_J] = j
+    st[S_NEV] = nev
+    st[S_RESTARTS] = restarts

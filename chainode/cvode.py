@@ -123,6 +123,7 @@ class SksundaeStepper:
         self._nfev = self._njev = 0
         self._last = None
         self._roots = np.zeros(ng, np.intc)
+        self.t = 0.0  # the last time reached (set by the event loop)
 
     def reinit(self, t, y):
         if self._last is not None:
@@ -160,7 +161,7 @@ class SksundaeStepper:
 def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max_step=None,
               max_order=None, backend=None, restart="stick_to_slip", window=True,
               max_events=1_000_000, zeno_switches=16, zeno_window=None, vector_ops="numba",
-              sample_dt=None, nonlin_conv_coef=NONLIN_CONV_COEF):
+              sample_dt=None, nonlin_conv_coef=NONLIN_CONV_COEF, compiled_loop=True):
     """Integrate the hybrid ODE with CVODE; see :func:`chainode.simulate`.
 
     With ``window=True`` only the spheres that move are integrated: CVODE sees
@@ -173,7 +174,10 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     :data:`chainode._tracker.SAMPLE_FRACTION` of the contact time; 0 samples
     every step end); the energy residual is evaluated at every step end.
     ``nonlin_conv_coef`` (``capi`` backend) sets CVODE's nonlinear
-    convergence coefficient (:data:`NONLIN_CONV_COEF`).
+    convergence coefficient (:data:`NONLIN_CONV_COEF`).  The ``capi`` backend's
+    event loop runs compiled (:func:`chainode._tracker.drive`); with
+    ``compiled_loop=False`` it runs the same loop in Python (as the
+    ``sksundae`` backend always does), for comparison.
     """
     wall0 = time.perf_counter()
     n = chain.n
@@ -224,92 +228,72 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
 
     t_out = np.asarray(t_eval, float)
     k = t_out.size
+    # output frames: the state and what its ledger needs (computed after the run)
     rec_y = np.zeros((k, 2 * n))
-    rec_s = np.zeros((k, n))
-    rec_mode = np.empty((k, n), np.int8)
-    rec_led = np.empty((k, 4))
-    restarts = 0
+    rec_mode = np.zeros((k, n), np.int8)
+    rec_anchor, rec_xstart, rec_wsph = (np.zeros((k, n)) for _ in range(3))
+    frames = (rec_y, rec_mode, rec_anchor, rec_xstart, rec_wsph)
     always = restart == "always"
     trk.ws_open(0.0, y[:2 * K], w)
     stepper.reinit(0.0, y[:2 * K])
 
-    def work_per_sphere(xs):
-        # closed slips plus the slips still under way
-        return wsph + np.where(mode != 0, p[P_F2] * mode * (xs - xstart), 0.0)
-
-    def record(j, yy):
-        rec_y[j] = yy
-        rec_mode[j] = mode
-        xs, vs = yy[0::2], yy[1::2]
-        ss = rec_s[j]
-        shear(xs, mode, anchor, p, ss)
-        rec_led[j] = ledger(xs, vs, ss, p, float(work_per_sphere(xs).sum()))[:4]
-
     j = 0
     while j < k and t_out[j] <= 0.0:
-        record(j, y)
+        trk.snapshot(j, y, w, *frames)
         j += 1
     targets = [(float(tt), True) for tt in t_out[j:]]
     if not targets or targets[-1][0] < t_end:
         targets.append((float(t_end), False))
+    st = np.zeros(trk.N_ST, np.int64)
+    st[trk.S_J] = j
+    tgt = np.array([tt for tt, _ in targets])
+    outs = np.array([o for _, o in targets])
+    args = (gbuf, first_slip, ev, recent, zeno_window, frictional, always, window, max_events)
     t = 0.0
     try:
-        ti = 0
-        while ti < len(targets):
-            target, is_output = targets[ti]
-            flag, t, yv = stepper.advance(target)
-            if flag < 0:
-                raise IntegrationError(f"CVODE failed with flag {flag} at t={t:.6e} s")
-            y[:2 * K] = yv
-            ya = y[:2 * K]
-            if flag == _CV_ROOT:
-                fired = stepper.roots()
-                if ev[0].size - nev < n * _SETTLE_ROUNDS:  # room for any switching round
-                    ev = [np.concatenate([a, np.empty(max(a.size, n * _SETTLE_ROUNDS),
-                                                      a.dtype)]) for a in ev]
-                status, nev, new_slip, who = trk.ws_root(
-                    t, ya, w, fired, gbuf, first_slip, ev[0], ev[1], ev[2], ev[3], nev,
-                    recent, zeno_window, _SETTLE_ROUNDS, frictional)
-                _check_switch(status, t, who, zeno_switches, zeno_window)
-                if nev > max_events:
-                    raise ChatteringError(
-                        f"more than max_events={max_events} switches by t={t:.6e} s")
-                grow = ng > ns and fired[ns] != 0
-                K_changed = False
-                if (new_slip or always or grow) and window and K < n:
-                    K_new = window_for(y)
-                    if grow:
-                        K_new = max(K_new, min(n, K + _WINDOW_MARGIN))
-                    if K_new > K and (grow or K_new > K + _WINDOW_MARGIN - _WINDOW_SLACK
-                                      or K_new == n):
-                        acc += stepper.counters()
-                        stepper.close()
-                        K = K_new
-                        stepper, ns, ng = make_stepper(K)
-                        K_changed = True
-                if K_changed:
-                    ya = y[:2 * K]
-                    trk.ws_open(t, ya, w)
-                if new_slip or always or grow:
-                    stepper.reinit(t, ya)
-                    restarts += 1
-                continue
-            if is_output:
-                record(j, y)
-                j += 1
-            ti += 1
+        while True:
+            loop = _drive if backend == "capi" and compiled_loop else _python_loop
+            loop(stepper, t_end, tgt, outs, st, y, K, n, ns, ng, w, *args, frames)
+            code = st[trk.S_EXIT]
+            t = stepper.t if loop is _python_loop else float(stepper.tret[0])
+            if code == trk.EXIT_DONE:
+                break
+            if code == trk.EXIT_FAIL:
+                raise IntegrationError(f"CVODE failed with flag {st[trk.S_STATUS]} at "
+                                       f"t={t:.6e} s")
+            if code == trk.EXIT_SWITCH:
+                _check_switch(st[trk.S_STATUS], t, st[trk.S_WHO], zeno_switches, zeno_window)
+            if code == trk.EXIT_EVENTS:
+                raise ChatteringError(f"more than max_events={max_events} switches by "
+                                      f"t={t:.6e} s")
+            if code == trk.EXIT_ROOM:  # room for any switching round
+                ev = [np.concatenate([a, np.empty(max(a.size, n * _SETTLE_ROUNDS), a.dtype)])
+                      for a in ev]
+                args = (gbuf, first_slip, ev, recent, zeno_window, frictional, always, window,
+                        max_events)
+            if code == trk.EXIT_WINDOW:  # a longer window: a new CVODE instance
+                acc += stepper.counters()
+                stepper.close()
+                K = int(st[trk.S_KNEW])
+                stepper, ns, ng = make_stepper(K)
+                trk.ws_open(t, y[:2 * K], w)
+                stepper.reinit(t, y[:2 * K])
+                st[trk.S_RESTARTS] += 1
         trk.ws_close(t, y[:2 * K], w)
         acc += stepper.counters()
         steps, nfev, njev = (int(v) for v in acc)
     finally:
         stepper.close()
+    nev, restarts = int(st[trk.S_NEV]), int(st[trk.S_RESTARTS])
+    rec_s, rec_led = _frame_ledgers(frames, p)
     if backend == "sksundae":  # it does not report steps: count step-end samples
         steps = max(int(ts[trk.N_ENDS]) - k, 0)
     # spheres never reached by the window never moved (by more than ~1e-100 m)
     never = ~np.isfinite(vmax)
     vmax[never] = 0.0
     dmax[~np.isfinite(dmax)] = 0.0
-    work_sphere = work_per_sphere(y[0::2])
+    # closed slips plus the slips still under way
+    work_sphere = wsph + np.where(mode != 0, p[P_F2] * mode * (y[0::2] - xstart), 0.0)
     events_arr = event_log(ev[0][:nev], ev[1][:nev], ev[2][:nev], ev[3][:nev])
     energy = energy_series(rec_led, chain.energy_in)
     stats = SolverStats(
@@ -331,6 +315,80 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
         max_overlap=dmax.copy(), max_overlap_time=tdmax.copy(), first_slip_time=first_slip,
         events=events_arr, stats=stats,
     )
+
+
+def _drive(stepper, t_end, tgt, outs, st, y, K, n, ns, ng, w, gbuf, first_slip, ev, recent,
+           zeno_window, frictional, always, window, max_events, frames):
+    """The event loop, compiled (:func:`chainode._tracker.drive`)."""
+    trk.drive(stepper.fp, stepper.mem_addr, stepper.yv_addr, stepper.y, stepper.tret,
+              stepper.rootsfound, stepper.cnt, stepper.acc, float(t_end), tgt, outs, st, y, K,
+              n, ns, ng, w, gbuf, first_slip, ev[0], ev[1], ev[2], ev[3], recent,
+              zeno_window, _SETTLE_ROUNDS, frictional, always, bool(window), max_events,
+              _WINDOW_MARGIN, _WINDOW_SLACK, *frames)
+
+
+def _python_loop(stepper, t_end, tgt, outs, st, y, K, n, ns, ng, w, gbuf, first_slip, ev,
+                 recent, zeno_window, frictional, always, window, max_events, frames):
+    """The event loop of :func:`_drive` in Python, for the scikit-sundae backend.
+
+    Same exits and state array; ``stepper.t`` holds the last time.
+    """
+    ti, j, nev, restarts = (int(st[q]) for q in (trk.S_TI, trk.S_J, trk.S_NEV,
+                                                   trk.S_RESTARTS))
+    st[trk.S_EXIT] = trk.EXIT_DONE
+    while ti < tgt.size:
+        if ev[0].size - nev < n * _SETTLE_ROUNDS:
+            st[trk.S_EXIT] = trk.EXIT_ROOM
+            break
+        flag, t, yv = stepper.advance(tgt[ti])
+        stepper.t = t
+        if flag < 0:
+            st[trk.S_EXIT], st[trk.S_STATUS] = trk.EXIT_FAIL, flag
+            break
+        y[:2 * K] = yv
+        ya = y[:2 * K]
+        if flag == _CV_ROOT:
+            fired = stepper.roots()
+            status, nev, new_slip, who = trk.ws_root(
+                t, ya, w, fired, gbuf, first_slip, ev[0], ev[1], ev[2], ev[3], nev, recent,
+                zeno_window, _SETTLE_ROUNDS, frictional)
+            if status != trk.SW_OK:
+                st[trk.S_EXIT], st[trk.S_STATUS], st[trk.S_WHO] = trk.EXIT_SWITCH, status, who
+                break
+            if nev > max_events:
+                st[trk.S_EXIT] = trk.EXIT_EVENTS
+                break
+            grow = ng > ns and fired[ns] != 0
+            restart = new_slip or always or grow
+            if restart and window and K < n:
+                k_new = trk.window_size(y, K, n, grow, _WINDOW_MARGIN, _WINDOW_SLACK)
+                if k_new > K:
+                    st[trk.S_EXIT], st[trk.S_KNEW] = trk.EXIT_WINDOW, k_new
+                    break
+            if restart:
+                stepper.reinit(t, ya)
+                restarts += 1
+            continue
+        if outs[ti]:
+            trk.snapshot(j, y, w, *frames)
+            j += 1
+        ti += 1
+    st[trk.S_TI], st[trk.S_J], st[trk.S_NEV], st[trk.S_RESTARTS] = ti, j, nev, restarts
+
+
+def _frame_ledgers(frames, p):
+    """Shear displacements and ledger rows (kinetic, Hertz, shear, friction) of the frames."""
+    rec_y, rec_mode, rec_anchor, rec_xstart, rec_wsph = frames
+    k, n = rec_mode.shape
+    rec_s = np.zeros((k, n))
+    rec_led = np.empty((k, 4))
+    for j in range(k):
+        xs, vs = rec_y[j, 0::2], rec_y[j, 1::2]
+        mode = rec_mode[j].astype(float)
+        shear(xs, mode, rec_anchor[j], p, rec_s[j])
+        work = rec_wsph[j] + np.where(mode != 0, p[P_F2] * mode * (xs - rec_xstart[j]), 0.0)
+        rec_led[j] = ledger(xs, vs, rec_s[j], p, float(work.sum()))[:4]
+    return rec_s, rec_led
 
 
 def _check_switch(status, t, sphere, zeno_switches, zeno_window):

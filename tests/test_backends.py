@@ -31,3 +31,34 @@ def test_cvode_error_falls_with_rtol():
     errs = [abs(cn.simulate(CHAIN, 2e-3, rtol=r).dissipated_fraction - ref.dissipated_fraction)
             for r in (1e-6, 1e-8, 1e-10)]
     assert errs[0] > errs[1] > errs[2]
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.5])
+def test_compiled_event_loop_matches_python_loop(mu):
+    # the same CVODE calls in the same order: identical results, bit for bit
+    from chainode.cvode import run_cvode
+
+    chain = CHAIN.replace(mu=mu)
+    t_eval = np.linspace(0.0, 2e-3, 21)
+    a = run_cvode(chain, 2e-3, t_eval, rtol=1e-9)
+    b = run_cvode(chain, 2e-3, t_eval, rtol=1e-9, compiled_loop=False)
+    assert np.array_equal(a.events, b.events)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+    assert np.array_equal(a.peak_velocity, b.peak_velocity)
+    assert a.energy_residual == b.energy_residual
+    assert (a.stats.steps, a.stats.rhs_evals, a.stats.restarts) == \
+        (b.stats.steps, b.stats.rhs_evals, b.stats.restarts)
+    assert a.stats.settings["final_window"] == b.stats.settings["final_window"]
+
+
+def test_compiled_loop_grows_event_log_and_window():
+    # n = 600: the event log (4096 to start) must grow before the first root
+    # (room for 8 switching rounds of every sphere), and the window grows
+    from chainode.cvode import run_cvode
+
+    chain = cn.Chain(n=600, mu=0.3, normal_force=4.0)
+    t_eval = np.linspace(0.0, 1.5e-3, 7)
+    a = run_cvode(chain, 1.5e-3, t_eval, rtol=1e-8)
+    b = run_cvode(chain, 1.5e-3, t_eval, rtol=1e-8, compiled_loop=False)
+    assert a.stats.events > 0 and 30 < a.stats.settings["final_window"] < 600
+    assert np.array_equal(a.events, b.events) and np.array_equal(a.x, b.x)
