@@ -37,6 +37,9 @@ __all__ = ["install", "KERNELS", "DATA_OFFSET"]
 DATA_OFFSET = 8
 
 
+# a copy of chainode._tracker._ptr on purpose: numba's on-disk cache of a
+# function is invalidated only by changes to its own file, so the kernels here
+# must not inline code from another module
 @intrinsic
 def _ptr(typingctx, addr):
     """int64 address -> void pointer (for :func:`numba.carray`)."""

@@ -128,8 +128,8 @@ SAMPLE_FRACTION = 1.0 / 100.0
 # pending sample, whether there is a pending one, counters, the running
 # residual maximum, which buffer is current, the last step end seen and the
 # sampling interval
-T_PREV, T_PEND, HAS_PEND, N_SAMPLES, MAX_RES, T_CUR, T_LAST, N_ENDS, T_SDT = range(9)
-N_TS = 9
+T_PREV, T_PEND, HAS_PEND, MAX_RES, T_CUR, T_LAST, N_ENDS, T_SDT = range(8)
+N_TS = 8
 
 
 @njit(cache=True)
@@ -237,9 +237,9 @@ def set_point(t, y, mode, anchor, p, pt, xstart, wsph, ts, slot):
 def _guards_and_wall_energy(y, mode, anchor, p, xstart, wsph, g):
     """The stick/slip guards into ``g``, and the shear energy plus friction work.
 
-    One pass at a step end: the guards read the same displacements as the
-    wall's share of the ledger (the residual at every step end is
-    :func:`_moving_energy` plus this, against E0).
+    One pass: the guards read the same displacements as the wall's share of
+    the ledger (the residual at every step end is :func:`_moving_energy` plus
+    this, against E0; at root-finding points the sums go unused).
     """
     gh = p[P_GH]
     smax = p[P_SMAX]
@@ -247,14 +247,13 @@ def _guards_and_wall_energy(y, mode, anchor, p, xstart, wsph, g):
     se = 0.0
     work = 0.0
     for i in range(1, y.size // 2):
+        g[i - 1] = guard(i, y, mode, anchor, gh)
         m = mode[i]
         x = y[2 * i]
         if m == 0.0:
             s = x - anchor[i]
-            g[i - 1] = gh - abs(s)
         else:
             s = m * smax
-            g[i - 1] = m * y[2 * i + 1]
             work += f2 * m * (x - xstart[i])
         se += s * s
         work += wsph[i]
@@ -412,16 +411,11 @@ def ws_guards(t, y, w, g):
     if not frictional:
         g[0] = 1.0
         ne = 1
-    elif new_end:
+    else:
         ne = n - 1
         o_x = o + 2 * nt + N_TS + 16 * nt  # xstart, then wsph (see views)
         wall = _guards_and_wall_energy(y, mode, anchor, w[:o], w[o_x:o_x + nt],
                                        w[o_x + nt:o_x + 2 * nt], g)
-    else:
-        ne = n - 1
-        gh = w[P_GH]
-        for i in range(1, n):
-            g[i - 1] = guard(i, y, mode, anchor, gh)
     if g.size > ne:
         g[ne] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
     if new_end:
@@ -443,7 +437,6 @@ def _sample(t, y, w):
         prev, pend = pend, prev
     set_point(t, y, mode, anchor, p, pend, xstart, wsph, ts, T_PEND)
     ts[HAS_PEND] = 1.0
-    ts[N_SAMPLES] += 1.0
 
 
 @njit(cache=True)

@@ -219,10 +219,8 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
                          t_end=t_end, **extra)
         return st, ns, ng
 
-    def window_for(yy):
-        return min(n, max(trk.last_moving(yy) + 1 + _WINDOW_MARGIN, 2 + _WINDOW_MARGIN))
-
-    K = window_for(y) if window else n
+    # the first window: as after a restart, from no window at all
+    K = trk.window_size(y, 0, n, False, _WINDOW_MARGIN, _WINDOW_SLACK) if window else n
     stepper, ns, ng = make_stepper(K)
     kernels = getattr(stepper, "vector_kernels", 0)
 
@@ -292,8 +290,7 @@ def run_cvode(chain, t_end, t_eval, *, rtol=1e-8, atol=None, method="adams", max
     never = ~np.isfinite(vmax)
     vmax[never] = 0.0
     dmax[~np.isfinite(dmax)] = 0.0
-    # closed slips plus the slips still under way
-    work_sphere = wsph + np.where(mode != 0, p[P_F2] * mode * (y[0::2] - xstart), 0.0)
+    work_sphere = _work_per_sphere(y[0::2], mode, xstart, wsph, p)
     events_arr = event_log(ev[0][:nev], ev[1][:nev], ev[2][:nev], ev[3][:nev])
     energy = energy_series(rec_led, chain.energy_in)
     stats = SolverStats(
@@ -376,6 +373,11 @@ def _python_loop(stepper, t_end, tgt, outs, st, y, K, n, ns, ng, w, gbuf, first_
     st[trk.S_TI], st[trk.S_J], st[trk.S_NEV], st[trk.S_RESTARTS] = ti, j, nev, restarts
 
 
+def _work_per_sphere(xs, mode, xstart, wsph, p):
+    """Friction work per sphere: closed slips plus the slips still under way."""
+    return wsph + np.where(mode != 0, p[P_F2] * mode * (xs - xstart), 0.0)
+
+
 def _frame_ledgers(frames, p):
     """Shear displacements and ledger rows (kinetic, Hertz, shear, friction) of the frames."""
     rec_y, rec_mode, rec_anchor, rec_xstart, rec_wsph = frames
@@ -386,7 +388,7 @@ def _frame_ledgers(frames, p):
         xs, vs = rec_y[j, 0::2], rec_y[j, 1::2]
         mode = rec_mode[j].astype(float)
         shear(xs, mode, rec_anchor[j], p, rec_s[j])
-        work = rec_wsph[j] + np.where(mode != 0, p[P_F2] * mode * (xs - rec_xstart[j]), 0.0)
+        work = _work_per_sphere(xs, mode, rec_xstart[j], rec_wsph[j], p)
         rec_led[j] = ledger(xs, vs, rec_s[j], p, float(work.sum()))[:4]
     return rec_s, rec_led
 

@@ -14,7 +14,10 @@ from ..compare import QUANTITIES, cvode_options
 from ..plotting import new_figure
 from ..simulate import simulate
 
-__all__ = ["cheapest", "best_cvode", "crossover", "cd_time_at", "opts", "main_rows", "retime",
+#: the case the conclusions, figures and the must-reach are about
+MAIN = "mu0.3_F4"
+
+__all__ = ["MAIN", "cheapest", "best_cvode", "crossover", "cd_time_at", "opts", "main_rows", "retime",
            "figures"]
 
 
@@ -83,25 +86,22 @@ def opts(row):
 
 def main_rows(rows):
     """The sweep rows of the main case."""
-    return [r for r in rows if r["case"] == "mu0.3_F4"]
+    return [r for r in rows if r["case"] == MAIN]
 
 
 def retime(chain, t_end, rows, repeats):
     """Median wall times of ``rows`` re-run ``repeats`` times, interleaved.
 
     The sweep times every run once; the headline ratio is worth more than one
-    sample on a shared machine.
+    sample on a shared machine.  The caller has warmed the compiled kernels up.
     """
     te = np.linspace(0.0, t_end, 31)
     times = [[] for _ in rows]
-    for r in rows:  # warm up: the first call in a process loads the compiled kernels
-        simulate(chain, min(t_end, 1e-4), r["method"], **opts(r))
     for _ in range(repeats):
         for k, r in enumerate(rows):
             times[k].append(simulate(chain, t_end, r["method"], t_eval=te,
                                      **opts(r)).stats.wall_time)
     return [float(np.median(t)) for t in times]
-
 
 
 def figures(out, rows_m, all_rows, names, orders, loose):

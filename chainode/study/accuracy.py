@@ -6,6 +6,7 @@ from ..chain import Chain
 from ..compare import cvode_options, errors, fit_order
 from ..simulate import simulate, stability_limit
 from ._accuracy_tables import (
+    MAIN,
     best_cvode,
     cd_time_at,
     cheapest,
@@ -95,9 +96,8 @@ def run(ctx):
     # load every compiled kernel before anything is timed (the first call in a
     # process costs ~0.3 s)
     warm = Chain(n=10, mu=0.3)
-    for opts in ({"integrator": "adams"}, {"integrator": "bdf"},
-                 {"integrator": "adams", "nonlin_conv_coef": LOOSE_COEF}):
-        simulate(warm, 1e-4, "cvode", **opts)
+    for name in ("adams", "bdf", LOOSE):
+        simulate(warm, 1e-4, "cvode", **cvode_options(name))
     simulate(warm, 1e-4, "central_difference")
     chain_s, t_s, sens = _sensitive_case(q, ctx.runner)
     cases["sensitive_depth"] = (chain_s, t_s, (5, min(25, chain_s.n)))
@@ -109,7 +109,7 @@ def run(ctx):
         specs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
         specs += [("cvode", LOOSE, r) for r in loose_rtols]
         specs += [("central_difference", "leapfrog", dt) for dt in dts]
-        if name == "mu0.3_F4" and not q:  # the must-reach point, measured, not extrapolated
+        if name == MAIN and not q:  # the must-reach point, measured, not extrapolated
             specs.append(("central_difference", "leapfrog", MUST_REACH_DT))
         todo = [case("reference", "cvode", (("rtol", REF_RTOL), ("restart", "always"))),
                 case("self-check", "cvode", (("rtol", CHECK_RTOL), ("restart", "always"))),
@@ -169,7 +169,7 @@ def run(ctx):
     # the sweep's run at the same rtol (restart at stick -> slip only)
     same = next((r for r in main_rows(all_rows) if r["integrator"] == "adams"
                  and r["setting"] == REF_RTOL), None)
-    rm = refs["mu0.3_F4"]
+    rm = refs[MAIN]
     restart_cost = ((rm["steps"] - same["steps"]) / (rm["restarts"] - same["restarts"])
                     if same and rm["restarts"] > same["restarts"] else None)
 
@@ -178,7 +178,7 @@ def run(ctx):
     def _cd_res(name):
         return {r["setting"]: r["energy_residual"] for r in all_rows
                 if r["case"] == name and r["method"] == "central_difference"}
-    with_f, without_f = _cd_res("mu0.3_F4"), _cd_res("frictionless")
+    with_f, without_f = _cd_res(MAIN), _cd_res("frictionless")
     clip_ratio = {f"{dt:g}": with_f[dt] / without_f[dt] for dt in dts
                   if dt in with_f and dt in without_f and without_f[dt] > 0}
     fine_ratios = [v for k, v in clip_ratio.items() if float(k) <= 1e-7]
@@ -186,11 +186,11 @@ def run(ctx):
 
     # stability: the largest dt whose run stayed bounded
     stable = [r["setting"] for r in all_rows if r["method"] == "central_difference"
-              and r["case"] == "mu0.3_F4" and r["energy_residual"] < 1.0]
-    est_limit = stability_limit(cases["mu0.3_F4"][0])
+              and r["case"] == MAIN and r["energy_residual"] < 1.0]
+    est_limit = stability_limit(cases[MAIN][0])
 
     # figures: work-precision and convergence for the main case
-    main = "mu0.3_F4"
+    main = MAIN
     rows_m = [r for r in all_rows if r["case"] == main]
     figs = figures(out, rows_m, all_rows, list(cases), orders, LOOSE)
 
