@@ -8,17 +8,21 @@ central-difference scheme as a reference.
 """
 
 from .analysis import nesterenko_speed, wave_speed_check
+from .central import CentralDifferenceIntegrator, stability_limit
 from .chain import Chain, hertz_kn
-from .compare import compare, cvode_options, errors, fit_order, reference
-from .cvode import ChatteringError, IntegrationError, default_atol
+from .compare import compare, errors, fit_order, reference
+from .cvode import CvodeIntegrator, default_atol
+from .integrators import ChatteringError, IntegrationError, Integrator
+from .options import CentralDifferenceOptions, CvodeOptions
 from .result import EVENT_DTYPE, Result, SolverStats
-from .simulate import METHODS, simulate, stability_limit
+from .simulate import METHODS, simulate
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = [
     "Chain", "hertz_kn", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
-    "wave_speed_check", "compare", "cvode_options", "errors", "reference", "fit_order",
-    "__version__",
+    "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
+    "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
+    "CentralDifferenceIntegrator", "__version__",
 ]

@@ -20,27 +20,16 @@ import os
 
 import numpy as np
 
-from . import _nvector
-from ._tracker import (
-    F_CVODE,
-    F_NG,
-    F_NRHS,
-    F_NSTEPS,
-    F_REINIT,
-    F_ROOTINFO,
-    F_STOP,
-    H_NG,
-    H_NY,
-    H_OFF,
-    H_W,
-    H_WLEN,
-    N_FP,
-    _rhs_c,
-    _root_c,
-    add_counts,
-)
+from numba import carray, types
 
-__all__ = ["available", "CApiStepper", "load_error"]
+from . import _nvector
+from ._cinterop import as_pointer, nvector_data
+from ._compile import callback, inline
+from ._cvode_loop import CAPI, STEPPER
+from ._hybrid import HybridState, guards, rhs
+from .physics import PARAMS
+
+__all__ = ["available", "CApiStepper", "load_error", "CALLBACK_DATA"]
 
 _vp = C.c_void_p
 _LIB = None
@@ -89,10 +78,9 @@ def _declare(lib):
         "CVodeSetNonlinConvCoef": (C.c_int, [_vp, C.c_double]),
         "CVodeSetStopTime": (C.c_int, [_vp, C.c_double]),
         "CVode": (C.c_int, [_vp, C.c_double, _vp, C.POINTER(C.c_double), C.c_int]),
-        "CVodeGetRootInfo": (C.c_int, [_vp, C.POINTER(C.c_int)]),
+        "CVodeGetDky": (C.c_int, [_vp, C.c_double, C.c_int, _vp]),
         "CVodeGetNumSteps": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeGetNumRhsEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
-        "CVodeGetNumGEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeFree": (None, [C.POINTER(_vp)]),
     }
     ns = {}
@@ -117,6 +105,9 @@ def _load():
         return _LIB
     try:
         import sksundae._cy_cvode  # noqa: F401  (loads the bundled libraries first)
+
+        if C.sizeof(C.c_long) != 8:  # the compiled loop reads CVODE's counters as int64
+            raise OSError("a C long is not 64 bits here")
 
         libs = [C.CDLL(_find(stem), mode=C.RTLD_GLOBAL)
                 for stem in ("sundials_core", "sundials_nvecserial", "sundials_cvode")]
@@ -164,103 +155,139 @@ def load_error():
     return _ERR
 
 
-CV_ADAMS, CV_BDF, CV_NORMAL = 1, 2, 1
+CV_ADAMS, CV_BDF = 1, 2
+
+#: What the C callbacks receive as user data: where the model and the hybrid
+#: state live (addresses of their arrays) and the sizes.
+CALLBACK_DATA = np.dtype([
+    ("params", "i8"), ("mode", "i8"), ("anchor", "i8"), ("limit", "i8"),
+    ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
+    ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
+])
+
+
+@inline
+def _unpack(ud):
+    """(callback data, parameters, HybridState) from the callbacks' user data.
+
+    The two records come as arrays of one (numba cannot return a record).
+    """
+    cbs = carray(ud, (1,), CALLBACK_DATA)
+    cb = cbs[0]
+    pars = carray(as_pointer(cb.params), (1,), PARAMS)
+    n = cb.n
+    hs = HybridState(carray(as_pointer(cb.mode), (n,), np.int8),
+                     carray(as_pointer(cb.anchor), (n,), np.float64),
+                     carray(as_pointer(cb.limit), (n,), np.float64),
+                     carray(as_pointer(cb.slip_start), (n,), np.float64),
+                     carray(as_pointer(cb.closed_work), (n,), np.float64),
+                     carray(as_pointer(cb.first_slip), (n,), np.float64),
+                     carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64))
+    return cbs, pars, hs
+
+
+@callback(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr))
+def _rhs_c(t, yv, ypv, ud):
+    cbs, pars, hs = _unpack(ud)
+    cb = cbs[0]
+    rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], hs,
+        nvector_data(ypv, cb.nv_offset, cb.neq))
+    return 0
+
+
+@callback(types.int32(types.float64, types.voidptr, types.CPointer(types.float64),
+                      types.voidptr))
+def _root_c(t, yv, gout, ud):
+    cbs, pars, hs = _unpack(ud)
+    cb = cbs[0]
+    guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], hs, carray(gout, (cb.ng,)))
+    return 0
 
 
 class CApiStepper:
-    """CVODE on compiled callbacks; see :class:`chainode.cvode.Stepper`."""
+    """CVODE on compiled callbacks, as a :data:`chainode._cvode_loop.STEPPER` record.
+
+    ``params``: a :data:`chainode.physics.PARAMS` array; ``hs``: the
+    :class:`~chainode._hybrid.HybridState` (both must outlive the stepper);
+    ``neq``: state length; ``ng``: root functions; ``options``: the
+    resolved settings of a :class:`chainode.CvodeOptions` (its ``resolved``).
+    """
 
     name = "capi"
 
-    def __init__(self, w, neq, ng, rootdir, *, rtol, atol, method, max_step, max_order,
-                 max_num_steps, t_end, vector_ops="numba", nonlin_conv_coef=None):
+    def __init__(self, params, hs, neq, ng, options, atol, max_step, max_num_steps, t_end):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
         self._lib = L = lib
-        self._w = w
-        self._t_end = float(t_end)
-        self._header = np.zeros(5, np.int64)  # the callbacks' user data (_tracker.H_*)
-        self._header[H_W], self._header[H_WLEN] = w.ctypes.data, w.size
-        self._header[H_OFF], self._header[H_NY], self._header[H_NG] = L["_offset"], neq, ng
+        self._keep = (params, hs)
+        self._data = np.zeros(1, CALLBACK_DATA)  # the callbacks' user data
+        d = self._data[0]
+        d["params"] = params.ctypes.data
+        for name in HybridState._fields:
+            d[name] = getattr(hs, name).ctypes.data
+        d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
+        d["neq"], d["ng"], d["nv_offset"] = neq, ng, L["_offset"]
         self._ctx = _vp()
         self._check(L["SUNContext_Create"](0, C.byref(self._ctx)), "SUNContext_Create")
         self._yv = L["N_VNew_Serial"](neq, self._ctx)
         self._av = L["N_VNew_Serial"](neq, self._ctx)
+        self._dky = L["N_VNew_Serial"](neq, self._ctx)
         #: operation-table entries pointed at :mod:`chainode._nvector` (before
         #: CVodeInit: CVODE and the nonlinear solver clone their vectors from these)
         self.vector_kernels = 0
-        if vector_ops == "numba":
+        if options['vector_ops'] == "numba":
             for v in (self._yv, self._av):
                 self.vector_kernels = _nvector.install(L["_nvec"], v, L["_offset"],
                                                        scratch_vector(L, self._ctx))
-        self.y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
-        av = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))
-        av[:] = atol
-        self._mem = _vp(L["CVodeCreate"](CV_ADAMS if method == "adams" else CV_BDF, self._ctx))
-        self.y[:] = 0.0
-        self._check(L["CVodeInit"](self._mem, _rhs_c.address, 0.0, self._yv), "CVodeInit")
-        self._check(L["CVodeSVtolerances"](self._mem, rtol, self._av), "CVodeSVtolerances")
+        y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
+        y[:] = 0.0
+        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol
+        method = CV_ADAMS if options['integrator'] == "adams" else CV_BDF
+        self._mem = _vp(L["CVodeCreate"](method, self._ctx))
+        mem = self._mem
+        self._check(L["CVodeInit"](mem, _rhs_c.address, 0.0, self._yv), "CVodeInit")
+        self._check(L["CVodeSVtolerances"](mem, options['rtol'], self._av), "CVodeSVtolerances")
         self._nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
-        self._check(L["CVodeSetNonlinearSolver"](self._mem, self._nls), "SetNonlinearSolver")
-        self._check(L["CVodeSetUserData"](self._mem, self._header.ctypes.data), "SetUserData")
-        self._check(L["CVodeRootInit"](self._mem, ng, _root_c.address), "CVodeRootInit")
-        self._rootdir = np.asarray(rootdir, np.intc)
+        self._check(L["CVodeSetNonlinearSolver"](mem, self._nls), "SetNonlinearSolver")
+        self._check(L["CVodeSetUserData"](mem, self._data.ctypes.data), "SetUserData")
+        self._check(L["CVodeRootInit"](mem, ng, _root_c.address), "CVodeRootInit")
+        self._rootdir = np.full(ng, -1, np.intc)  # every guard fires going + -> -
         self._check(L["CVodeSetRootDirection"](
-            self._mem, self._rootdir.ctypes.data_as(C.POINTER(C.c_int))), "SetRootDirection")
-        self._check(L["CVodeSetMaxStep"](self._mem, max_step), "SetMaxStep")
-        self._check(L["CVodeSetMaxNumSteps"](self._mem, int(max_num_steps)), "SetMaxNumSteps")
-        if max_order is not None:
-            self._check(L["CVodeSetMaxOrd"](self._mem, int(max_order)), "SetMaxOrd")
-        if nonlin_conv_coef is not None:
-            self._check(L["CVodeSetNonlinConvCoef"](self._mem, float(nonlin_conv_coef)),
+            mem, self._rootdir.ctypes.data_as(C.POINTER(C.c_int))), "SetRootDirection")
+        self._check(L["CVodeSetMaxStep"](mem, max_step), "SetMaxStep")
+        self._check(L["CVodeSetMaxNumSteps"](mem, int(max_num_steps)), "SetMaxNumSteps")
+        if options['max_order'] is not None:
+            self._check(L["CVodeSetMaxOrd"](mem, int(options['max_order'])), "SetMaxOrd")
+        if options['nonlin_conv_coef'] is not None:
+            self._check(L["CVodeSetNonlinConvCoef"](mem, float(options['nonlin_conv_coef'])),
                         "SetNonlinConvCoef")
-        # what the compiled driver (chainode._tracker.drive) needs: addresses of
-        # the CVODE functions and objects, and buffers it reads and writes
-        self.rootsfound = np.zeros(ng, np.intc)
-        self.tret = np.zeros(1)
-        self.t = 0.0  # the last time reached, when the Python event loop drives
-        self.cnt = np.zeros(1, np.dtype(f"i{C.sizeof(C.c_long)}"))  # one C long
-        self.acc = np.zeros(3, np.int64)  # steps, rhs, g of finished segments
-        self.mem_addr, self.yv_addr = int(self._mem.value), int(self._yv)
-        self.fp = np.zeros(N_FP, np.int64)
-        for slot, name in ((F_CVODE, "CVode"), (F_ROOTINFO, "CVodeGetRootInfo"),
-                           (F_REINIT, "CVodeReInit"), (F_STOP, "CVodeSetStopTime"),
-                           (F_NSTEPS, "CVodeGetNumSteps"), (F_NRHS, "CVodeGetNumRhsEvals"),
-                           (F_NG, "CVodeGetNumGEvals")):
-            self.fp[slot] = C.cast(L[name], _vp).value
-        self._cvode, self._reinit = L["CVode"], L["CVodeReInit"]
-        self._set_stop, self._root_info = L["CVodeSetStopTime"], L["CVodeGetRootInfo"]
-        self._tret_p = self.tret.ctypes.data_as(C.POINTER(C.c_double))
-        self._roots_p = self.rootsfound.ctypes.data_as(C.POINTER(C.c_int))
+        self._scalars = np.zeros(2)  # tret, and a C long counter (as 8 bytes)
+        self.record = np.zeros(1, STEPPER)
+        r = self.record[0]
+        r["kind"] = CAPI
+        r["mem"], r["yout"], r["dky"] = int(mem.value), int(self._yv), int(self._dky)
+        r["nv_offset"] = L["_offset"]
+        r["tret"] = self._scalars.ctypes.data
+        r["counter"] = self._scalars.ctypes.data + 8
+        for field, name in (("f_cvode", "CVode"), ("f_get_dky", "CVodeGetDky"),
+                            ("f_reinit", "CVodeReInit"), ("f_set_stop_time", "CVodeSetStopTime"),
+                            ("f_num_steps", "CVodeGetNumSteps"),
+                            ("f_num_rhs", "CVodeGetNumRhsEvals")):
+            r[field] = C.cast(L[name], _vp).value
 
     @staticmethod
     def _check(flag, what):
         if flag < 0:
             raise RuntimeError(f"{what} failed with flag {flag}")
 
-    def reinit(self, t, y):
-        """(Re)start the integration at ``t`` from state ``y``."""
-        add_counts(self.fp, self.mem_addr, self.cnt, self.acc)  # CVodeReInit zeroes them
-        self.y[:] = y
-        self._check(self._reinit(self._mem, float(t), self._yv), "CVodeReInit")
-        self._check(self._set_stop(self._mem, self._t_end), "CVodeSetStopTime")
-
-    def advance(self, tout):
-        """Integrate towards ``tout``; returns (flag, t, y)."""
-        flag = self._cvode(self._mem, float(tout), self._yv, self._tret_p, CV_NORMAL)
-        return flag, float(self.tret[0]), self.y
-
-    def roots(self):
-        """Which root functions fired at the last root return."""
-        self._root_info(self._mem, self._roots_p)
-        return self.rootsfound
-
     def counters(self):
         """(steps, rhs evaluations, jacobian evaluations) since construction."""
-        tot = self.acc.copy()
-        add_counts(self.fp, self.mem_addr, self.cnt, tot)
-        return np.array([tot[0], tot[1], 0], np.int64)
+        from ._cvode_loop import add_counters
+
+        rec = self.record.copy()  # restarted instances' counters plus the current one's
+        add_counters(rec[0])
+        return np.array([rec[0]["steps"], rec[0]["rhs_evals"], 0], np.int64)
 
     def close(self):
         """Free the SUNDIALS objects."""
@@ -268,8 +295,8 @@ class CApiStepper:
         if self._mem is not None:
             L["CVodeFree"](C.byref(self._mem))
             L["SUNNonlinSolFree"](self._nls)
-            L["N_VDestroy"](self._yv)
-            L["N_VDestroy"](self._av)
+            for v in (self._yv, self._av, self._dky):
+                L["N_VDestroy"](v)
             L["SUNContext_Free"](C.byref(self._ctx))
             self._mem = None
 

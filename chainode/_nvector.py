@@ -16,8 +16,7 @@ The table entries are found by their value (the address of the library's own
 differently laid out SUNDIALS build is never patched wrongly: an operation
 that cannot be matched keeps the library's kernel.
 
-The kernels and the helpers they inline live in this one file, for numba's
-on-disk cache (see :mod:`chainode._tracker`).
+Compiled with chainode's cache (:mod:`chainode._compile`).
 """
 
 from __future__ import annotations
@@ -26,8 +25,10 @@ import ctypes as C
 import math
 
 import numpy as np
-from numba import carray, cfunc, njit, types
-from numba.extending import intrinsic
+from numba import carray, types
+
+from ._cinterop import as_pointer as _ptr
+from ._compile import callback, inline, kernel
 
 __all__ = ["install", "KERNELS", "DATA_OFFSET"]
 
@@ -37,21 +38,7 @@ __all__ = ["install", "KERNELS", "DATA_OFFSET"]
 DATA_OFFSET = 8
 
 
-# a copy of chainode._tracker._ptr on purpose: numba's on-disk cache of a
-# function is invalidated only by changes to its own file, so the kernels here
-# must not inline code from another module
-@intrinsic
-def _ptr(typingctx, addr):
-    """int64 address -> void pointer (for :func:`numba.carray`)."""
-    sig = types.voidptr(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
-
-    return sig, codegen
-
-
-@njit(cache=True, inline="always")
+@inline
 def _raw(nv):
     """(data address, length) of a serial N_Vector.
 
@@ -64,7 +51,7 @@ def _raw(nv):
     return data, n
 
 
-@njit(cache=True, inline="always")
+@inline
 def _arr(addr, n):
     return carray(_ptr(addr), (n,), np.float64)
 
@@ -72,20 +59,19 @@ def _arr(addr, n):
 # Loops are written per aliasing case: with the output known to be one of the
 # inputs, LLVM vectorises them; with three possibly overlapping arrays its
 # run-time overlap check sends the in-place calls CVODE makes to scalar code.
-@njit(cache=True)
+@kernel
 def _axpby_inplace(a, x, b, y):  # x <- a x + b y
     for i in range(x.size):
         x[i] = a * x[i] + b * y[i]
 
 
-@njit(cache=True)
+@kernel
 def _axpby(a, x, b, y, z):  # z <- a x + b y
     for i in range(x.size):
         z[i] = a * x[i] + b * y[i]
 
 
-@cfunc(types.void(types.float64, types.voidptr, types.float64, types.voidptr, types.voidptr),
-       cache=True)
+@callback(types.void(types.float64, types.voidptr, types.float64, types.voidptr, types.voidptr))
 def _linear_sum(a, xv, b, yv, zv):
     xd, n = _raw(xv)
     yd = _raw(yv)[0]
@@ -98,19 +84,19 @@ def _linear_sum(a, xv, b, yv, zv):
         _axpby(a, _arr(xd, n), b, _arr(yd, n), _arr(zd, n))
 
 
-@njit(cache=True)
+@kernel
 def _scale_inplace(c, x):
     for i in range(x.size):
         x[i] = c * x[i]
 
 
-@njit(cache=True)
+@kernel
 def _scale_to(c, x, z):
     for i in range(x.size):
         z[i] = c * x[i]
 
 
-@cfunc(types.void(types.float64, types.voidptr, types.voidptr), cache=True)
+@callback(types.void(types.float64, types.voidptr, types.voidptr))
 def _scale(c, xv, zv):
     xd, n = _raw(xv)
     zd = _raw(zv)[0]
@@ -120,25 +106,25 @@ def _scale(c, xv, zv):
         _scale_to(c, _arr(xd, n), _arr(zd, n))
 
 
-@njit(cache=True)
+@kernel
 def _abs_to(x, z):
     for i in range(x.size):
         z[i] = abs(x[i])
 
 
-@cfunc(types.void(types.voidptr, types.voidptr), cache=True)
+@callback(types.void(types.voidptr, types.voidptr))
 def _abs(xv, zv):
     xd, n = _raw(xv)
     _abs_to(_arr(xd, n), _arr(_raw(zv)[0], n))
 
 
-@njit(cache=True)
+@kernel
 def _inv_to(x, z):
     for i in range(x.size):
         z[i] = 1.0 / x[i]
 
 
-@cfunc(types.void(types.voidptr, types.voidptr), cache=True)
+@callback(types.void(types.voidptr, types.voidptr))
 def _inv(xv, zv):
     xd, n = _raw(xv)
     _inv_to(_arr(xd, n), _arr(_raw(zv)[0], n))
@@ -146,7 +132,7 @@ def _inv(xv, zv):
 
 # reassociation lets the sum vectorise (SUNDIALS sums left to right: the
 # results differ in the last bits, as between any two BLAS builds)
-@njit(cache=True, fastmath={"reassoc", "nsz"})
+@kernel(fastmath={"reassoc", "nsz"})
 def _wsqrsum(x, w):
     s = 0.0
     for i in range(x.size):
@@ -155,32 +141,32 @@ def _wsqrsum(x, w):
     return s
 
 
-@cfunc(types.float64(types.voidptr, types.voidptr), cache=True)
+@callback(types.float64(types.voidptr, types.voidptr))
 def _wsqrsum_local(xv, wv):
     xd, n = _raw(xv)
     return _wsqrsum(_arr(xd, n), _arr(_raw(wv)[0], n))
 
 
-@cfunc(types.float64(types.voidptr, types.voidptr), cache=True)
+@callback(types.float64(types.voidptr, types.voidptr))
 def _wrms_norm(xv, wv):
     xd, n = _raw(xv)
     return math.sqrt(_wsqrsum(_arr(xd, n), _arr(_raw(wv)[0], n)) / n)
 
 
-@njit(cache=True, inline="always")
+@inline
 def _raw_at(addr):
     """:func:`_raw` of an N_Vector given as an int64 address."""
     return _raw(_ptr(addr))
 
 
-@njit(cache=True)
+@kernel
 def _scale_add(a, x, y, z):  # z <- a x + y (z may be y)
     for i in range(x.size):
         z[i] = a * x[i] + y[i]
 
 
-@cfunc(types.int32(types.int32, types.CPointer(types.float64), types.voidptr,
-                   types.CPointer(types.int64), types.CPointer(types.int64)), cache=True)
+@callback(types.int32(types.int32, types.CPointer(types.float64), types.voidptr,
+                   types.CPointer(types.int64), types.CPointer(types.int64)))
 def _scale_add_multi(nvec, a, xv, yvs, zvs):
     """Z[j] = a[j] x + Y[j] for j < nvec (fused: one call instead of nvec)."""
     xd, n = _raw(xv)
@@ -195,8 +181,8 @@ def _scale_add_multi(nvec, a, xv, yvs, zvs):
     return 0
 
 
-@cfunc(types.int32(types.int32, types.CPointer(types.float64), types.CPointer(types.int64),
-                   types.voidptr), cache=True)
+@callback(types.int32(types.int32, types.CPointer(types.float64), types.CPointer(types.int64),
+                   types.voidptr))
 def _linear_combination(nvec, c, xvs, zv):
     """Linear combination z = sum_j c[j] X[j] (z may be X[0], as SUNDIALS allows)."""
     zd, n = _raw(zv)

@@ -1,75 +1,72 @@
-"""The paper's fixed-step central-difference scheme (compiled reference)."""
+"""The paper's fixed-step central-difference scheme: :class:`CentralDifferenceIntegrator`."""
 
 from __future__ import annotations
 
-import time
+import math
 
 import numpy as np
 
-from ._cd_kernel import cd_loop
-from .physics import pack_params
-from .result import Result, SolverStats, energy_series, event_log
+from ._hybrid import new_event_log
+from ._leapfrog import Peaks, Recording, leapfrog, new_state
+from .integrators import ChatteringError, Integrator, RunRecord
+from .options import DEFAULT_DT, CentralDifferenceOptions
 
-__all__ = ["run_central_difference", "DEFAULT_DT"]
-
-DEFAULT_DT = 2e-8  # the paper's step (s)
+__all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit"]
 
 
-def run_central_difference(chain, t_end, t_eval, *, dt=DEFAULT_DT, max_events=1_000_000,
-                           ledger_every=1):
-    """Run the leapfrog scheme of the paper; see :func:`chainode.simulate`.
+def stability_limit(chain, force_scale: float = 2.0) -> float:
+    """Estimated stability limit of the central-difference step (s).
 
-    Output times are rounded to the nearest whole step (``Result.t`` holds the
-    times actually recorded).
+    Leapfrog is stable for ``dt < 2 / omega_max``.  The stiffest mode is a
+    sphere between two compressed contacts, ``omega_max^2 = 4 k_c / m``, with
+    the linearised Hertz stiffness ``k_c = 1.5 Kn delta^0.5`` at an overlap
+    ``force_scale`` times the head-on collision overlap (the contact force in
+    the chain stays below that).
     """
-    t0 = time.perf_counter()
-    n = chain.n
-    nsteps = int(round(t_end / dt))
-    rec_steps = np.unique(np.clip(np.rint(np.asarray(t_eval) / dt), 0, nsteps).astype(np.int64))
-    k = rec_steps.size
-    p = pack_params(chain)
-    x = np.zeros(n)
-    v = np.zeros(n)
-    v[0] = chain.v0
-    s = np.zeros(n)
-    mode = np.zeros(n, np.int8)
-    rec_x = np.empty((k, n))
-    rec_v = np.empty((k, n))
-    rec_s = np.empty((k, n))
-    rec_mode = np.empty((k, n), np.int8)
-    rec_led = np.empty((k, 4))
-    vmax = v.copy()
-    tvmax = np.zeros(n)
-    dmax = np.zeros(n - 1)
-    tdmax = np.zeros(n - 1)
-    work_sphere = np.zeros(n)
-    first_slip = np.full(n, -1.0)
-    cap = int(max_events)
-    ev_t = np.empty(cap)
-    ev_i = np.empty(cap, np.int32)
-    ev_from = np.empty(cap, np.int8)
-    ev_to = np.empty(cap, np.int8)
-    nev, max_res, work = cd_loop(
-        x, v, s, p, float(dt), nsteps, rec_steps, rec_x, rec_v, rec_s, rec_mode, rec_led,
-        vmax, tvmax, dmax, tdmax, mode, work_sphere, first_slip, ev_t, ev_i, ev_from, ev_to,
-        int(ledger_every),
-    )
-    notes = []
-    if nev > cap:
-        notes.append(f"event log truncated: {nev} switches, {cap} kept (raise max_events)")
-    kept = min(nev, cap)
-    events = event_log(ev_t[:kept], ev_i[:kept], ev_from[:kept], ev_to[:kept])
-    energy = energy_series(rec_led, chain.energy_in)
-    first_slip[first_slip < 0] = np.nan
-    stats = SolverStats(
-        method="central_difference", steps=nsteps, rhs_evals=nsteps + 1, jac_evals=0,
-        events=int(nev), restarts=0, wall_time=time.perf_counter() - t0,
-        settings={"dt": float(dt), "ledger_every": int(ledger_every)},
-    )
-    return Result(
-        chain=chain, t_end=nsteps * dt, t=rec_steps * dt, x=rec_x, v=rec_v, s=rec_s,
-        mode=rec_mode, energy=energy, energy_residual=float(max_res), friction_work=float(work),
-        friction_work_sphere=work_sphere, peak_velocity=vmax, peak_time=tvmax, max_overlap=dmax,
-        max_overlap_time=tdmax, first_slip_time=first_slip, events=events, stats=stats,
-        notes=notes,
-    )
+    delta = force_scale * chain.overlap_scale
+    k_c = 1.5 * chain.kn * math.sqrt(delta) + (2.0 * chain.k_t if chain.frictional else 0.0)
+    omega = math.sqrt(4.0 * k_c / chain.mass)
+    return 2.0 / omega
+
+
+class CentralDifferenceIntegrator(Integrator):
+    """The leapfrog scheme of the paper (``simulate(chain, t_end, "central_difference")``).
+
+    Output times are rounded to the nearest whole step (``Result.t`` holds
+    the times actually recorded).
+    """
+
+    name = "central_difference"
+    Options = CentralDifferenceOptions
+
+    def check(self):
+        dt = self.options.dt
+        if dt > self.t_end:
+            raise ValueError(f"dt={dt} must not exceed t_end={self.t_end}")
+        limit = stability_limit(self.chain)
+        if dt >= limit:
+            raise ValueError(f"dt={dt:.3e} s is beyond the stability limit {limit:.3e} s "
+                             "of the stiffest Hertz contact")
+
+    def integrate(self) -> RunRecord:
+        chain, opt, n = self.chain, self.options, self.chain.n
+        dt = opt.dt
+        nsteps = int(round(self.t_end / dt))
+        steps = np.unique(np.clip(np.rint(self.t_eval / dt), 0, nsteps).astype(np.int64))
+        k = steps.size
+        rec = Recording(steps, np.empty((k, n)), np.empty((k, n)), np.empty((k, n)),
+                        np.empty((k, n), np.int8), np.empty(k))
+        st = new_state(n, chain.v0)
+        pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
+        log = new_event_log(opt.max_events)
+        done, nev, max_res, _ = leapfrog(st, self.params[0], float(dt), nsteps, rec, pk, log,
+                                         opt.ledger_every)
+        if nev > opt.max_events:
+            raise ChatteringError(f"more than max_events={opt.max_events} switches by "
+                                  f"t={done * dt:.9e} s", t=done * dt)
+        return RunRecord(
+            t_end=nsteps * dt, t=steps * dt, x=rec.x, v=rec.v, s=rec.s, mode=rec.mode,
+            work_frames=rec.work, energy_residual=max_res, work_sphere=st.work_sphere,
+            peak_velocity=pk.vmax, peak_time=pk.tvmax, max_overlap=pk.dmax,
+            max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
+            events=tuple(a[:nev] for a in log), steps=nsteps, rhs_evals=nsteps + 1)

@@ -1,22 +1,19 @@
-"""The model's constants and the shared kernels (shear displacement, energy ledger).
+"""The model, written once: forces, energies, switching guards and the ledger terms.
 
-The continuous state of sphere ``i`` (array index, striker = 0) is its
-displacement ``x_i`` from the touching start position and its velocity
-``v_i``.  The wall contacts add a discrete state: the mode (stick, slip+,
-slip-) and, in stick, the *anchor* ``a_i``, the position at which the shear
-displacement would be zero: ``s_i = x_i - a_i`` while sticking, ``+-s_max``
-while slipping (MODEL.md rule (4): ``ds = dx`` below the cap).  The wall force
-is ``-2 k_t s_i``; in slip this is the Coulomb force ``-+2 mu F_y``.
+Every integrator and every ledger calls these small compiled functions; to
+change the physics, edit them here (and nowhere else).  MODEL.md gives the
+equations; the names below follow it.
 
-Keeping ``s`` out of the ODE state matters: the force is continuous at every
-switch, and at slip -> stick (where ``v = 0``) even its time derivative is, so
-the integrator's history stays valid there and no restart is needed.
+State of sphere ``i`` (array index, striker = 0): displacement ``x_i`` from
+the touching start position and velocity ``v_i``.  Each walled sphere adds a
+discrete mode (stick 0, slip+ +1, slip- -1) and, in stick, an *anchor*
+``a_i``: the shear displacement is ``s_i = x_i - a_i`` in stick and
+``+-s_max`` in slip (rule (4): ``ds = dx`` below the cap).  Keeping ``s``
+out of the ODE state makes the wall force continuous at every switch, and at
+slip -> stick (``v = 0``) its time derivative too.
 
-Parameters travel as one float array ``p`` (see :func:`pack_params`) so the
-kernels take few arguments and stay cheap to call.  The CVODE-side kernels
-(right-hand side, Jacobian, guards, peak tracking) are in
-:mod:`chainode._tracker`, the central-difference loop in
-:mod:`chainode._cd_kernel`.
+Force laws take their stiffness as an argument (``k`` = Kn, or Kn / m for an
+acceleration), so that callers keep one multiplication per contact.
 """
 
 from __future__ import annotations
@@ -24,76 +21,186 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-__all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "pack_params"]
+from ._compile import inline, kernel
+
+__all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "pack_params",
+           "GUARD_BAND", "GUARD_ULPS", "contact_force", "contact_stiffness", "contact_energy",
+           "wall_force", "wall_stiffness", "shear", "shear_spring_force", "shear_energy",
+           "open_slip_work", "friction_work", "shears", "guard", "stick_limit", "kinetic_energy", "relative_residual",
+           "ledger"]
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
 
-# indices into the parameter array
-P_KN, P_M, P_K2, P_F2, P_SMAX, P_E0, P_GH, P_W0 = range(8)
-N_PARAMS = 8
+#: The model's derived constants, one record (``pack_params(chain)[0]``).
+PARAMS = np.dtype([
+    ("kn", "f8"),          # Hertz stiffness Kn (N/m^1.5)
+    ("mass", "f8"),        # sphere mass m (kg)
+    ("wall_k", "f8"),      # stick stiffness of both walls, 2 k_t (N/m); 0 if frictionless
+    ("wall_f", "f8"),      # Coulomb force of both walls, 2 mu F_y (N); 0 if frictionless
+    ("s_max", "f8"),       # shear displacement at the Coulomb cap (m)
+    ("e0", "f8"),          # input energy E0 (J)
+    ("first_wall", "i8"),  # index of the first walled sphere (n if frictionless)
+])
 
-#: relative width of the stick band beyond s_max: the stick guard is
-#: ``s_max (1 + GUARD_BAND) - |s|``.  A sphere that re-sticks at ``s = s_max``
-#: then starts with a guard of ``GUARD_BAND * s_max > 0`` instead of an exact
-#: zero (which CVODE would report as "root functions identically 0").  1e-12 of
-#: s_max (~1e-18 m) is far below any tolerance the solvers reach, and far above
-#: the rounding of ``x - anchor`` (an ulp of the displacement, ~1e-21 m).
+#: relative width of the stick band beyond s_max: a sphere that re-sticks at
+#: ``s = s_max`` starts with a stick guard of about ``GUARD_BAND * s_max > 0``
+#: instead of an exact zero (which CVODE reports as "root functions
+#: identically 0").  1e-12 of s_max is far below any tolerance reached.
 GUARD_BAND = 1e-12
-
+#: ... but never narrower than GUARD_ULPS units in the last place of the
+#: sphere's displacement: ``x - anchor`` is rounded to that, and for a tiny
+#: s_max (F_y or mu -> 0) 1e-12 of it falls below the rounding, so that the
+#: guard of a sphere that just re-stuck could come out <= 0 and the switch
+#: would never settle.
+GUARD_ULPS = 8.0
 
 
 def pack_params(chain) -> np.ndarray:
-    """Pack the derived constants of a :class:`~chainode.Chain` for the kernels."""
-    p = np.zeros(N_PARAMS)
-    p[P_KN] = chain.kn
-    p[P_M] = chain.mass
-    p[P_K2] = 2.0 * chain.k_t if chain.frictional else 0.0
-    p[P_F2] = 2.0 * chain.mu * chain.normal_force if chain.frictional else 0.0
-    p[P_SMAX] = chain.s_max
-    p[P_E0] = chain.energy_in
-    p[P_GH] = chain.s_max * (1.0 + GUARD_BAND)
-    p[P_W0] = 1.0 if chain.frictional else float(chain.n)  # first walled index
+    """The derived constants of a :class:`~chainode.Chain` as a :data:`PARAMS` array of one."""
+    p = np.zeros(1, PARAMS)
+    r = p[0]
+    r["kn"] = chain.kn
+    r["mass"] = chain.mass
+    r["wall_k"] = 2.0 * chain.k_t if chain.frictional else 0.0
+    r["wall_f"] = 2.0 * chain.mu * chain.normal_force if chain.frictional else 0.0
+    r["s_max"] = chain.s_max
+    r["e0"] = chain.energy_in
+    r["first_wall"] = 1 if chain.frictional else chain.n
     return p
 
 
-@njit(cache=True)
-def shear(x, mode, anchor, p, s):
+# ------------------------------------------------------------ contact (Hertz)
+@inline
+def contact_force(d, k):
+    """Hertz force of a contact with overlap ``d`` (1): ``k d^1.5``, 0 when open."""
+    if d > 0.0:
+        return k * d * math.sqrt(d)
+    return 0.0
+
+
+@inline
+def contact_stiffness(d, k):
+    """d(force)/d(overlap) of :func:`contact_force`: ``1.5 k d^0.5``."""
+    if d > 0.0:
+        return 1.5 * k * math.sqrt(d)
+    return 0.0
+
+
+@inline
+def contact_energy(d, k):
+    """Elastic energy of :func:`contact_force`: ``2/5 k d^2.5``."""
+    if d > 0.0:
+        return 0.4 * k * (d * d * math.sqrt(d))
+    return 0.0
+
+
+# ------------------------------------------------------- wall (Mindlin, Coulomb)
+@inline
+def shear(x, mode, anchor, s_max):
     """Wall shear displacement: ``x - anchor`` in stick, ``+-s_max`` in slip."""
-    n = x.size
-    smax = p[P_SMAX]
-    for i in range(n):
-        s[i] = 0.0
-    for i in range(int(p[P_W0]), n):
-        m = mode[i]
-        s[i] = x[i] - anchor[i] if m == 0 else m * smax
+    if mode == 0:
+        return x - anchor
+    return mode * s_max
 
 
-@njit(cache=True)
-def ledger(x, v, s, p, work):
-    """Energy ledger (kinetic, Hertz elastic, wall-shear elastic, friction work).
+@inline
+def shear_spring_force(s, k):
+    """Force of both walls' stick springs (2): ``-k s`` (``k = 2 k_t``)."""
+    return -(k * s)
 
-    ``work`` is the friction work so far; returns the four terms and the
-    residual ``(sum - E0) / E0``.
+
+@inline
+def wall_force(x, mode, anchor, k, f):
+    """Force of both walls: the stick spring, or the Coulomb force ``-+f`` in slip (3)."""
+    if mode == 0:
+        return shear_spring_force(x - anchor, k)
+    return -(mode * f)
+
+
+@inline
+def wall_stiffness(mode, k):
+    """-d(wall force)/dx: ``k`` in stick, 0 in slip."""
+    if mode == 0:
+        return k
+    return 0.0
+
+
+@inline
+def shear_energy(s, k):
+    """Elastic energy of both walls' stick springs: ``k s^2 / 2``."""
+    return 0.5 * k * (s * s)
+
+
+@inline
+def open_slip_work(x, mode, slip_start, f):
+    """Friction work of the slip under way (0 in stick): ``f`` times the distance slid."""
+    if mode == 0:
+        return 0.0
+    return f * mode * (x - slip_start)
+
+
+@inline
+def stick_limit(x, s_max):
+    """Where the stick guard of a sphere at ``x`` fires: s_max plus the band."""
+    return max(s_max * (1.0 + GUARD_BAND), s_max + GUARD_ULPS * np.spacing(abs(x)))
+
+
+@inline
+def guard(x, v, mode, anchor, limit):
+    """Switching function of a walled sphere, positive while its mode holds.
+
+    Stick: ``limit - |x - anchor|`` (:func:`stick_limit`); slip+: ``v``;
+    slip-: ``-v`` (slip ends when the velocity reverses).
+    """
+    if mode == 0:
+        return limit - abs(x - anchor)
+    return mode * v
+
+
+# ----------------------------------------------------------------- the ledger
+@inline
+def kinetic_energy(v, m):
+    """``m v^2 / 2``."""
+    return 0.5 * m * (v * v)
+
+
+@inline
+def relative_residual(total, e0):
+    """The ledger's residual ``(total - E0) / E0``."""
+    return (total - e0) / e0
+
+
+@kernel
+def ledger(x, v, s, par, work):
+    """Energy ledger of a state: (kinetic, Hertz, wall shear, friction work, residual).
+
+    ``x``, ``v``, ``s``: displacements, velocities, shear displacements;
+    ``par``: a :data:`PARAMS` record; ``work``: friction work so far.
     """
     n = x.size
-    kn = p[P_KN]
-    k2 = p[P_K2]
     ke = 0.0
     for i in range(n):
-        ke += v[i] * v[i]
-    ke *= 0.5 * p[P_M]
+        ke += kinetic_energy(v[i], par.mass)
     he = 0.0
     for i in range(n - 1):
-        d = x[i] - x[i + 1]
-        if d > 0.0:
-            he += d * d * math.sqrt(d)
-    he *= 0.4 * kn
+        he += contact_energy(x[i] - x[i + 1], par.kn)
     se = 0.0
-    for i in range(int(p[P_W0]), n):
-        se += s[i] * s[i]
-    se *= 0.5 * k2
-    e0 = p[P_E0]
-    return ke, he, se, work, (ke + he + se + work - e0) / e0
+    for i in range(par.first_wall, n):
+        se += shear_energy(s[i], par.wall_k)
+    return ke, he, se, work, relative_residual(ke + he + se + work, par.e0)
+
+
+@kernel
+def friction_work(x, mode, slip_start, closed_work, wall_f, out):
+    """Friction work per sphere into ``out``: the closed slips plus the slip under way."""
+    for i in range(x.size):
+        out[i] = closed_work[i] + open_slip_work(x[i], mode[i], slip_start[i], wall_f)
+
+
+@kernel
+def shears(x, mode, anchor, par, out):
+    """Shear displacement of every sphere into ``out`` (0 where there is no wall)."""
+    for i in range(x.size):
+        out[i] = shear(x[i], mode[i], anchor[i], par.s_max) if i >= par.first_wall else 0.0

@@ -1,0 +1,123 @@
+"""Calling C from compiled code: pointers from addresses and SUNDIALS calls by address.
+
+The CVODE library of the scikit-sundae wheel is loaded with ctypes
+(:mod:`chainode._capi`); compiled code calls its functions through these
+intrinsics, every pointer argument passed as an int64 address.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from llvmlite import ir
+from numba import carray, types
+from numba.extending import intrinsic
+
+from ._compile import inline
+
+__all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky", "c_reinit",
+           "c_set_stop_time", "c_get_counter"]
+
+_I8P = ir.IntType(8).as_pointer()
+
+
+@intrinsic
+def as_pointer(typingctx, addr):
+    """int64 address -> void pointer (for :func:`numba.carray`)."""
+    sig = types.voidptr(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+
+    return sig, codegen
+
+
+@inline
+def f64_array(addr, n):
+    """The ``n`` doubles at ``addr`` as an array (no copy)."""
+    return carray(as_pointer(addr), (n,), np.float64)
+
+
+@inline
+def i64_array(addr, n):
+    """The ``n`` int64 at ``addr`` as an array (no copy)."""
+    return carray(as_pointer(addr), (n,), np.int64)
+
+
+@inline
+def nvector_data(nv, offset, n):
+    """The data of a serial N_Vector (``offset``: of the data pointer in its content)."""
+    content = carray(nv, (1,), np.int64)[0]
+    data = carray(as_pointer(content + offset), (1,), np.int64)[0]
+    return f64_array(data, n)
+
+
+def _fn(builder, addr, ret, params):
+    return builder.inttoptr(addr, ir.FunctionType(ret, params).as_pointer())
+
+
+@intrinsic
+def c_cvode(typingctx, fn, mem, tout, yout, tret, itask):
+    """``CVode(mem, tout, yout, &tret, itask)``."""
+    sig = types.int32(types.int64, types.int64, types.float64, types.int64, types.int64,
+                      types.int32)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32),
+                [_I8P, ir.DoubleType(), _I8P, _I8P, ir.IntType(32)])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2],
+                                builder.inttoptr(args[3], _I8P),
+                                builder.inttoptr(args[4], _I8P), args[5]])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_get_dky(typingctx, fn, mem, t, k, dky):
+    """``CVodeGetDky(mem, t, k, dky)``: the k-th derivative of the interpolant at t."""
+    sig = types.int32(types.int64, types.int64, types.float64, types.int32, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32),
+                [_I8P, ir.DoubleType(), ir.IntType(32), _I8P])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2], args[3],
+                                builder.inttoptr(args[4], _I8P)])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_get_counter(typingctx, fn, mem, out):
+    """``int f(void *mem, long *out)``: CVodeGetNumSteps and the like."""
+    sig = types.int32(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P, _I8P])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P),
+                                builder.inttoptr(args[2], _I8P)])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_reinit(typingctx, fn, mem, t, y):
+    """``CVodeReInit(mem, t, y)``."""
+    sig = types.int32(types.int64, types.int64, types.float64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P, ir.DoubleType(), _I8P])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2],
+                                builder.inttoptr(args[3], _I8P)])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_set_stop_time(typingctx, fn, mem, t):
+    """``CVodeSetStopTime(mem, t)``."""
+    sig = types.int32(types.int64, types.int64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P, ir.DoubleType()])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2]])
+
+    return sig, codegen

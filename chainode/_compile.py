@@ -1,0 +1,138 @@
+"""How chainode compiles its kernels: numba, with an on-disk cache that cannot go stale.
+
+numba's own cache keys a compiled function on the source of *its own file*
+only.  A kernel that inlines a function from another file, or bakes in a
+constant defined elsewhere, is then reused after that other file changed.
+chainode's kernels call the model of :mod:`chainode.physics` from every
+integrator, so here every chainode kernel is keyed on :data:`SOURCE_HASH`,
+the SHA-256 of every Python source of the package (a superset of what any
+kernel depends on; an edit anywhere recompiles all kernels once).
+
+The cache directory is the first writable one of: ``NUMBA_CACHE_DIR`` (when
+set), the package's ``__pycache__``, the user's cache directory.  When none
+is writable (a read-only install with no home directory), or when the user
+overrides numba's locators with ``NUMBA_CACHE_LOCATOR_CLASSES``, the kernels
+are compiled in memory at every start (:data:`CACHE_DIR` is None) instead of
+failing at import.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+
+from numba import cfunc, njit
+from numba.core import config
+from numba.core.caching import CacheImpl, _CacheLocator
+
+__all__ = ["kernel", "inline", "callback", "SOURCE_HASH", "CACHE_DIR", "source_files"]
+
+_PKG = os.path.dirname(os.path.abspath(__file__))
+
+
+def source_files() -> list[str]:
+    """Every Python source of the package (the compile-cache key covers them all)."""
+    out = []
+    for root, dirs, files in os.walk(_PKG):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        out += [os.path.join(root, f) for f in sorted(files) if f.endswith(".py")]
+    return out
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    for path in source_files():
+        h.update(os.path.relpath(path, _PKG).encode())
+        with open(path, "rb") as fh:
+            h.update(hashlib.sha256(fh.read()).digest())
+    return h.hexdigest()
+
+
+#: SHA-256 over all of the package's sources: the source stamp of every kernel
+SOURCE_HASH = _source_hash()
+
+
+def _writable(path: str) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+        return True
+    except OSError:
+        return False
+
+
+def _cache_dir():
+    if config.CACHE_LOCATOR_CLASSES:  # numba's locators overridden: ours would be bypassed
+        return None
+    candidates = []
+    if config.CACHE_DIR:
+        candidates.append(os.path.join(config.CACHE_DIR, "chainode"))
+    candidates.append(os.path.join(_PKG, "__pycache__", "kernels"))
+    try:
+        from numba.misc.appdirs import AppDirs
+
+        candidates.append(os.path.join(AppDirs("chainode", appauthor=False).user_cache_dir,
+                                       "kernels"))
+    except Exception:  # pragma: no cover - no home directory
+        pass
+    return next((c for c in candidates if _writable(c)), None)
+
+
+#: where compiled kernels are kept (None: compiled in memory at every start)
+CACHE_DIR = _cache_dir()
+
+
+class _PackageLocator(_CacheLocator):
+    """numba cache locator for chainode's kernels: stamp = :data:`SOURCE_HASH`."""
+
+    def __init__(self, py_func, py_file):
+        self._lineno = py_func.__code__.co_firstlineno
+        self._path = os.path.join(CACHE_DIR, os.path.relpath(os.path.dirname(py_file), _PKG))
+
+    def get_cache_path(self):
+        return self._path
+
+    def get_source_stamp(self):
+        return SOURCE_HASH
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if CACHE_DIR is None or not os.path.abspath(py_file).startswith(_PKG + os.sep):
+            return None  # not ours: numba's own locators decide
+        self = cls(py_func, py_file)
+        try:
+            self.ensure_cache_path()
+        except OSError:
+            return None
+        return self
+
+
+if CACHE_DIR is not None and _PackageLocator not in CacheImpl._locator_classes:
+    # consulted first; it declines every function outside this package
+    CacheImpl._locator_classes.insert(0, _PackageLocator)
+
+_CACHE = CACHE_DIR is not None
+
+
+def kernel(fn=None, **options):
+    """``numba.njit`` with chainode's cache (use as ``@kernel`` or ``@kernel(fastmath=...)``)."""
+    if fn is None:
+        return lambda f: njit(cache=_CACHE, **options)(f)
+    return njit(cache=_CACHE, **options)(fn)
+
+
+def inline(fn):
+    """A small function compiled into every kernel that calls it (LLVM inlines it).
+
+    (Not numba's IR-level ``inline="always"``: it fails to type some callers.)
+    """
+    return njit(cache=_CACHE)(fn)
+
+
+def callback(signature):
+    """``numba.cfunc`` with chainode's cache (a C callback for SUNDIALS)."""
+    return cfunc(signature, cache=_CACHE)

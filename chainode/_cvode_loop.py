@@ -1,0 +1,270 @@
+"""The hybrid event loop, written once and compiled, for both CVODE backends.
+
+:func:`run_hybrid` asks the stepper for one internal step at a time
+(``CV_ONE_STEP``), writes the output frames that step passed (dense output),
+calls the step-end observer (:mod:`chainode._observer`) after every accepted
+step, and at a root return switches modes (:mod:`chainode._hybrid`) and
+restarts CVODE where a slip began.  It leaves (with ``DRIVER.exit``) when it
+is done, when the integration failed, when the event log needs more room or
+when the active window must grow (a new CVODE instance, made in Python).
+
+The stepper is a :data:`STEPPER` record: for the ``capi`` backend the
+addresses of CVODE's functions and objects, called directly; for
+``sksundae`` a key into :data:`PYTHON_STEPPERS`, whose Python object is
+called in object mode (that backend pays Python per step anyway).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import objmode
+
+from ._cinterop import (
+    as_pointer,
+    c_cvode,
+    c_get_counter,
+    c_get_dky,
+    c_reinit,
+    c_set_stop_time,
+    f64_array,
+    i64_array,
+    nvector_data,
+)
+from ._compile import kernel
+from ._hybrid import SWITCH_OK, guards, switch_modes, window_size
+from ._observer import close_segment, observe_step_end, open_segment
+
+__all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
+           "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
+           "EXIT_LOG_FULL", "EXIT_WINDOW", "CAPI", "PYTHON", "new_frames"]
+
+CAPI, PYTHON = 0, 1
+CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
+CV_ONE_STEP = 2
+
+#: A stepper as the compiled loop sees it.
+STEPPER = np.dtype([
+    ("kind", "i8"),         # CAPI or PYTHON
+    ("key", "i8"),          # PYTHON: key into PYTHON_STEPPERS
+    ("mem", "i8"),          # CAPI: the CVODE memory, ...
+    ("yout", "i8"),         # ... the output N_Vector, ...
+    ("dky", "i8"),          # ... an N_Vector for dense output, ...
+    ("nv_offset", "i8"),    # ... where a serial N_Vector's content keeps its data pointer
+    ("tret", "i8"),         # address of one double: the time CVode returned
+    ("counter", "i8"),      # address of one C long: a counter read from CVODE
+    ("f_cvode", "i8"),      # addresses of the CVODE functions called
+    ("f_get_dky", "i8"),
+    ("f_reinit", "i8"),
+    ("f_set_stop_time", "i8"),
+    ("f_num_steps", "i8"),
+    ("f_num_rhs", "i8"),
+    ("steps", "i8"),        # counters of CVODE instances already restarted
+    ("rhs_evals", "i8"),
+])
+
+#: The loop's settings (one record, from :class:`chainode.CvodeOptions`).
+LOOP = np.dtype([
+    ("n", "i8"),               # spheres in the chain
+    ("t_end", "f8"),
+    ("frictional", "i8"),
+    ("restart_always", "i8"),  # restart at every switch, not only stick -> slip
+    ("window", "i8"),          # integrate only the spheres that move
+    ("window_margin", "i8"),
+    ("window_slack", "i8"),
+    ("max_events", "i8"),
+    ("zeno_window", "f8"),
+    ("settle_rounds", "i8"),
+])
+
+#: The loop's status, carried over between calls (one record).
+DRIVER = np.dtype([
+    ("target", "i8"),       # next entry of ``targets``
+    ("frame", "i8"),        # next output frame
+    ("events", "i8"),       # switches logged
+    ("restarts", "i8"),
+    ("steps", "i8"),        # accepted steps seen by the observer
+    ("window", "i8"),       # spheres integrated (K)
+    ("exit", "i8"),         # why the loop returned (EXIT_*)
+    ("flag", "i8"),         # CVODE's flag or the switch status behind the exit
+    ("sphere", "i8"),       # the sphere behind the exit (striker = 1), 0 if none
+    ("new_window", "i8"),   # EXIT_WINDOW: the window wanted
+    ("t", "f8"),            # the last time reached
+])
+
+EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
+    EXIT_WINDOW = range(6)
+
+#: Output frames: the state and what its ledger needs (ledgers computed after the run).
+Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work"])
+
+#: Python steppers (``kind == PYTHON``) by key.
+PYTHON_STEPPERS: dict = {}
+
+
+def new_frames(k: int, n: int) -> Frames:
+    """Room for ``k`` frames of ``n`` spheres."""
+    return Frames(np.zeros((k, 2 * n)), np.zeros((k, n), np.int8), np.zeros((k, n)),
+                  np.zeros((k, n)), np.zeros((k, n)))
+
+
+# ------------------------------------------------------------ stepper primitives
+@kernel
+def advance(s, y, t_stop):
+    """One internal step (not beyond ``t_stop``); the state into ``y``. Returns (flag, t)."""
+    if s.kind == CAPI:
+        flag = c_cvode(s.f_cvode, s.mem, t_stop, s.yout, s.tret, CV_ONE_STEP)
+        t = f64_array(s.tret, 1)[0]
+        yd = nvector_data(as_pointer(s.yout), s.nv_offset, y.size)
+        for q in range(y.size):
+            y[q] = yd[q]
+        return np.int64(flag), t
+    key = s.key
+    with objmode(flag="int64", t="float64"):
+        flag, t = PYTHON_STEPPERS[key].advance(t_stop, y)
+    return flag, t
+
+
+@kernel
+def dense_output(s, t, y_now, t_now, out):
+    """The state at ``t`` (within the last step) into ``out``; returns CVODE's flag."""
+    if s.kind == CAPI:
+        flag = c_get_dky(s.f_get_dky, s.mem, t, 0, s.dky)
+        yd = nvector_data(as_pointer(s.dky), s.nv_offset, out.size)
+        for q in range(out.size):
+            out[q] = yd[q]
+        return np.int64(flag)
+    if t != t_now:  # a Python stepper stops at every output time (see stop_time)
+        return np.int64(-25)  # CV_BAD_T
+    for q in range(out.size):
+        out[q] = y_now[q]
+    return np.int64(0)
+
+
+@kernel
+def stop_time(s, next_target, t_end):
+    """Where the next step must stop: ``t_end``, or the next output for a Python stepper."""
+    if s.kind == CAPI:
+        return t_end
+    return next_target
+
+
+@kernel
+def reinit(s, t, y, t_end):
+    """Restart CVODE at ``t`` from ``y`` (order 1, new history)."""
+    if s.kind == CAPI:
+        add_counters(s)
+        yd = nvector_data(as_pointer(s.yout), s.nv_offset, y.size)
+        for q in range(y.size):
+            yd[q] = y[q]
+        c_reinit(s.f_reinit, s.mem, t, s.yout)
+        c_set_stop_time(s.f_set_stop_time, s.mem, t_end)
+        return
+    key = s.key
+    with objmode():
+        PYTHON_STEPPERS[key].reinit(t, y)
+
+
+@kernel
+def add_counters(s):
+    """Add CVODE's step and RHS counters to the record (before CVodeReInit zeroes them)."""
+    cnt = i64_array(s.counter, 1)  # a C long: 64 bits on the platforms of the wheel
+    c_get_counter(s.f_num_steps, s.mem, s.counter)
+    s.steps += cnt[0]
+    c_get_counter(s.f_num_rhs, s.mem, s.counter)
+    s.rhs_evals += cnt[0]
+
+
+# ------------------------------------------------------------------- the loop
+@kernel
+def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
+    """Write the output frames at every target up to ``t``; False on a failure."""
+    while d.target < targets.size and targets[d.target] <= t:
+        if outputs[d.target]:
+            j = d.frame
+            m = y_now.size
+            flag = dense_output(s, targets[d.target], y_now, t, frames.y[j, :m])
+            if flag < 0:
+                d.exit = EXIT_CVODE_FAILED
+                d.flag = flag
+                return False
+            for i in range(hs.mode.size):
+                frames.mode[j, i] = hs.mode[i]
+            frames.anchor[j, :] = hs.anchor
+            frames.slip_start[j, :] = hs.slip_start
+            frames.closed_work[j, :] = hs.closed_work
+            d.frame += 1
+        d.target += 1
+    return True
+
+
+@kernel
+def _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):
+    """A root at ``t``: switch, decide on a restart or a longer window. False: leave."""
+    close_segment(t, ya, par, hs, tr)
+    new_slip = False
+    if c.frictional:
+        status, nev, new_slip, who = switch_modes(t, ya, par, hs, log, d.events,
+                                                  c.zeno_window, c.settle_rounds)
+        d.events = nev
+        if status != SWITCH_OK:
+            d.exit = EXIT_SWITCH_FAILED
+            d.flag = status
+            d.sphere = who
+            return False
+    open_segment(t, ya, par, hs, tr)
+    if d.events > c.max_events:
+        d.exit = EXIT_TOO_MANY_EVENTS
+        return False
+    k = d.window
+    ns = k - 1 if c.frictional else 1  # switching guards (or one constant guard)
+    guards(ya, par, hs, g)
+    grow = g.size > ns and g[ns] <= 0.0  # the edge guard of the window
+    restart = new_slip or c.restart_always or grow
+    if restart and c.window and k < c.n:
+        k_new = window_size(y, k, c.n, grow, c.window_margin, c.window_slack)
+        if k_new > k:
+            d.exit = EXIT_WINDOW
+            d.new_window = k_new
+            return False
+    if restart:
+        reinit(s, t, ya, c.t_end)
+        d.restarts += 1
+    return True
+
+
+@kernel
+def run_hybrid(stepper, loop, driver, params, hs, tr, log, y, g, targets, outputs, frames):
+    """Integrate until every target is passed (or an exit); see the module docstring.
+
+    The records (``stepper``, ``loop``, ``driver``, ``params``) come as
+    arrays of one.  ``y``: the full interleaved state (CVODE sees ``y[:2 K]``); ``g``: room
+    for the root functions of this window; ``targets`` / ``outputs``: times
+    to reach and whether each is an output frame.
+    """
+    s = stepper[0]
+    c = loop[0]
+    d = driver[0]
+    par = params[0]
+    d.exit = EXIT_DONE
+    m = 2 * d.window
+    ya = y[:m]
+    while d.target < targets.size:
+        if log.t.size - d.events < c.n * c.settle_rounds:  # room for any switching round
+            d.exit = EXIT_LOG_FULL
+            break
+        flag, t = advance(s, ya, stop_time(s, targets[d.target], c.t_end))
+        if flag < 0:
+            d.exit = EXIT_CVODE_FAILED
+            d.flag = flag
+            break
+        d.t = t
+        if not _emit_frames(s, t, ya, targets, outputs, frames, hs, d):
+            break
+        if flag == CV_ROOT_RETURN:
+            if not _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):
+                break
+            continue
+        d.steps += 1
+        observe_step_end(t, ya, par, hs, tr)

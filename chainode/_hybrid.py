@@ -1,0 +1,242 @@
+"""The chain as a hybrid ODE for CVODE: right-hand side, Jacobian, guards and switches.
+
+This is the *problem* (in Assimulo's sense), kept apart from the solver loop
+of :mod:`chainode._cvode_loop`: the continuous state is interleaved per
+sphere, ``y = [x_0, v_0, x_1, v_1, ...]`` (band Jacobian: lower 3, upper 1),
+and the discrete state is a :class:`HybridState`.  CVODE may see only the
+first ``K`` spheres (the *active window*, the rest being exactly at rest), so
+every function takes its sphere count from ``y``.  The physics comes from
+:mod:`chainode.physics`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from ._compile import inline, kernel
+from .physics import (
+    GUARD_BAND,
+    contact_force,
+    contact_stiffness,
+    guard,
+    stick_limit,
+    wall_force,
+    wall_stiffness,
+)
+
+__all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "jacobian",
+           "guards", "switch_modes", "window_size", "SWITCH_OK", "SWITCH_ZENO",
+           "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
+
+#: The discrete state of the walled spheres, one entry per sphere.
+HybridState = namedtuple("HybridState", [
+    "mode",         # int8: 0 stick, +1 slip+, -1 slip-
+    "anchor",       # stick: s = x - anchor
+    "limit",        # stick: where the guard fires (physics.stick_limit)
+    "slip_start",   # slip: where the slip under way began
+    "closed_work",  # friction work of the slips already ended (J)
+    "first_slip",   # time of the first slip (NaN: never)
+    "recent",       # (n, zeno_switches): times of the last switches (storm detection)
+])
+
+#: The switch log (grown by the caller, see :data:`SWITCH_LOG_FULL`).
+EventLog = namedtuple("EventLog", ["t", "index", "from_mode", "to_mode"])
+
+SWITCH_OK, SWITCH_ZENO, SWITCH_UNSETTLED, SWITCH_LOG_FULL = range(4)
+
+#: the active window grows when a sphere EDGE_LAG before its end moves by more
+#: than EDGE_X.  Hertz coupling makes the precursor ahead of a wave decay
+#: super-exponentially (x_{j+1} ~ 50 x_j^1.5 here), so the spheres left out
+#: then move by less than ~1e-100 m.
+EDGE_X = 1e-30
+EDGE_LAG = 4
+
+
+def new_hybrid_state(n: int, s_max: float, zeno_switches: int) -> HybridState:
+    """All spheres in stick at zero shear, no slip yet."""
+    return HybridState(mode=np.zeros(n, np.int8), anchor=np.zeros(n),
+                       limit=np.full(n, s_max * (1.0 + GUARD_BAND)),
+                       slip_start=np.zeros(n), closed_work=np.zeros(n),
+                       first_slip=np.full(n, np.nan),
+                       recent=np.full((n, zeno_switches), -np.inf))
+
+
+def new_event_log(capacity: int) -> EventLog:
+    """An empty switch log with room for ``capacity`` switches."""
+    return EventLog(np.empty(capacity), np.empty(capacity, np.int32),
+                    np.empty(capacity, np.int8), np.empty(capacity, np.int8))
+
+
+def grow_event_log(log: EventLog, extra: int) -> EventLog:
+    """The same log with room for ``extra`` more switches."""
+    return EventLog(*(np.concatenate([a, np.empty(extra, a.dtype)]) for a in log))
+
+
+@kernel
+def rhs(y, par, hs, yp):
+    """``dy/dt``: Hertz contacts (1) and both walls (2)-(3), per unit mass (5)-(6)."""
+    n = y.size // 2
+    kn_m = par.kn / par.mass
+    k_m = par.wall_k / par.mass
+    f_m = par.wall_f / par.mass
+    w0 = par.first_wall
+    carry = 0.0  # force of the contact behind sphere i, per unit mass
+    for i in range(n):
+        x = y[2 * i]
+        a = carry
+        carry = 0.0
+        if i < n - 1:
+            f = contact_force(x - y[2 * i + 2], kn_m)
+            a -= f
+            carry = f
+        if i >= w0:
+            a += wall_force(x, hs.mode[i], hs.anchor[i], k_m, f_m)
+        yp[2 * i] = y[2 * i + 1]
+        yp[2 * i + 1] = a
+
+
+@kernel
+def jacobian(y, par, hs, jj):
+    """Analytic Jacobian of :func:`rhs` into the dense-indexed band ``jj``."""
+    n = y.size // 2
+    inv_m = 1.0 / par.mass
+    for i in range(n):
+        r = 2 * i
+        jj[r, r + 1] = 1.0
+        jj[r + 1, r] = 0.0
+        if i > 0:
+            jj[r + 1, r - 2] = 0.0
+        if i < n - 1:
+            jj[r + 1, r + 2] = 0.0
+    for i in range(n - 1):
+        g = contact_stiffness(y[2 * i] - y[2 * i + 2], par.kn) * inv_m
+        a, b = 2 * i, 2 * i + 2
+        jj[a + 1, a] -= g
+        jj[a + 1, b] += g
+        jj[b + 1, a] += g
+        jj[b + 1, b] -= g
+    for i in range(par.first_wall, n):
+        jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], par.wall_k) * inv_m
+
+
+@inline
+def sphere_guard(i, y, hs):
+    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state."""
+    return guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
+
+
+@kernel
+def guards(y, par, hs, g):
+    """The root functions: ``g[k]`` is the guard of sphere ``k + 1``.
+
+    A frictionless chain has one constant guard (CVODE then still calls back
+    once per step).  When ``g`` has one more entry than switching guards, the
+    last one is the edge guard of the active window, ``EDGE_X - |x|`` of the
+    sphere ``EDGE_LAG`` before the window's end.
+    """
+    n = y.size // 2
+    if par.first_wall >= hs.mode.size:
+        g[0] = 1.0
+        ns = 1
+    else:
+        ns = n - 1
+        for i in range(1, n):
+            g[i - 1] = sphere_guard(i, y, hs)
+    if g.size > ns:
+        g[ns] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
+
+
+@kernel
+def _switch_one(t, i, y, par, hs, log, nev):
+    """Switch sphere ``i`` (its guard fired) and log it; returns the new mode."""
+    m = hs.mode[i]
+    x = y[2 * i]
+    if m == 0:
+        new = 1 if x - hs.anchor[i] > 0.0 else -1
+        hs.slip_start[i] = x
+        if math.isnan(hs.first_slip[i]):
+            hs.first_slip[i] = t
+    else:
+        new = 0
+        hs.closed_work[i] += par.wall_f * m * (x - hs.slip_start[i])
+        hs.anchor[i] = x - m * par.s_max  # s = +-s_max exactly where it re-sticks
+        hs.limit[i] = stick_limit(x, par.s_max)
+    log.t[nev] = t
+    log.index[nev] = i
+    log.from_mode[nev] = m
+    log.to_mode[nev] = new
+    hs.mode[i] = new
+    return new
+
+
+@kernel
+def switch_modes(t, y, par, hs, log, nev, zeno_window, rounds):
+    """At a root: switch every sphere whose guard is <= 0, re-evaluating until none is.
+
+    (A guard CVODE reports as fired is <= 0 at the root it returns: both are
+    evaluated on the same interpolated state.)  Stick -> slip records where
+    the slip began; slip -> stick closes its friction work and sets the
+    anchor so that ``s = +-s_max`` exactly.
+
+    Returns ``(status, n_events, new_slip, sphere)``: ``new_slip`` is True if
+    a sphere began to slip (CVODE must restart); ``sphere`` names the culprit
+    of a status other than SWITCH_OK (array index + 1).
+    """
+    n = y.size // 2
+    depth = hs.recent.shape[1]
+    new_slip = False
+    for _ in range(rounds):
+        any_switch = False
+        for i in range(1, n):
+            if sphere_guard(i, y, hs) > 0.0:
+                continue
+            if nev >= log.t.size:
+                return SWITCH_LOG_FULL, nev, new_slip, i + 1
+            any_switch = True
+            if _switch_one(t, i, y, par, hs, log, nev) != 0:
+                new_slip = True
+            nev += 1
+            for k in range(depth - 1):
+                hs.recent[i, k] = hs.recent[i, k + 1]
+            hs.recent[i, depth - 1] = t
+            if t - hs.recent[i, 0] < zeno_window:
+                return SWITCH_ZENO, nev, new_slip, i + 1
+        if not any_switch:
+            return SWITCH_OK, nev, new_slip, 0
+    return SWITCH_UNSETTLED, nev, new_slip, _first_unsettled(y, hs) + 1
+
+
+@kernel
+def _first_unsettled(y, hs):
+    for i in range(1, y.size // 2):
+        if sphere_guard(i, y, hs) <= 0.0:
+            return i
+    return 0
+
+
+@kernel
+def last_moving(y):
+    """Index of the last sphere displaced by more than EDGE_X (0 if none)."""
+    for i in range(y.size // 2 - 1, -1, -1):
+        if abs(y[2 * i]) > EDGE_X:
+            return i
+    return 0
+
+
+@kernel
+def window_size(y, k, n, grow, margin, slack):
+    """The active window after a restart: ``k`` or more.
+
+    ``margin`` spheres beyond the last one that moves; it grows only when
+    fewer than ``slack`` of them are left, or (``grow``) when the edge guard
+    fired.
+    """
+    k_new = min(n, max(last_moving(y) + 1 + margin, 2 + margin))
+    if grow:
+        k_new = max(k_new, min(n, k + margin))
+    if k_new > k and (grow or k_new > k + margin - slack or k_new == n):
+        return k_new
+    return k

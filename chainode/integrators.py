@@ -1,0 +1,139 @@
+"""The integrator contract: what an integrator receives, returns, and how it fails.
+
+An integrator is a subclass of :class:`Integrator`.  It is built from a
+:class:`~chainode.Chain`, a final time, the output times and its option
+record (:mod:`chainode.options`), and implements :meth:`Integrator.integrate`,
+which returns a :class:`RunRecord`: the raw outcome in the integrator's own
+terms.  :meth:`Integrator.run` turns that into a :class:`~chainode.Result`,
+in this one place for every integrator: the ledger of every output frame,
+the event log, the per-sphere records and the statistics.
+
+Failure: an integrator raises :class:`IntegrationError` (CVODE failed, a
+switch did not settle) or its subclass :class:`ChatteringError` (an event
+storm, more than ``max_events`` switches).  The message names the time and,
+where one is to blame, the sphere and its mode; the same facts are
+attributes of the exception.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .physics import ledger, pack_params
+from .result import Result, SolverStats, energy_series, event_log
+
+__all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError"]
+
+
+class IntegrationError(RuntimeError):
+    """The integration failed; ``t`` (s), ``sphere`` (striker = 1) and ``mode`` say where."""
+
+    def __init__(self, message, *, t=None, sphere=None, mode=None):
+        super().__init__(message)
+        self.t, self.sphere, self.mode = t, sphere, mode
+
+
+class ChatteringError(IntegrationError):
+    """An event storm: a sphere switching mode without time advancing, or too many switches."""
+
+
+@dataclass
+class RunRecord:
+    """The raw outcome of :meth:`Integrator.integrate`.
+
+    Frames (shape ``(k, n)``): ``x``, ``v``, ``s`` and ``mode`` at times
+    ``t``; ``work_frames``: friction work per frame.  Per sphere:
+    ``peak_velocity`` / ``peak_time``, ``first_slip_time`` (NaN: never),
+    ``work_sphere`` (friction work at the end); per contact ``max_overlap`` /
+    ``max_overlap_time``.  ``events``: columns (t, index, from, to) of the
+    switch log.  ``steps``, ``rhs_evals``, ``jac_evals``, ``restarts``: cost.
+    """
+
+    t_end: float
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    s: np.ndarray
+    mode: np.ndarray
+    work_frames: np.ndarray
+    energy_residual: float
+    work_sphere: np.ndarray
+    peak_velocity: np.ndarray
+    peak_time: np.ndarray
+    max_overlap: np.ndarray
+    max_overlap_time: np.ndarray
+    first_slip_time: np.ndarray
+    events: tuple
+    steps: int
+    rhs_evals: int
+    jac_evals: int = 0
+    restarts: int = 0
+    notes: list = field(default_factory=list)
+
+
+class Integrator(ABC):
+    """Base of the integrators: see the module docstring for the contract."""
+
+    #: the ``method`` name of :func:`chainode.simulate`
+    name: str = ""
+    #: the option record class
+    Options: type = type(None)
+
+    def __init__(self, chain, t_end: float, t_eval: np.ndarray, options):
+        if not isinstance(options, self.Options):
+            raise TypeError(f"options must be a {self.Options.__name__}, "
+                            f"got {type(options).__name__}")
+        self.chain = chain
+        self.t_end = float(t_end)
+        self.t_eval = np.asarray(t_eval, float)
+        self.options = options
+        self.settings = options.resolved(chain)
+        self.params = pack_params(chain)
+        self.check()
+
+    def check(self):
+        """Checks that need the chain and the options together (subclasses)."""
+
+    @abstractmethod
+    def integrate(self) -> RunRecord:
+        """Integrate from the impact to ``t_end``."""
+
+    def run(self) -> Result:
+        """Integrate and build the :class:`~chainode.Result`."""
+        t0 = time.perf_counter()
+        rec = self.integrate()
+        wall = time.perf_counter() - t0
+        return self._result(rec, wall)
+
+    def _result(self, rec: RunRecord, wall: float) -> Result:
+        par = self.params[0]
+        rows = np.empty((rec.t.size, 4))
+        for j in range(rec.t.size):
+            rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, float(rec.work_frames[j]))[:4]
+        work_sphere = rec.work_sphere
+        stats = SolverStats(
+            method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),
+            jac_evals=int(rec.jac_evals), events=int(rec.events[0].size),
+            restarts=int(rec.restarts), wall_time=wall, settings=_plain(self.settings))
+        return Result(
+            chain=self.chain, t_end=float(rec.t_end), t=rec.t, x=rec.x, v=rec.v, s=rec.s,
+            mode=rec.mode, energy=energy_series(rows, self.chain.energy_in),
+            energy_residual=float(rec.energy_residual),
+            friction_work=float(work_sphere.sum()), friction_work_sphere=work_sphere,
+            peak_velocity=rec.peak_velocity, peak_time=rec.peak_time,
+            max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,
+            first_slip_time=rec.first_slip_time, events=event_log(*rec.events),
+            stats=stats, notes=list(rec.notes))
+
+
+def _plain(settings: dict) -> dict:
+    out = {}
+    for k, v in settings.items():
+        if isinstance(v, tuple):
+            v = [float(a) for a in v]
+        out[k] = v
+    return out
