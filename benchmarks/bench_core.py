@@ -23,7 +23,6 @@ import time
 import numpy as np
 
 import chainode as cn
-from chainode.cvode import run_cvode
 
 CHAIN = cn.Chain(n=80, mu=0.3, normal_force=4.0)
 T_END = 3e-3
@@ -103,12 +102,12 @@ def ablation(repeats):
            "sample every step": {"sample_dt": 0.0},
            "both": {"vector_ops": "sundials", "sample_dt": 0.0}}
     for o in cfg.values():
-        run_cvode(CHAIN, T_END, T_EVAL, rtol=1.5e-11, **o)
+        cn.simulate(CHAIN, T_END, t_eval=T_EVAL, rtol=1.5e-11, **o)
     times = {k: [] for k in cfg}
     for _ in range(repeats):
         for k, o in cfg.items():
             t0 = time.perf_counter()
-            run_cvode(CHAIN, T_END, T_EVAL, rtol=1.5e-11, **o)
+            cn.simulate(CHAIN, T_END, t_eval=T_EVAL, rtol=1.5e-11, **o)
             times[k].append(time.perf_counter() - t0)
     base = statistics.median(times["default"])
     print(f"ablation, cvode rtol=1.5e-11 (median of {repeats}):")

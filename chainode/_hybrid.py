@@ -151,11 +151,22 @@ def guards(y, par, hs, g):
 
 @kernel
 def _switch_one(t, i, y, par, hs, log, nev):
-    """Switch sphere ``i`` (its guard fired) and log it; returns the new mode."""
+    """Switch sphere ``i`` (its guard is <= 0) and log it; returns (new mode, logged).
+
+    A stick guard that fires while the velocity already points back from the
+    cap is a *grazing*: the shear touched the cap at a turning point, so the
+    slip would end where it begins (zero distance, zero work).  The sphere
+    stays in stick, re-anchored at the cap, and nothing is logged; otherwise
+    whether a grazing shows in the log would depend on the tolerance.
+    """
     m = hs.mode[i]
     x = y[2 * i]
     if m == 0:
         new = 1 if x - hs.anchor[i] > 0.0 else -1
+        if new * y[2 * i + 1] <= 0.0:
+            hs.anchor[i] = x - new * par.s_max
+            hs.limit[i] = stick_limit(x, par.s_max)
+            return 0, False
         hs.slip_start[i] = x
         if math.isnan(hs.first_slip[i]):
             hs.first_slip[i] = t
@@ -169,7 +180,7 @@ def _switch_one(t, i, y, par, hs, log, nev):
     log.from_mode[nev] = m
     log.to_mode[nev] = new
     hs.mode[i] = new
-    return new
+    return new, True
 
 
 @kernel
@@ -196,8 +207,10 @@ def switch_modes(t, y, par, hs, log, nev, zeno_window, rounds):
             if nev >= log.t.size:
                 return SWITCH_LOG_FULL, nev, new_slip, i + 1
             any_switch = True
-            if _switch_one(t, i, y, par, hs, log, nev) != 0:
-                new_slip = True
+            new, logged = _switch_one(t, i, y, par, hs, log, nev)
+            if not logged:
+                continue
+            new_slip = new_slip or new != 0
             nev += 1
             for k in range(depth - 1):
                 hs.recent[i, k] = hs.recent[i, k + 1]

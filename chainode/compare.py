@@ -6,38 +6,16 @@ import math
 
 import numpy as np
 
+from .options import CentralDifferenceOptions, CvodeOptions
 from .simulate import simulate
 
-__all__ = ["compare", "reference", "errors", "QUANTITIES", "fit_order", "cvode_options"]
+__all__ = ["compare", "reference", "errors", "QUANTITIES", "fit_order"]
 
 #: the error quantities of :func:`errors` (all relative unless noted)
 QUANTITIES = ("dissipated_fraction", "energy_residual", "depth", "farthest_onset",
               "wave_speed", "peak_velocity", "max_contact_force", "switch_times")
 
 _KEYS = ["sphere", "from_mode", "to_mode"]
-
-
-def cvode_options(integrator: str) -> dict:
-    """simulate() options of a CVODE variant name of :func:`compare`.
-
-    ``"adams"``, ``"bdf"``, or ``"adams_c<coef>"`` / ``"bdf_c<coef>"``: that
-    integrator with CVODE's nonlinear convergence coefficient set to
-    ``coef`` (e.g. ``"adams_c0.8"``, the loose corrector of the accuracy study).
-    """
-    if not isinstance(integrator, str):
-        raise TypeError(f"integrator must be a str, got {type(integrator).__name__}")
-    base, sep, rest = integrator.partition("_c")
-    if base not in ("adams", "bdf") or (sep and not rest):
-        raise ValueError(f"integrator must be 'adams', 'bdf' or e.g. 'adams_c0.8', "
-                         f"got {integrator!r}")
-    opts = {"integrator": base}
-    if sep:
-        try:
-            opts["nonlin_conv_coef"] = float(rest)
-        except ValueError:
-            raise ValueError(f"bad convergence coefficient in integrator {integrator!r}") \
-                from None
-    return opts
 
 
 def reference(chain, t_end, *, rtol=1e-12, check_rtol=1e-11, n_out=31):
@@ -101,9 +79,9 @@ def errors(run, ref, first=10, last=70, n_switch=20, floor=1e-3) -> dict:
     return out
 
 
-def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), integrators=("adams",),
+def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), variants=None,
             dts=(1e-7, 5e-8, 2e-8, 1e-8), ref=None, first=10, last=70, n_out=31,
-            progress=None) -> list[dict]:
+            progress=None, run=None) -> list[dict]:
     """Run both integrators over a sweep and measure their errors.
 
     Parameters
@@ -112,10 +90,12 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), integrators=("adam
         The chain to study.
     t_end : float
         Final time (s).
-    rtols, integrators : sequence
-        CVODE settings: each integrator ("adams", "bdf", or a variant such as
-        "adams_c0.8", see :func:`cvode_options`) at each ``rtol`` (absolute
-        tolerances follow from ``rtol``, see :func:`chainode.default_atol`).
+    rtols : sequence of float
+        CVODE relative tolerances (absolute tolerances follow from ``rtol``,
+        see :func:`chainode.default_atol`).
+    variants : mapping of str to CvodeOptions, optional
+        The CVODE variants, by label, each run at every ``rtol`` (its own
+        ``rtol`` is replaced); default ``{"adams": CvodeOptions()}``.
     dts : sequence of float
         Central-difference steps.
     ref : Result, optional
@@ -126,35 +106,52 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), integrators=("adam
         Output frames per run (only the ledger uses them).
     progress : callable, optional
         Called with a short label after each run.
+    run : callable, optional
+        ``run(label, method, options) -> Result`` runs one case (``options``:
+        an option record); default :func:`chainode.simulate`.  The studies
+        pass one that goes through their cache.
 
     Returns
     -------
     list of dict
-        One row per run: ``method``, ``integrator``, ``setting`` (rtol or
-        dt), the errors of :func:`errors`, and the cost (``wall_time``,
-        ``rhs_evals``, ``steps``, ``events``).
+        One row per run: ``method``, ``integrator`` (the variant's label, or
+        ``"leapfrog"``), ``setting`` (rtol or dt), ``options`` (the record's
+        fields), the errors of :func:`errors`, and the cost (``wall_time``,
+        ``rhs_evals``, ``steps``, ``events``, ``restarts``).
     """
+    if variants is None:
+        variants = {"adams": CvodeOptions()}
+    for label, v in variants.items():
+        if not isinstance(v, CvodeOptions):
+            raise TypeError(f"variants[{label!r}] must be a CvodeOptions, got "
+                            f"{type(v).__name__}")
+    t_eval = np.linspace(0.0, t_end, n_out)
+    if run is None:
+        def run(label, method, options):
+            return simulate(chain, t_end, method, t_eval=t_eval, options=options)
     if ref is None:
         ref, _ = reference(chain, t_end, n_out=n_out)
-    opts = {integ: cvode_options(integ) for integ in integrators}  # names checked first
-    t_eval = np.linspace(0.0, t_end, n_out)
+    specs = [("cvode", label, r, v.replace(rtol=r)) for label, v in variants.items()
+             for r in rtols]
+    specs += [("central_difference", "leapfrog", dt, CentralDifferenceOptions(dt=dt))
+              for dt in dts]
     rows = []
-    runs = [("cvode", integ, r) for integ in integrators for r in rtols]
-    runs += [("central_difference", "leapfrog", dt) for dt in dts]
-    for method, integ, setting in runs:
-        if method == "cvode":
-            r = simulate(chain, t_end, rtol=setting, t_eval=t_eval, **opts[integ])
-        else:
-            r = simulate(chain, t_end, "central_difference", dt=setting, t_eval=t_eval)
-        row = {"method": method, "integrator": integ, "setting": float(setting),
-               **errors(r, ref, first, last),
-               "wall_time": r.stats.wall_time, "rhs_evals": r.stats.rhs_evals,
-               "steps": r.stats.steps, "events": r.stats.events,
-               "dissipated_value": r.dissipated_fraction, "depth_value": r.depth}
-        rows.append(row)
+    for method, label, setting, opts in specs:
+        r = run(f"{label} {setting:g}", method, opts)
+        rows.append(row(r, ref, method, label, setting, opts, first, last))
         if progress:
-            progress(f"{method} {integ} {setting:g}")
+            progress(f"{method} {label} {setting:g}")
     return rows
+
+
+def row(r, ref, method, label, setting, opts, first=10, last=70) -> dict:
+    """The sweep row of one run: its errors against ``ref`` and its cost."""
+    return {"method": method, "integrator": label, "setting": float(setting),
+            "options": {k: v for k, v in opts.as_dict().items() if v is not None},
+            **errors(r, ref, first, last), "wall_time": r.stats.wall_time,
+            "rhs_evals": r.stats.rhs_evals, "steps": r.stats.steps,
+            "events": r.stats.events, "restarts": r.stats.restarts,
+            "dissipated_value": r.dissipated_fraction, "depth_value": r.depth}
 
 
 def fit_order(h, err) -> float:

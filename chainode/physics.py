@@ -50,11 +50,14 @@ PARAMS = np.dtype([
 #: identically 0").  1e-12 of s_max is far below any tolerance reached.
 GUARD_BAND = 1e-12
 #: ... but never narrower than GUARD_ULPS units in the last place of the
-#: sphere's displacement: ``x - anchor`` is rounded to that, and for a tiny
-#: s_max (F_y or mu -> 0) 1e-12 of it falls below the rounding, so that the
-#: guard of a sphere that just re-stuck could come out <= 0 and the switch
-#: would never settle.
-GUARD_ULPS = 8.0
+#: sphere's displacement.  At a re-stick ``anchor = x -+ s_max`` is rounded
+#: (half an ulp of x) and so is ``x - anchor`` (at most another half), so
+#: ``|x - anchor|`` is s_max to within one ulp of x; for a tiny s_max (F_y or
+#: mu -> 0) 1e-12 of it falls below that, the guard of a sphere that just
+#: re-stuck could come out <= 0 and the switch would never settle.  Two ulps
+#: are a factor 2 above the rounding and, on the paper's chains (x < 3e-3 m,
+#: s_max ~ 1e-6 m), below 1e-12 s_max, which then decides as before.
+GUARD_ULPS = 2.0
 
 
 def pack_params(chain) -> np.ndarray:

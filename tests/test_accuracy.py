@@ -61,19 +61,18 @@ def test_compare_library_function():
     assert np.isfinite(cd[1]["switch_times"])
 
 
-def test_cvode_variant_names():
-    assert cn.cvode_options("adams") == {"integrator": "adams"}
-    assert cn.cvode_options("bdf_c0.3") == {"integrator": "bdf", "nonlin_conv_coef": 0.3}
-    for bad in ("rk45", "adams_c", "adams_cfast"):
-        with pytest.raises(ValueError, match="integrator"):
-            cn.cvode_options(bad)
-    with pytest.raises(TypeError, match="integrator"):
-        cn.cvode_options(3)
+def test_compare_takes_option_records():
+    with pytest.raises(TypeError, match=r"variants\['fast'\]"):
+        cn.compare(cn.Chain(n=10), 1e-4, variants={"fast": {"rtol": 1e-3}}, dts=())
+    with pytest.raises(TypeError, match="nonlin_conv"):
+        cn.CvodeOptions(nonlin_conv=0.8)  # unknown field, named
 
 
 def test_compare_runs_the_loose_corrector():
     chain = cn.Chain(n=30, mu=0.5, normal_force=6.0)
-    rows = cn.compare(chain, 1e-3, rtols=(1e-8,), integrators=("adams", "adams_c0.8"), dts=())
+    loose = cn.CvodeOptions(nonlin_conv_coef=0.8)
+    rows = cn.compare(chain, 1e-3, rtols=(1e-8,), dts=(),
+                      variants={"adams": cn.CvodeOptions(), "adams_c0.8": loose})
     a, b = rows
     assert (a["integrator"], b["integrator"]) == ("adams", "adams_c0.8")
     # one corrector pass instead of about two: fewer right-hand sides per step

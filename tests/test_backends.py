@@ -34,31 +34,33 @@ def test_cvode_error_falls_with_rtol():
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.5])
-def test_compiled_event_loop_matches_python_loop(mu):
-    # the same CVODE calls in the same order: identical results, bit for bit
-    from chainode.cvode import run_cvode
-
+def test_output_grid_does_not_change_the_integration(mu):
+    # the loop takes one CVODE step at a time and writes frames by dense
+    # output, so the output times cannot steer the steps or the root search:
+    # identical events, peaks and residual, bit for bit
     chain = CHAIN.replace(mu=mu)
-    t_eval = np.linspace(0.0, 2e-3, 21)
-    a = run_cvode(chain, 2e-3, t_eval, rtol=1e-9)
-    b = run_cvode(chain, 2e-3, t_eval, rtol=1e-9, compiled_loop=False)
+    a = cn.simulate(chain, 2e-3, t_eval=np.linspace(0.0, 2e-3, 21), rtol=1e-9)
+    b = cn.simulate(chain, 2e-3, t_eval=[0.0, 2e-3], rtol=1e-9)
     assert np.array_equal(a.events, b.events)
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+    assert np.array_equal(a.x[[0, -1]], b.x) and np.array_equal(a.v[[0, -1]], b.v)
     assert np.array_equal(a.peak_velocity, b.peak_velocity)
     assert a.energy_residual == b.energy_residual
     assert (a.stats.steps, a.stats.rhs_evals, a.stats.restarts) == \
         (b.stats.steps, b.stats.rhs_evals, b.stats.restarts)
-    assert a.stats.settings["final_window"] == b.stats.settings["final_window"]
 
 
-def test_compiled_loop_grows_event_log_and_window():
+def test_loop_grows_event_log_and_window():
     # n = 600: the event log (4096 to start) must grow before the first root
-    # (room for 8 switching rounds of every sphere), and the window grows
-    from chainode.cvode import run_cvode
-
+    # (room for 8 switching rounds of every sphere), and the window grows;
+    # the result is that of the whole chain integrated from the start
     chain = cn.Chain(n=600, mu=0.3, normal_force=4.0)
     t_eval = np.linspace(0.0, 1.5e-3, 7)
-    a = run_cvode(chain, 1.5e-3, t_eval, rtol=1e-8)
-    b = run_cvode(chain, 1.5e-3, t_eval, rtol=1e-8, compiled_loop=False)
+    a = cn.simulate(chain, 1.5e-3, t_eval=t_eval, rtol=1e-8)
+    b = cn.simulate(chain, 1.5e-3, t_eval=t_eval, rtol=1e-8, window=False)
     assert a.stats.events > 0 and 30 < a.stats.settings["final_window"] < 600
-    assert np.array_equal(a.events, b.events) and np.array_equal(a.x, b.x)
+    assert b.stats.settings["final_window"] == 600
+    keys = ["sphere", "from_mode", "to_mode"]
+    assert np.array_equal(a.events[keys], b.events[keys])
+    # different CVODE instances (restarted at each growth): agreement to the
+    # integration error at rtol 1e-8 (switch times ~1e-9 s, see test_events)
+    np.testing.assert_allclose(a.events["t"], b.events["t"], rtol=0, atol=1e-8)

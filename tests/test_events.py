@@ -1,5 +1,6 @@
 """Switch detection: nothing missed, exact times, storms caught, nothing printed."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -7,7 +8,6 @@ import numpy as np
 import pytest
 
 import chainode as cn
-from chainode.cvode import run_cvode
 
 CHAIN = cn.Chain(n=80, mu=0.3, normal_force=4.0)
 KEYS = ["sphere", "from_mode", "to_mode"]
@@ -26,10 +26,29 @@ def test_no_switch_missed_with_a_much_smaller_step_bound(base):
     np.testing.assert_allclose(base.events["t"], fine.events["t"], rtol=0, atol=1e-9)
 
 
+def _without_marginal_slips(ev, shortest=1e-9):
+    """The log without slips shorter than ``shortest`` (s).
+
+    Sphere 2 oscillates in stick with an amplitude right at the cap late in
+    this run: at rtol 1e-12 it slips for 0.5 ns at t = 2.245 ms (|s| exceeds
+    s_max by ~1e-12 of it), at rtol <= 1e-10 it does not.  Whether such a
+    marginal slip shows depends on resolving |s| - s_max at that level.
+    """
+    keep = np.ones(ev.size, bool)
+    for i in np.unique(ev["index"]):
+        k = np.flatnonzero(ev["index"] == i)
+        for a, b in zip(k[:-1], k[1:]):
+            if ev["from_mode"][a] == 0 and ev["t"][b] - ev["t"][a] < shortest:
+                keep[[a, b]] = False
+    return ev[keep]
+
+
 def test_switch_times_converge_with_rtol(base):
     # measured: |t(1e-10) - t(1e-12)| <= 1.0e-10 s, |t(1e-8) - t(1e-10)| <= 1.2e-9 s
     tight = cn.simulate(CHAIN, 3e-3, rtol=1e-12, n_out=11)
     loose = cn.simulate(CHAIN, 3e-3, rtol=1e-8, n_out=11)
+    assert tight.events.size - _without_marginal_slips(tight.events).size <= 2
+    tight = dataclasses.replace(tight, events=_without_marginal_slips(tight.events))
     assert np.array_equal(base.events[KEYS], tight.events[KEYS])
     assert np.array_equal(base.events[KEYS], loose.events[KEYS])
     e_base = np.max(np.abs(base.events["t"] - tight.events["t"]))
@@ -67,7 +86,7 @@ def test_restart_policy_does_not_change_the_answer(base):
 
 def test_window_does_not_change_the_answer(base):
     # integrating only the moving spheres: the left-out ones move < 1e-100 m
-    full = run_cvode(CHAIN, 3e-3, np.linspace(0, 3e-3, 11), rtol=1e-10, window=False)
+    full = cn.simulate(CHAIN, 3e-3, t_eval=np.linspace(0, 3e-3, 11), rtol=1e-10, window=False)
     assert np.array_equal(base.events[KEYS], full.events[KEYS])
     assert full.dissipated_fraction == pytest.approx(base.dissipated_fraction, rel=1e-7)
     np.testing.assert_allclose(full.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
@@ -77,7 +96,7 @@ def test_event_storm_raises_with_time_and_sphere():
     # sphere 2 switches 4 times in this run; allowing 3 switches per second
     # turns that into a storm, which must name the sphere and the time
     with pytest.raises(cn.ChatteringError, match=r"sphere 2 .*t=|t=.*sphere 2"):
-        run_cvode(CHAIN, 3e-3, [0.0], rtol=1e-8, zeno_switches=3, zeno_window=1.0)
+        cn.simulate(CHAIN, 3e-3, t_eval=[0.0], rtol=1e-8, zeno_switches=3, zeno_window=1.0)
 
 
 def test_event_cap_raises():

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 import chainode as cn
-from chainode import _tracker as trk
-from chainode.cvode import run_cvode
+from chainode import _observer as obs
 
 T_EVAL = np.linspace(0.0, 2e-3, 11)
 
@@ -13,10 +12,10 @@ T_EVAL = np.linspace(0.0, 2e-3, 11)
 @pytest.mark.parametrize("mu", [0.0, 0.3])
 def test_sparse_samples_match_every_step(mu):
     chain = cn.Chain(n=50, mu=mu, normal_force=4.0)
-    every = run_cvode(chain, 2e-3, T_EVAL, rtol=1e-11, sample_dt=0.0)
-    sparse = run_cvode(chain, 2e-3, T_EVAL, rtol=1e-11)
+    every = cn.simulate(chain, 2e-3, t_eval=T_EVAL, rtol=1e-11, sample_dt=0.0)
+    sparse = cn.simulate(chain, 2e-3, t_eval=T_EVAL, rtol=1e-11)
     assert sparse.stats.settings["sample_dt"] == pytest.approx(
-        trk.SAMPLE_FRACTION * chain.contact_time)
+        obs.SAMPLE_FRACTION * chain.contact_time)
     # the samples do not feed back into the integration: identical trajectory
     assert np.array_equal(every.events, sparse.events)
     assert np.array_equal(every.x, sparse.x)
@@ -38,6 +37,6 @@ def test_free_end_sphere_peak_is_its_plateau():
     # is the final velocity, not an overshoot of the interpolant across the
     # contact's opening
     chain = cn.Chain(n=20, mu=0.0)
-    r = run_cvode(chain, 1.5e-3, np.linspace(0.0, 1.5e-3, 4), rtol=1e-11)
+    r = cn.simulate(chain, 1.5e-3, t_eval=np.linspace(0.0, 1.5e-3, 4), rtol=1e-11)
     assert r.x[-1, -1] - r.x[-1, -2] > 0.0  # the last contact is open at the end
     assert r.peak_velocity[-1] == pytest.approx(r.v[-1, -1], rel=1e-12)

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..compare import QUANTITIES, cvode_options
+from ..compare import QUANTITIES
 from ..plotting import new_figure
 from ..simulate import simulate
 
@@ -22,21 +22,39 @@ __all__ = ["MAIN", "cheapest", "best_cvode", "crossover", "cd_time_at", "opts", 
 
 
 def cheapest(rows, quantity, target):
+    """Per integrator variant, the loosest setting (largest rtol or dt) reaching ``target``.
+
+    Chosen by the setting, not by the measured time, so that the choice is the
+    same in every run (within one variant a looser setting is the cheaper).
+    """
     best = {}
     for r in rows:
         e = r[quantity]
         if not (isinstance(e, float) and math.isfinite(e)) or e > target:
             continue
         key = r["method"] if r["method"] == "central_difference" else f"cvode-{r['integrator']}"
-        if key not in best or r["wall_time"] < best[key]["wall_time"]:
+        if key not in best or r["setting"] > best[key]["setting"]:
             best[key] = r
     return best
 
 
+#: two timings closer than this (relative) count as a tie, broken by RHS evaluations
+TIE = 0.10
+
+
 def best_cvode(b):
-    """The cheapest of the CVODE variants in a :func:`_cheapest` result (or None)."""
+    """The cheapest CVODE variant of a :func:`cheapest` result (or None).
+
+    By wall time; variants within :data:`TIE` of the fastest count as tied
+    and the one with the fewest right-hand-side evaluations wins (a count,
+    the same in every run).
+    """
     cv = [v for k, v in b.items() if k.startswith("cvode-")]
-    return min(cv, key=lambda r: r["wall_time"]) if cv else None
+    if not cv:
+        return None
+    fastest = min(r["wall_time"] for r in cv)
+    tied = [r for r in cv if r["wall_time"] <= fastest * (1.0 + TIE)]
+    return min(tied, key=lambda r: (r["rhs_evals"], r["integrator"]))
 
 
 def crossover(rows, quantity):
@@ -78,10 +96,10 @@ def cd_time_at(rows, target):
 
 
 def opts(row):
-    """simulate() options of a sweep row."""
+    """simulate() options of a sweep row (its option record's fields)."""
     if row["method"] == "central_difference":
         return {"dt": row["setting"]}
-    return {"rtol": row["setting"], **cvode_options(row["integrator"])}
+    return dict(row["options"])
 
 
 def main_rows(rows):

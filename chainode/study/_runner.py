@@ -1,8 +1,10 @@
 """Cases, the on-disk cache and parallel execution for the studies.
 
 A *case* is one call of :func:`chainode.simulate`.  Finished cases are stored
-under ``<cache>/<key>.npz``, the key being a hash of the full parameters and
-the package version, written atomically (temporary file, then rename) with a
+under ``<cache>/<key>.npz``, the key being a hash of the full parameters, the
+package version and the SHA-256 of every package source
+(:data:`chainode._compile.SOURCE_HASH`: an edit to the physics never reuses a
+stale case), written atomically (temporary file, then rename) with a
 checksum, so an interrupted run loses nothing that had finished and a damaged
 entry is detected and recomputed.
 """
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import __version__
+from .._compile import SOURCE_HASH
 from ..chain import Chain
 from ..result import Result, result_from_arrays, result_to_arrays
 from ..simulate import simulate
@@ -43,7 +46,7 @@ class Case:
         """Everything that determines the result (JSON-friendly)."""
         return {"chain": self.chain.as_dict(), "t_end": self.t_end, "method": self.method,
                 "options": dict(self.options), "n_out": self.n_out,
-                "frames": list(self.frames), "version": __version__}
+                "frames": list(self.frames), "version": __version__, "source": SOURCE_HASH}
 
     def key(self) -> str:
         """Cache key: hash of :meth:`params`."""

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from ..chain import Chain
-from ..compare import cvode_options, errors, fit_order
+from ..compare import fit_order
+from ..options import CvodeOptions
 from ..simulate import simulate, stability_limit
 from ._accuracy_tables import (
     MAIN,
@@ -16,21 +17,24 @@ from ._accuracy_tables import (
     retime,
 )
 from ._output import StudyOutput
+from ._accuracy_sweep import CHECK_RTOL, REF_RTOL, sweep_case
 from ._runner import Case
 
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
 
 TARGETS = (1e-3, 1e-6, 1e-9)
-#: the loose-corrector CVODE variant swept (see chainode.cvode.NONLIN_CONV_COEF)
+#: the loose-corrector CVODE variant swept (see chainode.options.NONLIN_CONV_COEF)
 LOOSE_COEF = 0.8
-LOOSE = f"adams_c{LOOSE_COEF:g}"  # see chainode.compare.cvode_options
+LOOSE = f"adams_c{LOOSE_COEF:g}"  # a label only; the options are VARIANTS[LOOSE]
+#: the CVODE variants swept, by label
+VARIANTS = {"adams": CvodeOptions(), "bdf": CvodeOptions(integrator="bdf"),
+            LOOSE: CvodeOptions(nonlin_conv_coef=LOOSE_COEF)}
 #: an extra central-difference step on the main case, where its residual
 #: reaches 1e-9 (order-2 estimate 9.8e-10), so the must-reach is measured on
 #: both sides; a whole number of steps in 3 ms (the central difference ends at
 #: the nearest whole step: with dt = 1.9e-9 it would stop 0.7 ns early, which
 #: alone is a 2e-8 error in the dissipated fraction)
 MUST_REACH_DT = 3e-3 / 1_560_000
-REF_RTOL, CHECK_RTOL = 1e-12, 1e-11
 RELATIVE = ("dissipated_fraction", "energy_residual", "wave_speed", "peak_velocity",
             "max_contact_force")
 
@@ -96,58 +100,19 @@ def run(ctx):
     # load every compiled kernel before anything is timed (the first call in a
     # process costs ~0.3 s)
     warm = Chain(n=10, mu=0.3)
-    for name in ("adams", "bdf", LOOSE):
-        simulate(warm, 1e-4, "cvode", **cvode_options(name))
+    for variant in VARIANTS.values():
+        simulate(warm, 1e-4, "cvode", options=variant)
     simulate(warm, 1e-4, "central_difference")
     chain_s, t_s, sens = _sensitive_case(q, ctx.runner)
     cases["sensitive_depth"] = (chain_s, t_s, (5, min(25, chain_s.n)))
     all_rows, refs = [], {}
-    for name, (chain, t_end, (first, last)) in cases.items():
-        def case(label, method, opts, chain=chain, t_end=t_end):
-            return Case(f"{name} {label}", chain, t_end, method, opts, 31, frames=())
-
-        specs = [("cvode", "adams", r) for r in rtols] + [("cvode", "bdf", r) for r in bdf_rtols]
-        specs += [("cvode", LOOSE, r) for r in loose_rtols]
-        specs += [("central_difference", "leapfrog", dt) for dt in dts]
-        if name == MAIN and not q:  # the must-reach point, measured, not extrapolated
-            specs.append(("central_difference", "leapfrog", MUST_REACH_DT))
-        todo = [case("reference", "cvode", (("rtol", REF_RTOL), ("restart", "always"))),
-                case("self-check", "cvode", (("rtol", CHECK_RTOL), ("restart", "always"))),
-                case("reference loose", "cvode", (("rtol", REF_RTOL), ("restart", "always"),
-                                                  ("nonlin_conv_coef", LOOSE_COEF)))]
-        for method, integ, setting in specs:
-            if method == "central_difference":
-                opts = (("dt", setting),)
-            else:
-                opts = (("rtol", setting), *cvode_options(integ).items())
-            todo.append(case(f"{integ} {setting:g}", method, opts))
-        # one at a time: the wall time of every run is part of the result
-        ref, chk, chk_loose, *runs = ctx.runner.run(todo, "accuracy", jobs=1)
-        self_err = errors(chk, ref, first, last)
-        loose_err = errors(chk_loose, ref, first, last)
-        # Richardson extrapolation of the two finest sweep runs (order 2, dt ratio 2)
-        by_dt = {s[2]: r for s, r in zip(specs, runs) if s[0] == "central_difference"}
-        cd1, cd2 = by_dt[dts[-2]], by_dt[dts[-1]]
-        rich = cd2.dissipated_fraction + (cd2.dissipated_fraction - cd1.dissipated_fraction) / 3
-        d_ref = ref.dissipated_fraction
-        refs[name] = {
-            "chain": chain.as_dict(), "t_end": t_end, "rtol": REF_RTOL,
-            "dissipated_fraction": d_ref, "depth": ref.depth,
-            "energy_residual": ref.energy_residual, "wall_time": ref.stats.wall_time,
-            "steps": ref.stats.steps, "restarts": ref.stats.restarts,
-            "self_check_rtol": CHECK_RTOL, "self_check_errors": self_err,
-            "loose_corrector_reference_errors": loose_err,
-            "richardson_dissipated_fraction": rich,
-            "richardson_difference": abs(rich - d_ref) / d_ref if d_ref else abs(rich - d_ref),
-        }
-        for (method, integ, setting), r in zip(specs, runs):
-            all_rows.append({"case": name, "method": method, "integrator": integ,
-                             "setting": float(setting), **errors(r, ref, first, last),
-                             "wall_time": r.stats.wall_time, "rhs_evals": r.stats.rhs_evals,
-                             "steps": r.stats.steps, "events": r.stats.events,
-                             "restarts": r.stats.restarts})
-        say(f"[accuracy] {name}: {len(specs)} runs against the rtol={REF_RTOL:g} reference")
-    keys = list(all_rows[0])
+    for name, (chain, t_end, spheres) in cases.items():
+        steps = dts + ((MUST_REACH_DT,) if name == MAIN and not q else ())
+        sweeps = ({"adams": rtols, "bdf": bdf_rtols, LOOSE: loose_rtols}, steps)
+        refs[name], rows = sweep_case(ctx, name, chain, t_end, spheres, sweeps, VARIANTS, LOOSE)
+        all_rows += rows
+        say(f"[accuracy] {name}: {len(rows)} runs against the rtol={REF_RTOL:g} reference")
+    keys = [k for k in all_rows[0] if k != "options"]  # the record: in summary.json
     out.csv("runs.csv", {k: [r[k] for r in all_rows] for k in keys})
 
     # convergence orders
