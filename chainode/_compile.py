@@ -119,18 +119,29 @@ _CACHE = CACHE_DIR is not None
 
 
 def kernel(fn=None, **options):
-    """``numba.njit`` with chainode's cache (use as ``@kernel`` or ``@kernel(fastmath=...)``)."""
+    """``numba.njit`` with chainode's cache (use as ``@kernel`` or ``@kernel(fastmath=...)``).
+
+    Kernels run without numba's reference counting (``_nrt=False``): they
+    allocate nothing (every array is made in Python), and the counting of
+    every array passed along the engine's call chains (an atomic increment
+    and decrement per array and call) measured ~25 % of a CVODE step.
+    ``nrt=True`` keeps it for a kernel that needs it (object mode).
+    """
+    opts = {"cache": _CACHE, "_nrt": options.pop("nrt", False), **options}
     if fn is None:
-        return lambda f: njit(cache=_CACHE, **options)(f)
-    return njit(cache=_CACHE, **options)(fn)
+        return lambda f: njit(**opts)(f)
+    return njit(**opts)(fn)
 
 
 def inline(fn):
-    """A small function compiled into every kernel that calls it (LLVM inlines it).
+    """A small function inlined (numba IR) into every kernel that calls it.
 
-    (Not numba's IR-level ``inline="always"``: it fails to type some callers.)
+    numba optimises each kernel before linking the kernels it calls, so a
+    call that is not inlined here stays a call (with its exception check)
+    in the innermost loop: for the per-sphere model functions that costs
+    an order of magnitude.
     """
-    return njit(cache=_CACHE)(fn)
+    return njit(cache=_CACHE, inline="always")(fn)
 
 
 def callback(signature):

@@ -110,7 +110,7 @@ def new_frames(k: int, n: int) -> Frames:
 
 
 # ------------------------------------------------------------ stepper primitives
-@kernel
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
 def advance(s, y, t_stop):
     """One internal step (not beyond ``t_stop``); the state into ``y``. Returns (flag, t)."""
     if s.kind == CAPI:
@@ -126,7 +126,7 @@ def advance(s, y, t_stop):
     return flag, t
 
 
-@kernel
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
 def dense_output(s, t, y_now, t_now, out):
     """The state at ``t`` (within the last step) into ``out``; returns CVODE's flag."""
     if s.kind == CAPI:
@@ -150,7 +150,7 @@ def stop_time(s, next_target, t_end):
     return next_target
 
 
-@kernel
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
 def reinit(s, t, y, t_end):
     """Restart CVODE at ``t`` from ``y`` (order 1, new history)."""
     if s.kind == CAPI:
@@ -166,7 +166,7 @@ def reinit(s, t, y, t_end):
         PYTHON_STEPPERS[key].reinit(t, y)
 
 
-@kernel
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
 def add_counters(s):
     """Add CVODE's step and RHS counters to the record (before CVodeReInit zeroes them)."""
     cnt = i64_array(s.counter, 1)  # a C long: 64 bits on the platforms of the wheel
@@ -189,11 +189,11 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
                 d.exit = EXIT_CVODE_FAILED
                 d.flag = flag
                 return False
-            for i in range(hs.mode.size):
+            for i in range(hs.mode.size):  # element loops: kernels allocate nothing
                 frames.mode[j, i] = hs.mode[i]
-            frames.anchor[j, :] = hs.anchor
-            frames.slip_start[j, :] = hs.slip_start
-            frames.closed_work[j, :] = hs.closed_work
+                frames.anchor[j, i] = hs.anchor[i]
+                frames.slip_start[j, i] = hs.slip_start[i]
+                frames.closed_work[j, i] = hs.closed_work[i]
             d.frame += 1
         d.target += 1
     return True
@@ -260,7 +260,8 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, y, g, targets, output
             d.flag = flag
             break
         d.t = t
-        if not _emit_frames(s, t, ya, targets, outputs, frames, hs, d):
+        if targets[d.target] <= t and not _emit_frames(s, t, ya, targets, outputs, frames,
+                                                       hs, d):
             break
         if flag == CV_ROOT_RETURN:
             if not _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):

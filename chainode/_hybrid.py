@@ -22,6 +22,7 @@ from .physics import (
     contact_force,
     contact_stiffness,
     guard,
+    in_contact,
     stick_limit,
     wall_force,
     wall_stiffness,
@@ -75,7 +76,7 @@ def grow_event_log(log: EventLog, extra: int) -> EventLog:
     return EventLog(*(np.concatenate([a, np.empty(extra, a.dtype)]) for a in log))
 
 
-@kernel
+@inline
 def rhs(y, par, hs, yp):
     """``dy/dt``: Hertz contacts (1) and both walls (2)-(3), per unit mass (5)-(6)."""
     n = y.size // 2
@@ -83,17 +84,20 @@ def rhs(y, par, hs, yp):
     k_m = par.wall_k / par.mass
     f_m = par.wall_f / par.mass
     w0 = par.first_wall
+    mode, anchor = hs.mode, hs.anchor
     carry = 0.0  # force of the contact behind sphere i, per unit mass
     for i in range(n):
         x = y[2 * i]
         a = carry
         carry = 0.0
         if i < n - 1:
-            f = contact_force(x - y[2 * i + 2], kn_m)
-            a -= f
-            carry = f
+            d = x - y[2 * i + 2]
+            if in_contact(d):
+                f = contact_force(d, kn_m)
+                a -= f
+                carry = f
         if i >= w0:
-            a += wall_force(x, hs.mode[i], hs.anchor[i], k_m, f_m)
+            a += wall_force(x, mode[i], anchor[i], k_m, f_m)
         yp[2 * i] = y[2 * i + 1]
         yp[2 * i + 1] = a
 
@@ -122,13 +126,18 @@ def jacobian(y, par, hs, jj):
         jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], par.wall_k) * inv_m
 
 
-@inline
+@kernel
 def sphere_guard(i, y, hs):
-    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state."""
+    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state.
+
+    (A kernel, not inlined: inlining a function that takes the state's
+    arrays costs reference counting; the hot loop of :func:`guards` calls
+    the scalar model function directly.)
+    """
     return guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
 
 
-@kernel
+@inline
 def guards(y, par, hs, g):
     """The root functions: ``g[k]`` is the guard of sphere ``k + 1``.
 
@@ -143,8 +152,9 @@ def guards(y, par, hs, g):
         ns = 1
     else:
         ns = n - 1
+        mode, anchor, limit = hs.mode, hs.anchor, hs.limit
         for i in range(1, n):
-            g[i - 1] = sphere_guard(i, y, hs)
+            g[i - 1] = guard(y[2 * i], y[2 * i + 1], mode[i], anchor[i], limit[i])
     if g.size > ns:
         g[ns] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
 

@@ -18,7 +18,8 @@ import numpy as np
 
 from ._compile import inline, kernel
 from .physics import (
-    contact_energy,
+    contact,
+    in_contact,
     contact_force,
     kinetic_energy,
     relative_residual,
@@ -59,21 +60,41 @@ def _parabola(ym, y0, yp):
 
 
 @inline
-def _track(back, now, i, new, vmax, tvmax, t, dt):
-    """Running maximum of a sample series from its values back, now and new (refined)."""
-    vm = now[i]
-    if vm > vmax[i] and vm >= back[i] and vm >= new:
-        off, val = _parabola(back[i], vm, new)
-        if val > vmax[i]:
-            vmax[i] = val
-            tvmax[i] = t - dt + off * dt
-    back[i] = vm
-    now[i] = new
+def _peak(back, now, new, t, dt):
+    """The maximum at the sample ``now`` (between ``back`` and ``new``), refined.
+
+    Returns the new (maximum, its time); the caller checks ``now > best``
+    first (the vertex of a parabola through a local maximum is >= it).  Scalars only: an inlined function that takes arrays costs reference
+    counting in the innermost loop.
+    """
+    off, val = _parabola(back, now, new)
+    return val, t - dt + off * dt
+
+
+@inline
+def _clip(s, dx, smax):
+    """Shear increment of rule (4): (new shear, new mode, distance slid)."""
+    s_new = s + dx
+    if s_new > smax:
+        return smax, 1, s_new - smax
+    if s_new < -smax:
+        return -smax, -1, -smax - s_new
+    return s_new, 0, 0.0
+
+
+@inline
+def _switch_time(old, new, s, smax, dx, v_old, v_half, t, dt):
+    """When inside the step a mode switch happened (linear interpolation)."""
+    if new != 0 and old == 0:  # stick -> slip: where s reached the cap
+        return t - dt + (new * smax - s) / dx * dt
+    if v_old != v_half:  # slip -> stick (or a reversal): where v changed sign
+        return t - dt + 0.5 * dt * v_old / (v_old - v_half)
+    return t - dt
 
 
 @kernel
-def _accelerations(st, par):
-    """Forces at the current positions into ``st.acc`` (per unit mass)."""
+def _forces(st, par):
+    """Forces at the current positions into ``st.acc`` (the start of the run)."""
     n = st.x.size
     for i in range(n):
         st.acc[i] = 0.0
@@ -83,62 +104,29 @@ def _accelerations(st, par):
         st.acc[i + 1] += f
     for i in range(par.first_wall, n):
         st.acc[i] += shear_spring_force(st.s[i], par.wall_k)
-    inv_m = 1.0 / par.mass
-    for i in range(n):
-        st.acc[i] *= inv_m
 
 
 @kernel
-def _drift(st, par, i, t, dt, log, nev):
-    """Half kick and drift of sphere ``i``; its shear increment, clipped.
-
-    Returns (n_events, friction work done in this step).
-    """
-    st.v_half[i] = st.v[i] + 0.5 * dt * st.acc[i]
-    dx = st.v_half[i] * dt
-    st.x[i] += dx
-    if i < par.first_wall:
-        return nev, 0.0
-    smax = par.s_max
-    s_new = st.s[i] + dx
-    new_mode = 0
-    slid = 0.0
-    if s_new > smax:
-        slid, s_new, new_mode = s_new - smax, smax, 1
-    elif s_new < -smax:
-        slid, s_new, new_mode = -smax - s_new, -smax, -1
-    work = 0.0
-    if slid > 0.0:
-        work = par.wall_f * slid
-        st.work_sphere[i] += work
-    old = st.mode[i]
-    if new_mode != old:
-        if new_mode != 0 and old == 0:  # stick -> slip: where s reached the cap
-            tev = t - dt + (new_mode * smax - st.s[i]) / dx * dt
-        else:  # slip -> stick (or a reversal): where the velocity changed sign
-            vb = st.v[i]
-            tev = t - dt
-            if vb != st.v_half[i]:
-                tev = t - dt + 0.5 * dt * vb / (vb - st.v_half[i])
-        if nev < log.t.size:
-            log.t[nev] = tev
-            log.index[nev] = i
-            log.from_mode[nev] = old
-            log.to_mode[nev] = new_mode
-        nev += 1
-        if new_mode != 0 and np.isnan(st.first_slip[i]):
-            st.first_slip[i] = tev
-        st.mode[i] = new_mode
-    st.s[i] = s_new
-    return nev, work
+def _log_switch(st, log, nev, i, old, new, tev):
+    """Sphere ``i`` switches mode at ``tev``: log it (while there is room)."""
+    if nev < log.t.size:
+        log.t[nev] = tev
+        log.index[nev] = i
+        log.from_mode[nev] = old
+        log.to_mode[nev] = new
+    if new != 0 and np.isnan(st.first_slip[i]):
+        st.first_slip[i] = tev
+    st.mode[i] = new
+    return nev + 1
 
 
 @kernel
 def _record(k, st, rec):
-    rec.x[k, :] = st.x
-    rec.v[k, :] = st.v
-    rec.s[k, :] = st.s
-    rec.mode[k, :] = st.mode
+    for i in range(st.x.size):  # element loops: kernels allocate nothing
+        rec.x[k, i] = st.x[i]
+        rec.v[k, i] = st.v[i]
+        rec.s[k, i] = st.s[i]
+        rec.mode[k, i] = st.mode[i]
     rec.work[k] = st.work_sphere.sum()
 
 
@@ -148,9 +136,24 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every):
 
     Returns ``(steps_done, n_events, max_residual, friction_work)``; stops early (after the
     step in which it happened) when the switches overflow ``log``.
+
+    One function on purpose (about 70 lines of loop): numba optimises each
+    kernel before it links the kernels it calls, so the step split into
+    kernels (drift, forces, kick) measured 1.6x the time of this fused loop
+    (8.1 against 5.0 ns per sphere and step, N = 80, mu = 0.3).  The model
+    is still only called: every force and energy is a physics function.
     """
     n = st.x.size
-    _accelerations(st, par)
+    x, v, s, mode, acc, vh = st.x, st.v, st.s, st.mode, st.acc, st.v_half
+    d_back, d_now, v_back, v_now, work_sphere = st.d_back, st.d_now, st.v_back, st.v_now, \
+        st.work_sphere
+    vmax, tvmax, dmax, tdmax = pk
+    kn, wall_k, wall_f, smax, w0 = par.kn, par.wall_k, par.wall_f, par.s_max, par.first_wall
+    m, e0 = par.mass, par.e0
+    inv_m = 1.0 / m
+    _forces(st, par)
+    for i in range(n):
+        acc[i] *= inv_m
     max_res = 0.0
     work = 0.0  # friction work so far
     nev = 0
@@ -161,26 +164,50 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every):
     step = 0
     for step in range(1, nsteps + 1):
         t = step * dt
+        for i in range(n):  # half kick, drift, shear increment clipped (rule 4)
+            vh[i] = v[i] + 0.5 * dt * acc[i]
+            dx = vh[i] * dt
+            x[i] += dx
+            if i >= w0:
+                s_new, new, slid = _clip(s[i], dx, smax)
+                if slid > 0.0:
+                    work_sphere[i] += wall_f * slid
+                    work += wall_f * slid
+                if new != mode[i]:
+                    nev = _log_switch(st, log, nev, i, mode[i], new, _switch_time(
+                        mode[i], new, s[i], smax, dx, v[i], vh[i], t, dt))
+                s[i] = s_new
         for i in range(n):
-            nev, w = _drift(st, par, i, t, dt, log, nev)
-            work += w
-        _accelerations(st, par)
+            acc[i] = 0.0
         he = 0.0
-        for i in range(n - 1):
-            d = st.x[i] - st.x[i + 1]
-            he += contact_energy(d, par.kn)
-            _track(st.d_back, st.d_now, i, d, pk.dmax, pk.tdmax, t, dt)
+        for i in range(n - 1):  # contact forces and energy, overlap maxima
+            d = x[i] - x[i + 1]
+            if in_contact(d):  # most contacts are open: skip their zero force
+                f, e = contact(d, kn)
+                acc[i] -= f
+                acc[i + 1] += f
+                he += e
+            dm = d_now[i]
+            if dm > dmax[i] and dm >= d_back[i] and dm >= d:
+                dmax[i], tdmax[i] = _peak(d_back[i], dm, d, t, dt)
+            d_back[i] = dm
+            d_now[i] = d
+        se = 0.0
+        for i in range(w0, n):
+            acc[i] += shear_spring_force(s[i], wall_k)
+            se += shear_energy(s[i], wall_k)
         ke = 0.0
-        for i in range(n):
-            st.v[i] = st.v_half[i] + 0.5 * dt * st.acc[i]
-            ke += kinetic_energy(st.v[i], par.mass)
-            _track(st.v_back, st.v_now, i, st.v[i], pk.vmax, pk.tvmax, t, dt)
+        for i in range(n):  # second half kick, velocity maxima
+            acc[i] *= inv_m
+            v[i] = vh[i] + 0.5 * dt * acc[i]
+            ke += kinetic_energy(v[i], m)
+            vm = v_now[i]
+            if vm > vmax[i] and vm >= v_back[i] and vm >= v[i]:
+                vmax[i], tvmax[i] = _peak(v_back[i], vm, v[i], t, dt)
+            v_back[i] = vm
+            v_now[i] = v[i]
         if step % ledger_every == 0 or step == nsteps:
-            se = 0.0
-            for i in range(par.first_wall, n):
-                se += shear_energy(st.s[i], par.wall_k)
-            total = ke + he + se + work
-            max_res = max(max_res, abs(relative_residual(total, par.e0)))
+            max_res = max(max_res, abs(relative_residual(ke + he + se + work, e0)))
         while krec < rec.steps.size and rec.steps[krec] == step:
             _record(krec, st, rec)
             krec += 1

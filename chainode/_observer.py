@@ -22,9 +22,10 @@ import numpy as np
 
 from ._compile import kernel
 from .physics import (
+    contact,
     contact_energy,
-    contact_force,
     contact_stiffness,
+    in_contact,
     kinetic_energy,
     open_slip_work,
     relative_residual,
@@ -79,6 +80,8 @@ def fill_sample(y, par, hs, smp):
     k_m = par.wall_k * inv_m
     f_m = par.wall_f * inv_m
     w0 = par.first_wall
+    kn, wall_k, wall_f, s_max, mass = par.kn, par.wall_k, par.wall_f, par.s_max, par.mass
+    mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
     ke = he = se = work = 0.0
     carry_a = 0.0  # contribution of the contact behind sphere i
     carry_j = 0.0
@@ -95,26 +98,28 @@ def fill_sample(y, par, hs, smp):
             dd = v - y[2 * i + 3]
             smp.d[i] = d
             smp.d_rate[i] = dd
-            f = contact_force(d, par.kn) * inv_m
-            df = contact_stiffness(d, par.kn) * inv_m * dd
-            a -= f
-            jk -= df
-            carry_a = f
-            carry_j = df
-            he += contact_energy(d, par.kn)
+            if in_contact(d):
+                fc, ec = contact(d, kn)
+                f = fc * inv_m
+                df = contact_stiffness(d, kn) * inv_m * dd
+                a -= f
+                jk -= df
+                carry_a = f
+                carry_j = df
+                he += ec
         if i >= w0:
-            m = hs.mode[i]
-            a += wall_force(x, m, hs.anchor[i], k_m, f_m)
+            m = mode[i]
+            a += wall_force(x, m, anchor[i], k_m, f_m)
             jk -= wall_stiffness(m, k_m) * v
-            se += shear_energy(shear(x, m, hs.anchor[i], par.s_max), par.wall_k)
-            work += open_slip_work(x, m, hs.slip_start[i], par.wall_f) + hs.closed_work[i]
+            se += shear_energy(shear(x, m, anchor[i], s_max), wall_k)
+            work += open_slip_work(x, m, slip_start[i], wall_f) + closed[i]
         smp.v[i] = v
         smp.a[i] = a
         smp.jerk[i] = jk
         if i > 0:
             smp.d_accel[i - 1] = a_prev - a
         a_prev = a
-        ke += kinetic_energy(v, par.mass)
+        ke += kinetic_energy(v, mass)
     return abs(relative_residual(ke + he + se + work, par.e0))
 
 
@@ -122,12 +127,13 @@ def fill_sample(y, par, hs, smp):
 def _moving_energy(y, par):
     """Kinetic plus Hertz energy of the interleaved state."""
     n = y.size // 2
+    m, kn = par.mass, par.kn
     ke = 0.0
     for i in range(n):
-        ke += kinetic_energy(y[2 * i + 1], par.mass)
+        ke += kinetic_energy(y[2 * i + 1], m)
     he = 0.0
     for k in range(n - 1):
-        he += contact_energy(y[2 * k] - y[2 * k + 2], par.kn)
+        he += contact_energy(y[2 * k] - y[2 * k + 2], kn)
     return ke + he
 
 
@@ -136,11 +142,13 @@ def _wall_energy(y, par, hs):
     """Wall shear energy plus friction work (closed and under way)."""
     se = 0.0
     work = 0.0
+    wall_k, wall_f, s_max = par.wall_k, par.wall_f, par.s_max
+    mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
     for i in range(par.first_wall, y.size // 2):
         x = y[2 * i]
-        m = hs.mode[i]
-        se += shear_energy(shear(x, m, hs.anchor[i], par.s_max), par.wall_k)
-        work += open_slip_work(x, m, hs.slip_start[i], par.wall_f) + hs.closed_work[i]
+        m = mode[i]
+        se += shear_energy(shear(x, m, anchor[i], s_max), wall_k)
+        work += open_slip_work(x, m, slip_start[i], wall_f) + closed[i]
     return se + work
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from ._compile import inline, kernel
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "pack_params",
-           "GUARD_BAND", "GUARD_ULPS", "contact_force", "contact_stiffness", "contact_energy",
+           "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force", "contact_stiffness", "contact_energy",
            "wall_force", "wall_stiffness", "shear", "shear_spring_force", "shear_energy",
            "open_slip_work", "friction_work", "shears", "guard", "stick_limit", "kinetic_energy", "relative_residual",
            "ledger"]
@@ -76,26 +76,40 @@ def pack_params(chain) -> np.ndarray:
 
 # ------------------------------------------------------------ contact (Hertz)
 @inline
-def contact_force(d, k):
-    """Hertz force of a contact with overlap ``d`` (1): ``k d^1.5``, 0 when open."""
-    if d > 0.0:
-        return k * d * math.sqrt(d)
-    return 0.0
+def in_contact(d):
+    """Whether a contact with overlap ``d`` is closed (no tension: force only for d > 0)."""
+    return d > 0.0
 
 
 @inline
-def contact_stiffness(d, k):
-    """d(force)/d(overlap) of :func:`contact_force`: ``1.5 k d^0.5``."""
-    if d > 0.0:
-        return 1.5 * k * math.sqrt(d)
-    return 0.0
+def contact(d, k):
+    """Hertz contact with overlap ``d`` (1): (force ``k d^1.5``, energy ``2/5 k d^2.5``).
+
+    The force law and its energy, together (one square root); 0 when open.
+    """
+    if in_contact(d):
+        sq = math.sqrt(d)
+        return k * d * sq, 0.4 * k * (d * d * sq)
+    return 0.0, 0.0
+
+
+@inline
+def contact_force(d, k):
+    """The force of :func:`contact`."""
+    return contact(d, k)[0]
 
 
 @inline
 def contact_energy(d, k):
-    """Elastic energy of :func:`contact_force`: ``2/5 k d^2.5``."""
-    if d > 0.0:
-        return 0.4 * k * (d * d * math.sqrt(d))
+    """The elastic energy of :func:`contact`."""
+    return contact(d, k)[1]
+
+
+@inline
+def contact_stiffness(d, k):
+    """d(force)/d(overlap) of :func:`contact`: ``1.5 k d^0.5``."""
+    if in_contact(d):
+        return 1.5 * k * math.sqrt(d)
     return 0.0
 
 

@@ -1,0 +1,92 @@
+"""The model is written once, and compiled kernels never outlive the sources they came from.
+
+A copy of the package gets a variant force law, edited in one place
+(``physics.py``: a linear term added to the Hertz contact, with its energy
+and stiffness); with the compile cache of the unedited copy still on disk,
+both integrators must change, agree with each other, and close their ledger.
+Running the unedited copy a second time (before the edit) must load its
+kernels from the cache.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+import chainode
+
+RUN = """
+import json, chainode as cn
+from chainode import _cvode_loop, _leapfrog
+c = cn.Chain(n=30, mu=0.3, normal_force=4.0)
+a = cn.simulate(c, 1e-3, rtol=1e-10, n_out=3)
+b = cn.simulate(c, 1e-3, "central_difference", dt=1e-8, n_out=3)
+hits = sum(_cvode_loop.run_hybrid.stats.cache_hits.values()) + sum(_leapfrog.leapfrog.stats.cache_hits.values())
+print(json.dumps({"cvode": a.dissipated_fraction, "cd": b.dissipated_fraction,
+                  "res_cvode": a.energy_residual, "res_cd": b.energy_residual,
+                  "speed": a.wave_speed(5, 25), "hits": hits, "file": cn.__file__}))
+"""
+
+# the variant: F = k (d^1.5 + C d), energy k (0.4 d^2.5 + C d^2 / 2), stiffness k (1.5 d^0.5 + C)
+EDITS = [
+    ("        return k * d * sq, 0.4 * k * (d * d * sq)\n",
+     "        return k * d * (sq + 1e-3), k * (0.4 * d * d * sq + 0.5e-3 * d * d)\n"),
+    ("        return 1.5 * k * math.sqrt(d)\n",
+     "        return k * (1.5 * math.sqrt(d) + 1e-3)\n"),
+]
+
+
+def _run(pkg_parent, cache):
+    env = {**os.environ, "PYTHONPATH": str(pkg_parent), "NUMBA_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", RUN], capture_output=True, text=True,
+                         timeout=900, env=env, cwd=str(pkg_parent))
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ""
+    return json.loads(out.stdout)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pkg")
+    src = os.path.dirname(chainode.__file__)
+    dst = root / "chainode"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    cache = root / "cache"
+    base = _run(root, cache)
+    again = _run(root, cache)
+    phys = dst / "physics.py"
+    text = phys.read_text()
+    for old, new in EDITS:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    phys.write_text(text)
+    variant = _run(root, cache)
+    return base, variant, again, str(dst)
+
+
+def test_the_copy_was_run(runs):
+    base, variant, again, dst = runs
+    assert all(r["file"].startswith(dst) for r in runs[:3])
+
+
+def test_a_force_law_edited_in_one_place_changes_both_integrators(runs):
+    base, variant, _, _ = runs
+    # a stiffer contact: a faster wave, another dissipation, in both
+    assert variant["speed"] > base["speed"] * 1.01
+    for k in ("cvode", "cd"):
+        assert abs(variant[k] - base[k]) > 1e-3 * base[k], k
+    # the two integrators still agree (CD's O(dt^2) error at 1e-8 s: ~1e-8)
+    assert variant["cvode"] == pytest.approx(variant["cd"], rel=1e-5)
+    # and the ledger closes with the variant's energy: force and energy changed together
+    assert variant["res_cvode"] < 1e-7 and variant["res_cd"] < 1e-6
+
+
+def test_an_unchanged_package_loads_its_kernels_from_the_cache(runs):
+    base, variant, again, _ = runs
+    assert base["hits"] == 0  # a fresh cache
+    assert again["hits"] == 2  # unchanged sources: both loops loaded from the cache
+    assert variant["hits"] == 0  # the edit to physics.py recompiled both loops
+    assert again["cvode"] == base["cvode"] and again["cd"] == base["cd"]

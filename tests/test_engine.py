@@ -1,0 +1,198 @@
+"""The engine room: option records, the Jacobian, small wall forces, an independent model."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode import _hybrid
+from chainode.physics import pack_params
+
+SHORT = cn.Chain(n=12, mu=0.3, normal_force=4.0)
+
+
+# ------------------------------------------------------------------ options
+def test_options_reject_unknown_keys_by_name_and_check_types_first():
+    with pytest.raises(TypeError, match="rtoll"):
+        cn.CvodeOptions(rtoll=1e-8)
+    with pytest.raises(TypeError, match="rtol must be a real number"):
+        cn.CvodeOptions(rtol="1e-8")  # the type, before any range check
+    with pytest.raises(TypeError, match="window must be True or False"):
+        cn.CvodeOptions(window=1)
+    with pytest.raises(TypeError, match="ledger_every"):
+        cn.CentralDifferenceOptions(ledger_every=1.5)
+    with pytest.raises(AttributeError, match="frozen"):
+        cn.CvodeOptions().rtol = 1e-3
+    assert cn.CvodeOptions(rtol=1e-9) == cn.CvodeOptions().replace(rtol=1e-9)
+
+
+@pytest.mark.parametrize("opt", [{"vector_ops": "numba"}, {"nonlin_conv_coef": 0.8}])
+def test_capi_only_options_are_an_error_with_sksundae(opt):
+    # before: silently ignored
+    with pytest.raises(ValueError, match=next(iter(opt))):
+        cn.simulate(SHORT, 1e-4, backend="sksundae", **opt)
+
+
+def test_settings_come_from_the_record():
+    r = cn.simulate(SHORT, 1e-4, rtol=1e-9, nonlin_conv_coef=0.5, sample_dt=0.0)
+    for f in cn.CvodeOptions.FIELDS:
+        assert f.name in r.stats.settings, f.name
+    s = r.stats.settings
+    assert (s["rtol"], s["nonlin_conv_coef"], s["sample_dt"]) == (1e-9, 0.5, 0.0)
+    assert s["max_step"] == pytest.approx(SHORT.contact_time / 20, rel=1e-15)
+    d = cn.simulate(SHORT, 1e-4, "central_difference", dt=1e-8).stats.settings
+    assert d == {"dt": 1e-8, "max_events": 1_000_000, "ledger_every": 1}
+
+
+@pytest.mark.parametrize("method", cn.METHODS)
+def test_max_events_means_the_same_for_both_integrators(method):
+    # before: an error for CVODE, a silently truncated log for the central difference
+    with pytest.raises(cn.ChatteringError, match="max_events=5"):
+        cn.simulate(cn.Chain(n=40), 2e-3, method, max_events=5)
+
+
+def test_options_record_and_keywords_combine():
+    rec = cn.CvodeOptions(rtol=1e-9, window=False)
+    r = cn.simulate(SHORT, 1e-4, options=rec, max_order=4)
+    assert r.stats.settings["window"] is False and r.stats.settings["max_order"] == 4
+    with pytest.raises(TypeError, match="CentralDifferenceOptions"):
+        cn.simulate(SHORT, 1e-4, "central_difference", options=rec)
+
+
+# ----------------------------------------------------------------- Jacobian
+def test_band_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    chain = cn.Chain(n=8, mu=0.3, normal_force=4.0)
+    par = pack_params(chain)[0]
+    hs = _hybrid.new_hybrid_state(8, chain.s_max, 4)
+    hs.mode[:] = [0, 0, 1, 0, -1, 0, 0, 1]
+    hs.anchor[:] = rng.normal(0, 1e-7, 8)
+    y = np.zeros(16)
+    y[0::2] = np.cumsum(rng.uniform(-2e-6, 3e-6, 8))[::-1]  # some contacts closed, some open
+    y[1::2] = rng.normal(0, 0.1, 8)
+    jj = np.zeros((16, 16))
+    _hybrid.jacobian(y, par, hs, jj)
+    fd = np.zeros((16, 16))
+    f0, f1 = np.zeros(16), np.zeros(16)
+    for k in range(16):
+        h = 1e-12 if k % 2 == 0 else 1e-6  # small against the overlaps and speeds
+        yp, ym = y.copy(), y.copy()
+        yp[k] += h
+        ym[k] -= h
+        _hybrid.rhs(yp, par, hs, f1)
+        _hybrid.rhs(ym, par, hs, f0)
+        fd[:, k] = (f1 - f0) / (2 * h)
+    # central differences: truncation ~h^2 f''' / 6 relative to the entries
+    # (the Hertz stiffness at overlaps of ~1e-6 m varies on that scale):
+    # 1e-5 of the largest entry; a wrong wall or contact term is O(1) off
+    np.testing.assert_allclose(jj, fd, rtol=0, atol=1e-5 * np.abs(jj).max())
+
+
+# ---------------------------------------------------- small wall forces, mu -> 0
+@pytest.mark.parametrize("fy", np.geomspace(1e-12, 1e-2, 11))
+def test_any_small_wall_force_runs(fy):
+    # before: "guards did not settle" for 14 of 41 such F_y (the guard band
+    # fell below the rounding of x - anchor)
+    r = cn.simulate(cn.Chain(n=80, mu=0.3, normal_force=fy), 3e-3, n_out=3)
+    assert r.stats.events > 0 and 0.0 < r.dissipated_fraction < 1.0
+
+
+def test_vanishing_friction_approaches_the_frictionless_chain():
+    free = cn.simulate(cn.Chain(n=40, mu=0.0), 1.5e-3, rtol=1e-10, n_out=3)
+    prev = math.inf
+    for fy in (1e-4, 1e-7, 1e-10):
+        r = cn.simulate(cn.Chain(n=40, mu=0.3, normal_force=fy), 1.5e-3, rtol=1e-10, n_out=3)
+        diff = np.max(np.abs(r.peak_velocity - free.peak_velocity)) / free.chain.v0
+        # friction force 2 mu F_y against a contact force ~100 N: the peaks
+        # converge to the frictionless ones as F_y -> 0, monotonically
+        assert diff < prev
+        prev = diff
+    assert prev < 1e-6
+
+
+def test_small_wall_force_agrees_with_the_central_difference():
+    chain = cn.Chain(n=30, mu=0.3, normal_force=1e-6)
+    a = cn.simulate(chain, 1e-3, rtol=1e-10, n_out=3)
+    b = cn.simulate(chain, 1e-3, "central_difference", dt=1e-8, n_out=3)
+    # CD at dt 1e-8: dissipation error ~1e-8 relative on the paper's chains;
+    # the tiny-cap chain has no stronger non-smoothness per sphere
+    assert a.dissipated_fraction == pytest.approx(b.dissipated_fraction, rel=1e-5)
+    assert a.depth == b.depth
+
+
+# ------------------------------------------------------- an independent model
+def _numpy_leapfrog(n, mu, fy, v0, t_end, dt, R=9e-3, rho=2200.0, kn=3.3e9):
+    """The paper's scheme written straight from MODEL.md, in plain numpy."""
+    m = rho * 4 / 3 * np.pi * R**3
+    dw = (fy / kn) ** (2 / 3)  # F_y = Kn dw^1.5
+    kt = 2 / 7 * kn * np.sqrt(dw)  # per wall
+    smax = mu * fy / kt
+    x, v, s = np.zeros(n), np.zeros(n), np.zeros(n)
+    v[0] = v0
+    work = 0.0
+
+    def acc(x, s):
+        d = np.clip(x[:-1] - x[1:], 0, None)
+        f = kn * d**1.5
+        a = np.zeros(n)
+        a[:-1] -= f
+        a[1:] += f
+        a[1:] -= 2 * kt * s[1:]  # two walls, sphere 1 has none
+        return a / m
+
+    a = acc(x, s)
+    first_slip = np.full(n, np.nan)
+    for k in range(1, int(round(t_end / dt)) + 1):
+        vh = v + 0.5 * dt * a
+        dx = vh * dt
+        x = x + dx
+        st = s + dx
+        st[0] = 0.0
+        over = np.abs(st) > smax
+        slid = np.where(over, np.abs(st) - smax, 0.0)
+        work += np.sum(2 * mu * fy * slid)
+        first_slip[over & np.isnan(first_slip)] = k * dt
+        s = np.clip(st, -smax, smax)
+        a = acc(x, s)
+        v = vh + 0.5 * dt * a
+    return work / (0.5 * m * v0**2), first_slip
+
+
+def test_both_integrators_against_an_independent_model():
+    # catches an error both integrators would share (e.g. one wall instead of
+    # two in the wall terms: the dissipated fraction moves by ~10 %)
+    t_end, dt = 3e-4, 1e-8
+    df, first = _numpy_leapfrog(12, 0.3, 4.0, 0.88, t_end, dt)
+    cd = cn.simulate(SHORT, t_end, "central_difference", dt=dt, n_out=2)
+    cv = cn.simulate(SHORT, t_end, rtol=1e-10, n_out=2)
+    # the same scheme and step: equal up to the order of the sums (1e-12)
+    assert cd.dissipated_fraction == pytest.approx(df, rel=1e-12)
+    # CVODE against the scheme: its O(dt^2) error, ~1e-8 relative at 1e-8 s
+    # (test_frictionless measures order 1.9 on the dissipation); 1e-6 bound
+    assert cv.dissipated_fraction == pytest.approx(df, rel=1e-6)
+    assert 0.05 < df < 1.0
+    s = np.isfinite(first)
+    assert np.array_equal(s, cv.slipped)
+    # onsets: the numpy model flags the step after the cap is crossed (<= dt)
+    np.testing.assert_allclose(cv.first_slip_time[s], first[s], rtol=0, atol=1.5 * dt)
+
+
+# ----------------------------------------------------- read-only installations
+def test_no_writable_cache_directory_compiles_in_memory():
+    code = ("import tempfile\n"
+            "def no(*a, **k):\n"
+            "    raise OSError('read-only file system')\n"
+            "tempfile.TemporaryFile = no\n"
+            "import chainode as cn\n"
+            "from chainode import _compile\n"
+            "assert _compile.CACHE_DIR is None\n"
+            "r = cn.simulate(cn.Chain(n=10), 1e-4)\n"
+            "cn.simulate(cn.Chain(n=10), 1e-4, 'central_difference')\n"
+            "print(r.stats.events >= 0)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True" and out.stderr == ""
