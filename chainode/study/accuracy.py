@@ -8,6 +8,7 @@ from ..options import CvodeOptions
 from ..simulate import simulate, stability_limit
 from ._accuracy_tables import (
     MAIN,
+    TIE,
     best_cvode,
     cd_time_at,
     cheapest,
@@ -17,6 +18,7 @@ from ._accuracy_tables import (
     retime,
 )
 from ._output import StudyOutput
+from ._accuracy_report import report as accuracy_report
 from ._accuracy_sweep import CHECK_RTOL, REF_RTOL, sweep_case
 from ._runner import Case
 
@@ -170,6 +172,8 @@ def run(ctx):
         concl[qn]["crossover"] = crossover(rows_m, qn)
     b9 = cheapest(rows_m, "energy_residual", 1e-9)
     cd9_time, cd9_dt, cd9_measured = cd_time_at(rows_m, 1e-9)
+    # each variant's setting is chosen by rule (the loosest reaching 1e-9); only
+    # which variant is cheapest rests on timings, re-taken here as medians
     cv9 = best_cvode(b9)
     adams9 = b9.get("cvode-adams")
     timing9 = None
@@ -178,12 +182,18 @@ def run(ctx):
                       and r["setting"] == cd9_dt)
         repeats = 5
         say(f"[accuracy] re-timing the 1e-9 runs ({repeats} interleaved repeats)")
-        t_cd, t_cv, t_ad = retime(cases[main][0], cases[main][1], [cd_row, cv9, adams9],
-                                   repeats)
-        timing9 = {"repeats": repeats, "cd_s": t_cd, "cvode_s": t_cv, "cvode_default_s": t_ad}
+        keys = [k for k in b9 if k.startswith("cvode-")]
+        t_cd, *t_cv = retime(cases[main][0], cases[main][1], [cd_row] + [b9[k] for k in keys],
+                             repeats)
+        b9 = {**b9, **{k: {**b9[k], "wall_time": t} for k, t in zip(keys, t_cv)}}
+        cv9 = best_cvode(b9)
+        adams9 = b9["cvode-adams"]
+        timing9 = {"repeats": repeats, "cd_s": t_cd, "cvode_s": cv9["wall_time"],
+                   "cvode_default_s": adams9["wall_time"],
+                   "medians_s": {k: b9[k]["wall_time"] for k in keys},
+                   "tie_rule": f"variants within {TIE:.0%} of the fastest median are tied; "
+                               "the fewest right-hand-side evaluations wins"}
         cd9_time = t_cd
-        cv9 = {**cv9, "wall_time": t_cv}
-        adams9 = {**adams9, "wall_time": t_ad}
     ratio9 = cd9_time / cv9["wall_time"] if cv9 else None
     ratio9_default = cd9_time / adams9["wall_time"] if adams9 else None
 
@@ -233,86 +243,11 @@ def run(ctx):
               f"rtols_{LOOSE}": loose_rtols, "loose_nonlin_conv_coef": LOOSE_COEF,
               "atol": "default_atol(chain, rtol): ATOL_FACTOR * rtol * natural scale",
               "quick": q}
-    loose_line = ""
-    if cv9 is not None and cv9["integrator"] != "adams" and ratio9_default:
-        loose_line = (f"  With CVODE's default corrector (nonlinear convergence coefficient "
-                      f"0.1) the cheapest run at 1e-9 is rtol {adams9['setting']:g} in "
-                      f"{1e3 * adams9['wall_time']:.1f} ms: {ratio9_default:.1f} times cheaper "
-                      f"than the central difference.")
-    report = f"""# Accuracy: how wrong is each integrator, on what, at what cost
-
-References: CVODE (Adams) at rtol {REF_RTOL:g}, restarted at every switch,
-checked against itself at rtol {CHECK_RTOL:g}, against the same reference with
-the loose corrector (nonlinear convergence coefficient {LOOSE_COEF:g}) and
-against the Richardson extrapolation (order 2) of the two finest
-central-difference runs (columns: relative differences of the dissipated
-fraction):
-
-| case | dissipated fraction | depth | its residual | self-check | loose-corrector reference | Richardson |
-| --- | --- | --- | --- | --- | --- | --- |
-{ref_rows}
-
-Sweeps: CVODE Adams rtol {rtols[0]:g} .. {rtols[-1]:g}, BDF {bdf_rtols[0]:g} ..
-{bdf_rtols[-1]:g}, Adams with the loose corrector (`{LOOSE}`:
-`nonlin_conv_coef={LOOSE_COEF:g}`, CVODE's default is 0.1) {loose_rtols[0]:g} ..
-{loose_rtols[-1]:g} (absolute tolerances tied to rtol: `ATOL_FACTOR * rtol` times
-the natural scale of each component, see `chainode.default_atol`); central
-difference dt {dts[0]:g} .. {dts[-1]:g} s.  The stability limit estimated from the
-stiffest contact (2 / omega_max, omega_max^2 = 4 * 1.5 Kn delta^0.5 / m at twice the
-head-on overlap) is {est_limit:.2e} s; the largest dt of the sweep that stayed
-bounded was {max(stable) if stable else float('nan'):.1e} s (far too coarse to be accurate).
-
-![work-precision]({figs[0]})
-
-![convergence]({figs[1]})
-
-Measured orders (central difference from dt <= 1e-7; CVODE: slope of the
-residual against rtol):
-
-| case | CD residual | CD dissipated fraction | CD peak velocity | CVODE residual vs rtol |
-| --- | --- | --- | --- | --- |
-{ord_rows}
-
-What limits each integrator: the central difference is second order for the
-energy with whole-step velocities in the ledger, and its residual is set by
-the Hertz dynamics of the impact, not by the friction: with friction
-(mu = 0.3, F_y = 4 N) it is {clip_span[0]:.4f} to {clip_span[1]:.4f} times the
-frictionless chain's at every dt <= 1e-7 (`cd_residual_with_over_without_friction`
-in summary.json).  The clipping of the shear increment inside a step shows
-only in the dissipated fraction, still at order about 2 and below the
-residual.  A variant that locates the switches inside the step was therefore
-not built: it could not move the residual at all, and on the dissipated
-fraction it would change the constant of a term that is already second order
-and smaller.  CVODE is limited by its restarts
-(one per stick -> slip switch: the order ramps up again from 1; each costs
-about {restart_cost if restart_cost else float('nan'):.1f} steps, from the reference, restarted at every
-switch, against the run at the same rtol restarted at stick -> slip only) and by the
-weak non-smoothness of the Hertz force where contacts open and close, which
-keeps its steps small in the vibrating tail; its energy error is a drift
-that depends on the step/order path.  Its cost per step (about 2.7 us on 160
-unknowns) is CVODE's vector operations (compiled for this CPU by
-`chainode._nvector`), the right-hand side and the root function (guards,
-the ledger residual at every step end, peak samples every contact_time/100).
-The loose corrector stops the fixed-point iteration after about one pass
-(1.35 instead of 1.9 right-hand sides per step); on this problem that makes
-the energy drift smaller, not larger, though less regularly in rtol.
-
-At an energy residual of 1e-9 on this case the central difference costs
-{ratio9 if ratio9 else float('nan'):.1f} times as much as CVODE: CVODE (`{cv9['integrator'] if cv9 else '-'}`) reaches it at rtol
-{cv9['setting'] if cv9 else float('nan'):g} in {1e3 * (cv9['wall_time'] if cv9 else float('nan')):.1f} ms; the central difference needs dt =
-{cd9_dt:.3e} s, {1e3 * cd9_time:.0f} ms ({'measured' if cd9_measured else 'extrapolated from the finest run with its order-2 law'}){' (medians of ' + str(timing9['repeats']) + ' interleaved repeats)' if timing9 else ''}.{loose_line}
-
-## Conclusions (case mu = 0.3, F_y = 4 N, N = 80, 3 ms)
-
-Cheapest setting reaching each relative error (time in ms): CVODE Adams;
-CVODE Adams with the loose corrector; central difference.  Crossover: the
-error level below which CVODE (its cheapest variant) is the cheaper one.
-
-| quantity | 1e-3 | 1e-6 | 1e-9 | crossover |
-| --- | --- | --- | --- | --- |
-{table}
-
-`switch_times` and `farthest_onset` are absolute errors in seconds; the rest
-are relative.  All runs: `runs.csv`.
-"""
+    report = accuracy_report(
+        REF_RTOL=REF_RTOL, CHECK_RTOL=CHECK_RTOL, LOOSE_COEF=LOOSE_COEF, ref_rows=ref_rows,
+        rtols=rtols, bdf_rtols=bdf_rtols, LOOSE=LOOSE, loose_rtols=loose_rtols, dts=dts,
+        est_limit=est_limit, stable=stable, figs=figs, ord_rows=ord_rows, clip_span=clip_span,
+        restart_cost=restart_cost, ratio9=ratio9, cv9=cv9, cd9_dt=cd9_dt, cd9_time=cd9_time,
+        cd9_measured=cd9_measured, timing9=timing9, loose_line=loose_line, table=table,
+        adams9=adams9, ratio9_default=ratio9_default)
     return out.finish(params, headline, report, ctx.runner, [])
