@@ -20,7 +20,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._compile import kernel
+from ._compile import inline, kernel
 from .physics import (
     contact,
     contact_energy,
@@ -137,9 +137,13 @@ def _moving_energy(y, par):
     return ke + he
 
 
-@kernel
+@kernel(fastmath={"reassoc", "nsz"})
 def _wall_energy(y, par, hs):
-    """Wall shear energy plus friction work (closed and under way)."""
+    """Wall shear energy plus friction work (closed and under way).
+
+    (Reassociated sums, as in :func:`_moving_energy`: they vectorise; the
+    residual changes in its last bits only.)
+    """
     se = 0.0
     work = 0.0
     wall_k, wall_f, s_max = par.wall_k, par.wall_f, par.s_max
@@ -152,7 +156,7 @@ def _wall_energy(y, par, hs):
     return se + work
 
 
-@kernel
+@inline
 def _buffers(tr):
     """(previous, pending) sample buffers."""
     if tr.clock[0].pending_is_b:
@@ -160,14 +164,14 @@ def _buffers(tr):
     return tr.b, tr.a
 
 
-@kernel
+@inline
 def _note_residual(tr, res):
     c = tr.clock[0]
     if res > c.max_residual:
         c.max_residual = res
 
 
-@kernel
+@inline
 def observe_step_end(t, y, par, hs, tr):
     """After an accepted step: the ledger residual and, when due, a peak sample."""
     c = tr.clock[0]
@@ -178,7 +182,7 @@ def observe_step_end(t, y, par, hs, tr):
         _note_residual(tr, abs(relative_residual(total, par.e0)))
 
 
-@kernel
+@inline
 def _take_sample(t, y, par, hs, tr):
     """A new pending sample at ``t`` (committing the pending segment first)."""
     c = tr.clock[0]
@@ -190,7 +194,7 @@ def _take_sample(t, y, par, hs, tr):
     c.has_pending = 1
 
 
-@kernel
+@inline
 def _shift(tr, n):
     """Commit the pending segment; the pending sample becomes the previous one."""
     prev, pend = _buffers(tr)

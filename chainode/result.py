@@ -148,11 +148,14 @@ class Result:
     def wave_speed(self, first: int = 10, last: int = 70) -> float:
         """Wave speed between two spheres (paper numbering, striker = 1).
 
-        ``2 R (last - first)`` over the time between their velocity peaks.
+        ``2 R (last - first)`` over the time between their velocity peaks;
+        NaN when the wave did not reach both (no positive velocity peak).
         """
         n = self.chain.n
         if not (1 <= first < last <= n):
             raise ValueError(f"need 1 <= first < last <= n={n}, got first={first}, last={last}")
+        if not (self.peak_velocity[first - 1] > 0.0 and self.peak_velocity[last - 1] > 0.0):
+            return math.nan
         dt = self.peak_time[last - 1] - self.peak_time[first - 1]
         if not dt > 0.0:
             return math.nan

@@ -57,14 +57,14 @@ def test_frictionless_limits(kw):
     ],
 )
 def test_bad_values_name_the_parameter(kw, exc, name):
-    with pytest.raises(exc, match=name):
+    with pytest.raises(exc, match=rf"\b{name}\b"):  # "mu" must not match "must"
         Chain(**kw)
 
 
 def test_replace_validates_and_rejects_unknown():
     c = Chain().replace(mu=0.7)
     assert c.mu == 0.7 and c.n == 80
-    with pytest.raises(ValueError, match="mu"):
+    with pytest.raises(ValueError, match=r"\bmu\b"):
         Chain().replace(mu=-1.0)
     with pytest.raises(TypeError, match="nonsense"):
         Chain().replace(nonsense=1)

@@ -44,9 +44,10 @@ def test_same_slipped_spheres_and_onsets(pair):
     c, a, b = pair
     assert np.array_equal(a.slipped, b.slipped)
     s = a.slipped
-    # CD detects the onset inside the step it occurs in and interpolates;
-    # the clipping scheme itself shifts it by O(dt): a few dt
-    np.testing.assert_allclose(a.first_slip_time[s], b.first_slip_time[s], rtol=0, atol=1e-7)
+    # CD detects the onset inside the step it occurs in and interpolates:
+    # measured 1.5e-10 s at dt 2e-8 on the paper's chains (order 2, see
+    # test_reference_values); 1e-9 s is 6x that and 20x below dt
+    np.testing.assert_allclose(a.first_slip_time[s], b.first_slip_time[s], rtol=0, atol=1e-9)
 
 
 def test_wave_metrics_agree(pair):

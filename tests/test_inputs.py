@@ -37,7 +37,7 @@ C = cn.Chain(n=10)
     ],
 )
 def test_bad_arguments_name_the_parameter(args, kw, exc, name):
-    with pytest.raises(exc, match=name):
+    with pytest.raises(exc, match=rf"\b{name}\b"):  # "mu" must not match "must"
         cn.simulate(*args, **kw)
 
 

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+import chainode as cn
 from chainode.study import STUDIES
 from chainode.study.__main__ import main
 
@@ -74,10 +75,35 @@ def test_verification_numbers_agree(out):
 
 def test_energy_balance_ledger(out):
     s = json.loads((out / "energy_balance" / "summary.json").read_text())
-    assert 0.5 < s["dissipated_fraction"] < 1.0
-    assert s["energy_residual"] < 1e-7  # rtol 1e-10 in this study; measured ~3e-9
+    # the study reports the run it made: the same chain simulated here (the
+    # quick study: N = 30, mu = 0.3, F_y = 6 N, 3 ms, rtol 1e-10)
+    r = cn.simulate(cn.Chain(n=30, mu=0.3, normal_force=6.0), 3e-3, rtol=1e-10, n_out=601)
+    assert s["dissipated_fraction"] == pytest.approx(r.dissipated_fraction, rel=1e-12)
+    assert s["energy_residual"] == pytest.approx(r.energy_residual, rel=1e-12)
+    # and most of the input goes to friction (Fig. 12): 0.979 in the full study
+    assert 0.9 < s["dissipated_fraction"] < 1.0
     shares = s["final_shares"]
     assert abs(sum(shares.values()) - 1.0) < 1e-6
+
+
+def test_committed_headline_values():
+    # the committed full studies (studies/, python -m chainode.study all):
+    # the paper calls the depth "roughly inverse" to mu F_y (Fig. 8); formula
+    # (7) within 2 % of the numerical speed (Fig. 3, the paper has 1.2 %)
+    root = os.path.join(os.path.dirname(__file__), os.pardir, "studies")
+    depth = json.load(open(os.path.join(root, "depth", "summary.json")))
+    # measured -1.009 +- 0.004 (the spread of the 15 pairs about the fit)
+    assert abs(depth["exponent"] + 1.0) < 0.05
+    assert depth["exponent_stderr"] < 0.02
+    ver = json.load(open(os.path.join(root, "verification", "summary.json")))
+    assert ver["wave_speed_numerical"] == pytest.approx(694.6, rel=0.015)
+    law = json.load(open(os.path.join(root, "wave_law", "summary.json")))
+    by_fy = law["stage3_slope_by_normal_force"]
+    # stage 3 is a new straight line, flatter than formula (7)'s 1/6, and
+    # flatter the larger F_y (Fig. 10; measured 0.149, 0.137, 0.129, 0.121)
+    slopes = [by_fy[k] for k in sorted(by_fy, key=float)]
+    assert len(slopes) == 4 and all(sl < 1.0 / 6.0 for sl in slopes)
+    assert all(a > b for a, b in zip(slopes, slopes[1:]))
 
 
 def test_rerun_comes_from_the_cache_and_damage_is_detected(tmp_path):

@@ -5,7 +5,7 @@ from __future__ import annotations
 __all__ = ["report"]
 
 
-def report(*, REF_RTOL, CHECK_RTOL, LOOSE_COEF, ref_rows, rtols, bdf_rtols, LOOSE, loose_rtols, dts, est_limit, stable, figs, ord_rows, clip_span, restart_cost, ratio9, cv9, cd9_dt, cd9_time, cd9_measured, timing9, loose_line, table, adams9, ratio9_default) -> str:
+def report(*, REF_RTOL, CHECK_RTOL, LOOSE_COEF, ref_rows, rtols, bdf_rtols, LOOSE, loose_rtols, dts, est_limit, stable, figs, ord_rows, clip_span, restart_cost, ratio9, cv9, cd9_dt, cd9_time, cd9_measured, timing9, table, adams9, ratio9_default) -> str:
     """The text of ``accuracy/report.md``."""
     loose_line = ""
     if cv9 is not None and cv9["integrator"] != "adams" and ratio9_default:

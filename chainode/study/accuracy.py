@@ -248,6 +248,6 @@ def run(ctx):
         rtols=rtols, bdf_rtols=bdf_rtols, LOOSE=LOOSE, loose_rtols=loose_rtols, dts=dts,
         est_limit=est_limit, stable=stable, figs=figs, ord_rows=ord_rows, clip_span=clip_span,
         restart_cost=restart_cost, ratio9=ratio9, cv9=cv9, cd9_dt=cd9_dt, cd9_time=cd9_time,
-        cd9_measured=cd9_measured, timing9=timing9, loose_line=loose_line, table=table,
+        cd9_measured=cd9_measured, timing9=timing9, table=table,
         adams9=adams9, ratio9_default=ratio9_default)
     return out.finish(params, headline, report, ctx.runner, [])

@@ -38,8 +38,14 @@ def stages(chain, k, f, v):
     """Split the points into the paper's three stages.
 
     Returns a dict with the last sphere of stage 1, the first of stage 3, the
-    stage-3 slope d log v / d log F and its intercept.
+    stage-3 slope d log v / d log F and its intercept (None where a stage has
+    no point).
     """
+    none = {"stage1_end_sphere": None, "stage1_end_force": None, "stage3_start_sphere": None,
+            "stage3_start_force": None, "stage3_slope": None, "stage3_intercept": None,
+            "formula7_slope": 1.0 / 6.0}
+    if k.size < 3:  # nothing to fit
+        return none
     dev = v / np.array([nesterenko_speed(chain, x) for x in f]) - 1.0
     s1 = 0
     while s1 < k.size and abs(dev[s1]) < STAGE1_TOL:
@@ -51,6 +57,8 @@ def stages(chain, k, f, v):
     s3 = max(k.size - m, s1)
     while s3 > s1 and off[s3 - 1] < STAGE3_TOL:
         s3 -= 1
+    if s3 >= k.size:  # every point is in stage 1: no stage 3 (before: IndexError)
+        return {**none, "stage1_end_sphere": int(k[s1 - 1]), "stage1_end_force": float(f[s1 - 1])}
     return {"stage1_end_sphere": int(k[s1 - 1]) if s1 else None,
             "stage1_end_force": float(f[s1 - 1]) if s1 else None,
             "stage3_start_sphere": int(k[s3]), "stage3_start_force": float(f[s3]),
@@ -84,9 +92,10 @@ def run(ctx):
             st = stages(r.chain, k, f, v)
             results[tag] = {"mu": mu, "normal_force": fy, **st}
             line = ax.loglog(f, v, ".", ms=3, label=lab)[0]
-            ff = np.array([f.min(), f[k >= st["stage3_start_sphere"]].max()])
-            ax.loglog(ff, np.exp(st["stage3_intercept"]) * ff ** st["stage3_slope"], "-",
-                      lw=1.0, color=line.get_color())
+            if st["stage3_start_sphere"] is not None:
+                ff = np.array([f.min(), f[k >= st["stage3_start_sphere"]].max()])
+                ax.loglog(ff, np.exp(st["stage3_intercept"]) * ff ** st["stage3_slope"], "-",
+                          lw=1.0, color=line.get_color())
             allf.append(f)
         if allf:
             fs = np.geomspace(min(a.min() for a in allf), max(a.max() for a in allf), 50)
@@ -105,7 +114,8 @@ def run(ctx):
     rows = "\n".join(
         f"| {r['mu']} | {r['normal_force']:g} | {r['stage1_end_sphere']} | "
         f"{(r['stage1_end_force'] or float('nan')):.1f} | {r['stage3_start_sphere']} | "
-        f"{r['stage3_start_force']:.2f} | {r['stage3_slope']:.3f} |" for r in results.values())
+        f"{(r['stage3_start_force'] or float('nan')):.2f} | "
+        f"{(r['stage3_slope'] or float('nan')):.3f} |" for r in results.values())
     headline = {"cases": list(results.values()), "stage3_slope_by_normal_force": slopes_fy,
                 "stage3_slope_by_mu": slopes_mu}
     params = {**common, "series": series, "stage1_tol": STAGE1_TOL, "stage3_tol": STAGE3_TOL}
