@@ -149,3 +149,34 @@ def test_list():
     assert p.returncode == 0
     names = [line.split()[0] for line in p.stdout.splitlines()]
     assert names == STUDIES + ["all"]
+
+
+def test_case_cache_key_covers_the_code(monkeypatch):
+    # an edit to any source (the physics included) must not reuse a cached case
+    from chainode.study import _runner
+
+    case = _runner.Case("x", cn.Chain(n=10), 1e-4)
+    before = case.key()
+    monkeypatch.setattr(_runner, "SOURCE_HASH", "0" * 64)
+    assert case.key() != before
+
+
+def test_a_valid_file_with_wrong_contents_is_recomputed(tmp_path):
+    # damage that keeps the npz readable (the zip's own CRC cannot see it):
+    # only the checksum of the arrays catches it
+    import numpy as np
+
+    args = ["energy_balance", "--quick", "--out", str(tmp_path), "--quiet", "--jobs", "1"]
+    assert main(args) == 0
+    summary = tmp_path / "energy_balance" / "summary.json"
+    first = json.loads(summary.read_text())["dissipated_fraction"]
+    entry = sorted((tmp_path / ".cache").glob("*.npz"))[0]
+    with np.load(entry, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["friction_work_sphere"] = arrays["friction_work_sphere"] * 2.0
+    with open(entry, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    assert main(args) == 0
+    s = json.loads(summary.read_text())
+    assert s["solver_statistics"]["damaged_recomputed"] == 1
+    assert s["dissipated_fraction"] == first

@@ -32,11 +32,14 @@ def test_sparse_samples_match_every_step(mu):
     assert sparse.energy_residual == pytest.approx(every.energy_residual, rel=1e-6)
 
 
-def test_free_end_sphere_peak_is_its_plateau():
+@pytest.mark.parametrize("n", [10, 20, 50])
+def test_free_end_sphere_peak_is_its_plateau(n):
     # the last sphere is pushed, then flies off at constant speed: its maximum
     # is the final velocity, not an overshoot of the interpolant across the
     # contact's opening
-    chain = cn.Chain(n=20, mu=0.0)
+    # (with a non-strict sign test the peak of the last sphere comes out
+    # 5.8e-7 and 3.8e-7 too high for n = 10 and 50; n = 20 happens not to show it)
+    chain = cn.Chain(n=n, mu=0.0)
     r = cn.simulate(chain, 1.5e-3, t_eval=np.linspace(0.0, 1.5e-3, 4), rtol=1e-11)
     assert r.x[-1, -1] - r.x[-1, -2] > 0.0  # the last contact is open at the end
     assert r.peak_velocity[-1] == pytest.approx(r.v[-1, -1], rel=1e-12)
