@@ -161,7 +161,7 @@ def test_case_cache_key_covers_the_code(monkeypatch):
     assert case.key() != before
 
 
-def test_a_valid_file_with_wrong_contents_is_recomputed(tmp_path):
+def test_cache_entry_with_wrong_contents_is_recomputed(tmp_path):
     # damage that keeps the npz readable (the zip's own CRC cannot see it):
     # only the checksum of the arrays catches it
     import numpy as np

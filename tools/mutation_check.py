@@ -71,7 +71,7 @@ MUTATIONS = {
         ["tests/test_analysis.py"]),
     "study cache: checksum ignored": (
         "chainode/study/_runner.py", 'ok = str(z["__checksum__"]) == _checksum(arrays)',
-        "ok = True", ["tests/test_studies.py -k rerun"]),
+        "ok = True", ["tests/test_studies.py -k cache"]),
     "compile cache keyed on a constant": (
         "chainode/_compile.py", "        return SOURCE_HASH\n", '        return "stale"\n',
         ["tests/test_compile_cache.py"]),
