@@ -242,6 +242,7 @@ class CApiStepper:
                                                        scratch_vector(L, self._ctx))
         y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
         y[:] = 0.0
+        self._y = y
         np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol
         method = CV_ADAMS if options['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
@@ -275,6 +276,11 @@ class CApiStepper:
                             ("f_num_steps", "CVodeGetNumSteps"),
                             ("f_num_rhs", "CVodeGetNumRhsEvals")):
             r[field] = C.cast(L[name], _vp).value
+
+    def state_view(self, y):
+        """Where the event loop keeps the active state: CVODE's output vector (``y`` copied in)."""
+        self._y[:] = y
+        return self._y
 
     @staticmethod
     def _check(flag, what):

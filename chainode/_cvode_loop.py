@@ -117,8 +117,9 @@ def advance(s, y, t_stop):
         flag = c_cvode(s.f_cvode, s.mem, t_stop, s.yout, s.tret, CV_ONE_STEP)
         t = f64_array(s.tret, 1)[0]
         yd = nvector_data(as_pointer(s.yout), s.nv_offset, y.size)
-        for q in range(y.size):
-            y[q] = yd[q]
+        if yd.ctypes.data != y.ctypes.data:  # (the loop works on CVODE's vector itself)
+            for q in range(y.size):
+                y[q] = yd[q]
         return np.int64(flag), t
     key = s.key
     with objmode(flag="int64", t="float64"):
@@ -156,8 +157,9 @@ def reinit(s, t, y, t_end):
     if s.kind == CAPI:
         add_counters(s)
         yd = nvector_data(as_pointer(s.yout), s.nv_offset, y.size)
-        for q in range(y.size):
-            yd[q] = y[q]
+        if yd.ctypes.data != y.ctypes.data:
+            for q in range(y.size):
+                yd[q] = y[q]
         c_reinit(s.f_reinit, s.mem, t, s.yout)
         c_set_stop_time(s.f_set_stop_time, s.mem, t_end)
         return
@@ -200,7 +202,7 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
 
 
 @kernel
-def _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):
+def _on_root(s, c, d, t, ya, par, hs, tr, log, g):
     """A root at ``t``: switch, decide on a restart or a longer window. False: leave."""
     close_segment(t, ya, par, hs, tr)
     new_slip = False
@@ -223,7 +225,7 @@ def _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):
     grow = g.size > ns and g[ns] <= 0.0  # the edge guard of the window
     restart = new_slip or c.restart_always or grow
     if restart and c.window and k < c.n:
-        k_new = window_size(y, k, c.n, grow, c.window_margin, c.window_slack)
+        k_new = window_size(ya, k, c.n, grow, c.window_margin, c.window_slack)
         if k_new > k:
             d.exit = EXIT_WINDOW
             d.new_window = k_new
@@ -235,11 +237,13 @@ def _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):
 
 
 @kernel
-def run_hybrid(stepper, loop, driver, params, hs, tr, log, y, g, targets, outputs, frames):
+def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, g, targets, outputs, frames):
     """Integrate until every target is passed (or an exit); see the module docstring.
 
     The records (``stepper``, ``loop``, ``driver``, ``params``) come as
-    arrays of one.  ``y``: the full interleaved state (CVODE sees ``y[:2 K]``); ``g``: room
+    arrays of one.  ``ya``: the active interleaved state ``y[:2 K]`` (for the
+    capi backend CVODE's output vector itself: see ``state_view`` of the
+    steppers, no copy per step); ``g``: room
     for the root functions of this window; ``targets`` / ``outputs``: times
     to reach and whether each is an output frame.
     """
@@ -248,8 +252,6 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, y, g, targets, output
     d = driver[0]
     par = params[0]
     d.exit = EXIT_DONE
-    m = 2 * d.window
-    ya = y[:m]
     while d.target < targets.size:
         if log.t.size - d.events < c.n * c.settle_rounds:  # room for any switching round
             d.exit = EXIT_LOG_FULL
@@ -264,7 +266,7 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, y, g, targets, output
                                                        hs, d):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, t, y, ya, par, hs, tr, log, g):
+            if not _on_root(s, c, d, t, ya, par, hs, tr, log, g):
                 break
             continue
         d.steps += 1

@@ -63,6 +63,10 @@ class SksundaeStepper:
         self.record[0]["kind"] = PYTHON
         self.record[0]["key"] = self.key
 
+    def state_view(self, y):
+        """Where the event loop keeps the active state: ``y`` itself."""
+        return y
+
     def advance(self, t_stop, y):
         """One internal step towards (and not beyond) ``t_stop``; the state into ``y``."""
         r = self._solver.step(t_stop, method="onestep", tstop=t_stop)

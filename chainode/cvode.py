@@ -171,11 +171,13 @@ class CvodeIntegrator(Integrator):
         counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
         t = 0.0
         open_segment(0.0, y[:2 * k], par, hs, tr)
-        reinit(stepper.record[0], 0.0, y[:2 * k], self.t_end)
+        ya = stepper.state_view(y[:2 * k])
+        reinit(stepper.record[0], 0.0, ya, self.t_end)
         try:
             while True:
-                run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, y, g, targets,
+                run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, ya, g, targets,
                            outputs, frames)
+                y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
                 d = drv[0]
                 t, code = float(d["t"]), int(d["exit"])
                 if code == EXIT_DONE:
@@ -189,7 +191,8 @@ class CvodeIntegrator(Integrator):
                     d["window"] = k
                     stepper, g = self._stepper(k, atol)
                     open_segment(t, y[:2 * k], par, hs, tr)
-                    reinit(stepper.record[0], t, y[:2 * k], self.t_end)
+                    ya = stepper.state_view(y[:2 * k])
+                    reinit(stepper.record[0], t, ya, self.t_end)
                     d["restarts"] += 1
                 else:
                     self._fail(code, d, hs)
