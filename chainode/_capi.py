@@ -19,7 +19,6 @@ import glob
 import os
 
 import numpy as np
-
 from numba import carray, types
 
 from . import _nvector

@@ -14,8 +14,8 @@ from numba.extending import intrinsic
 
 from ._compile import inline
 
-__all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky", "c_reinit",
-           "c_set_stop_time", "c_get_counter"]
+__all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky",
+           "c_reinit", "c_set_stop_time", "c_get_counter"]
 
 _I8P = ir.IntType(8).as_pointer()
 

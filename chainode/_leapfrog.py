@@ -19,8 +19,8 @@ import numpy as np
 from ._compile import inline, kernel
 from .physics import (
     contact,
-    in_contact,
     contact_force,
+    in_contact,
     kinetic_energy,
     relative_residual,
     shear_energy,
@@ -64,7 +64,8 @@ def _peak(back, now, new, t, dt):
     """The maximum at the sample ``now`` (between ``back`` and ``new``), refined.
 
     Returns the new (maximum, its time); the caller checks ``now > best``
-    first (the vertex of a parabola through a local maximum is >= it).  Scalars only: an inlined function that takes arrays costs reference
+    first (the vertex of a parabola through a local maximum is >= it).
+    Scalars only: an inlined function that takes arrays costs reference
     counting in the innermost loop.
     """
     off, val = _parabola(back, now, new)

@@ -243,10 +243,10 @@ def _plan(nvec_lib, slots, new_vector):
     if end is None:
         return []
     plan = [(k, targets[slots[k]]) for k in range(end) if slots[k] in targets]
-    for (name, enable), kernel in FUSED.items():
+    for (name, enable), fused in FUSED.items():
         k = _fused_slot(nvec_lib, name, enable, end, new_vector)
         if k is not None and slots[k] is None:
-            plan.append((k, kernel.address))
+            plan.append((k, fused.address))
     return plan
 
 

@@ -40,6 +40,7 @@ class CentralDifferenceIntegrator(Integrator):
     Options = CentralDifferenceOptions
 
     def check(self):
+        """``dt`` must not exceed ``t_end`` nor the stability limit."""
         dt = self.options.dt
         if dt > self.t_end:
             raise ValueError(f"dt={dt} must not exceed t_end={self.t_end}")
@@ -49,6 +50,7 @@ class CentralDifferenceIntegrator(Integrator):
                              "of the stiffest Hertz contact")
 
     def integrate(self) -> RunRecord:
+        """Run the fixed-step scheme (see :mod:`chainode._leapfrog`)."""
         chain, opt, n = self.chain, self.options, self.chain.n
         dt = opt.dt
         nsteps = int(round(self.t_end / dt))

@@ -34,7 +34,6 @@ from ._cvode_loop import (
     EXIT_CVODE_FAILED,
     EXIT_DONE,
     EXIT_LOG_FULL,
-    EXIT_SWITCH_FAILED,
     EXIT_TOO_MANY_EVENTS,
     EXIT_WINDOW,
     LOOP,
@@ -123,6 +122,7 @@ class CvodeIntegrator(Integrator):
     Options = CvodeOptions
 
     def check(self):
+        """The atol array, when given, must match the state's length."""
         atol = self.options.atol
         if isinstance(atol, tuple) and len(atol) != 2 * self.chain.n:
             raise ValueError(f"atol must be a scalar or have 2 n = {2 * self.chain.n} entries, "
@@ -140,6 +140,7 @@ class CvodeIntegrator(Integrator):
         return stepper, np.zeros(ng)
 
     def integrate(self) -> RunRecord:
+        """Integrate the hybrid ODE (see the module docstring)."""
         chain, st, n = self.chain, self.settings, self.chain.n
         par = self.params[0]
         atol = self.options.atol
@@ -241,7 +242,7 @@ class CvodeIntegrator(Integrator):
         raise IntegrationError(f"event log overflow at t={t:.9e} s", t=t)
 
     def _record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
-        chain, n = self.chain, self.chain.n
+        n = self.chain.n
         par = self.params[0]
         steps, nfev, njev = (int(v) for v in counts)
         if self.settings["backend"] == "sksundae":  # it does not report steps

@@ -25,10 +25,10 @@ import numpy as np
 from ._compile import inline, kernel
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "pack_params",
-           "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force", "contact_stiffness", "contact_energy",
-           "wall_force", "wall_stiffness", "shear", "shear_spring_force", "shear_energy",
-           "open_slip_work", "friction_work", "shears", "guard", "stick_limit", "kinetic_energy", "relative_residual",
-           "ledger"]
+           "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
+           "contact_stiffness", "contact_energy", "wall_force", "wall_stiffness", "shear",
+           "shear_spring_force", "shear_energy", "open_slip_work", "friction_work", "shears",
+           "guard", "stick_limit", "kinetic_energy", "relative_residual", "ledger"]
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}

@@ -24,7 +24,8 @@ from chainode import _cvode_loop, _leapfrog
 c = cn.Chain(n=30, mu=0.3, normal_force=4.0)
 a = cn.simulate(c, 1e-3, rtol=1e-10, n_out=3)
 b = cn.simulate(c, 1e-3, "central_difference", dt=1e-8, n_out=3)
-hits = sum(_cvode_loop.run_hybrid.stats.cache_hits.values()) + sum(_leapfrog.leapfrog.stats.cache_hits.values())
+hits = sum(_cvode_loop.run_hybrid.stats.cache_hits.values())
+hits += sum(_leapfrog.leapfrog.stats.cache_hits.values())
 print(json.dumps({"cvode": a.dissipated_fraction, "cd": b.dissipated_fraction,
                   "res_cvode": a.energy_residual, "res_cd": b.energy_residual,
                   "speed": a.wave_speed(5, 25), "hits": hits, "file": cn.__file__}))

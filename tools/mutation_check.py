@@ -85,6 +85,7 @@ MUTATIONS = {
 
 
 def run_one(name):
+    """Apply mutation ``name`` in a scratch copy and run its tests: (name, verdict, s)."""
     path, old, new, tests = MUTATIONS[name]
     tmp = tempfile.mkdtemp(prefix="chainode-mut-")
     try:
@@ -113,6 +114,7 @@ def run_one(name):
 
 
 def main():
+    """Run the mutations (two at a time) and print the verdicts."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", nargs="*", default=None)

@@ -6,6 +6,8 @@ from ..chain import Chain
 from ..compare import fit_order
 from ..options import CvodeOptions
 from ..simulate import simulate, stability_limit
+from ._accuracy_report import report as accuracy_report
+from ._accuracy_sweep import CHECK_RTOL, REF_RTOL, sweep_case
 from ._accuracy_tables import (
     MAIN,
     TIE,
@@ -18,8 +20,6 @@ from ._accuracy_tables import (
     retime,
 )
 from ._output import StudyOutput
-from ._accuracy_report import report as accuracy_report
-from ._accuracy_sweep import CHECK_RTOL, REF_RTOL, sweep_case
 from ._runner import Case
 
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
