@@ -79,3 +79,23 @@ def test_compare_runs_the_loose_corrector():
     assert b["rhs_evals"] / b["steps"] < a["rhs_evals"] / a["steps"] - 0.3
     # both still accurate to well within the rtol 1e-8 error level
     assert a["dissipated_fraction"] < 1e-5 and b["dissipated_fraction"] < 1e-5
+
+
+def test_headline_picks_do_not_depend_on_timings():
+    # each variant: the loosest setting reaching the target, whatever the times
+    from chainode.study._accuracy_tables import best_cvode, cheapest
+
+    def row(integ, setting, res, wall, rhs):
+        return {"method": "cvode", "integrator": integ, "setting": setting,
+                "energy_residual": res, "wall_time": wall, "rhs_evals": rhs}
+
+    rows = [row("adams", 1e-10, 2e-9, 0.040, 30000), row("adams", 1.5e-11, 8e-10, 0.090, 42000),
+            row("adams", 1e-11, 5e-10, 0.050, 50000),  # a lucky fast timing: not picked
+            row("adams_c0.8", 1e-10, 7e-10, 0.047, 25000)]
+    b = cheapest(rows, "energy_residual", 1e-9)
+    assert b["cvode-adams"]["setting"] == 1.5e-11 and b["cvode-adams_c0.8"]["setting"] == 1e-10
+    # variants within 10 % of the fastest median are tied: fewest right-hand sides wins
+    b["cvode-adams"] = {**b["cvode-adams"], "wall_time": 0.045}
+    assert best_cvode(b)["integrator"] == "adams_c0.8"  # 25000 < 42000 rhs
+    b["cvode-adams"] = {**b["cvode-adams"], "wall_time": 0.030, "rhs_evals": 42000}
+    assert best_cvode(b)["integrator"] == "adams"  # clearly faster: the timing decides
