@@ -2,7 +2,35 @@
 
 from __future__ import annotations
 
-__all__ = ["report"]
+__all__ = ["report", "tables"]
+
+
+def tables(concl, refs, orders, targets, loose):
+    """The report's Markdown tables: conclusions, references, orders."""
+    def cell(qn, tg):
+        d = concl[qn][f"{tg:g}"]
+
+        def one(k, unit):
+            if k not in d:
+                return "not reached"
+            return f"{unit}={d[k]['setting']:g} ({1e3 * d[k]['wall_time']:.1f} ms)"
+        return (f"{one('cvode-adams', 'rtol')}; {one(f'cvode-{loose}', 'rtol')}; "
+                f"{one('central_difference', 'dt')}")
+
+    table = "\n".join(
+        f"| {qn} | " + " | ".join(cell(qn, tg) for tg in targets)
+        + (f" | {concl[qn]['crossover']:.1e} |" if concl[qn]["crossover"] else " | - |")
+        for qn in concl)
+    ref_rows = "\n".join(
+        f"| {k} | {v['dissipated_fraction']:.12f} | {v['depth']} | {v['energy_residual']:.1e} "
+        f"| {v['self_check_errors']['dissipated_fraction']:.1e} | "
+        f"{v['loose_corrector_reference_errors']['dissipated_fraction']:.1e} | "
+        f"{v['richardson_difference']:.1e} |" for k, v in refs.items())
+    ord_rows = "\n".join(
+        f"| {k} | {o['cd_energy_residual']:.2f} | {o['cd_dissipated_fraction']:.2f} | "
+        f"{o['cd_peak_velocity']:.2f} | {o['cvode_energy_residual_vs_rtol']:.2f} |"
+        for k, o in orders.items())
+    return table, ref_rows, ord_rows
 
 
 def report(*, REF_RTOL, CHECK_RTOL, LOOSE_COEF, ref_rows, rtols, bdf_rtols, LOOSE, loose_rtols, dts, est_limit, stable, figs, ord_rows, clip_span, restart_cost, ratio9, cv9, cd9_dt, cd9_time, cd9_measured, timing9, table, adams9, ratio9_default) -> str:

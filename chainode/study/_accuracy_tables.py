@@ -10,15 +10,16 @@ import math
 
 import numpy as np
 
-from ..compare import QUANTITIES
+from ..compare import QUANTITIES, fit_order
 from ..plotting import new_figure
 from ..simulate import simulate
 
 #: the case the conclusions, figures and the must-reach are about
 MAIN = "mu0.3_F4"
 
-__all__ = ["MAIN", "cheapest", "best_cvode", "crossover", "cd_time_at", "opts", "main_rows", "retime",
-           "figures"]
+__all__ = ["MAIN", "cheapest", "best_cvode", "crossover", "cd_time_at", "opts", "main_rows",
+           "retime", "figures", "convergence_orders", "steps_per_restart", "clipping_cost",
+           "conclusions", "must_reach", "TIE"]
 
 
 def cheapest(rows, quantity, target):
@@ -166,3 +167,91 @@ def figures(out, rows_m, all_rows, names, orders, loose):
     figs.append(out.figure(fig, "convergence"))
 
     return figs
+
+
+def convergence_orders(rows, names):
+    """Measured orders per case: CD (dt <= 1e-7) on three errors, CVODE's residual vs rtol."""
+    orders = {}
+    for name in names:
+        fine = [r for r in rows if r["case"] == name and r["method"] == "central_difference"
+                and r["setting"] <= 1e-7]
+        h = [r["setting"] for r in fine]
+        ad = [r for r in rows if r["case"] == name and r["integrator"] == "adams"]
+        orders[name] = {
+            "cd_energy_residual": fit_order(h, [r["energy_residual"] for r in fine]),
+            "cd_dissipated_fraction": fit_order(h, [r["dissipated_fraction"] for r in fine]),
+            "cd_peak_velocity": fit_order(h, [r["peak_velocity"] for r in fine]),
+            "cvode_energy_residual_vs_rtol": fit_order([r["setting"] for r in ad],
+                                                       [r["energy_residual"] for r in ad]),
+        }
+    return orders
+
+
+def steps_per_restart(rows, ref, ref_rtol):
+    """What a CVODE restart costs in steps.
+
+    The reference (restarted at every switch) against the sweep's run at the
+    same rtol (restarted at stick -> slip only).
+    """
+    same = next((r for r in main_rows(rows) if r["integrator"] == "adams"
+                 and r["setting"] == ref_rtol), None)
+    if same and ref["restarts"] > same["restarts"]:
+        return (ref["steps"] - same["steps"]) / (ref["restarts"] - same["restarts"])
+    return None
+
+
+def clipping_cost(rows, dts):
+    """The central difference's residual with friction over without, dt by dt (1: no cost).
+
+    Returns (ratios by dt, (min, max) over dt <= 1e-7).
+    """
+    def res(name):
+        return {r["setting"]: r["energy_residual"] for r in rows
+                if r["case"] == name and r["method"] == "central_difference"}
+    with_f, without_f = res(MAIN), res("frictionless")
+    ratio = {f"{dt:g}": with_f[dt] / without_f[dt] for dt in dts
+             if dt in with_f and dt in without_f and without_f[dt] > 0}
+    fine = [v for k, v in ratio.items() if float(k) <= 1e-7]
+    return ratio, ((min(fine), max(fine)) if fine else (float("nan"),) * 2)
+
+
+def conclusions(rows_m, quantities, targets):
+    """Per quantity and error target: each variant's pick (setting, time), and the crossover."""
+    concl = {}
+    for qn in quantities:
+        concl[qn] = {}
+        for tg in targets:
+            b = cheapest(rows_m, qn, tg)
+            concl[qn][f"{tg:g}"] = {k: {"setting": v["setting"], "wall_time": v["wall_time"]}
+                                    for k, v in b.items()}
+        concl[qn]["crossover"] = crossover(rows_m, qn)
+    return concl
+
+
+def must_reach(rows_m, case, say, repeats=5):
+    """The energy residual 1e-9: each variant's pick by rule, the cheapest by re-timed medians.
+
+    ``case``: (chain, t_end) of the main case.  Returns a dict with the
+    chosen CVODE row (``cvode``), the default corrector's (``adams``), the
+    central difference's time and step, whether that step was measured, and
+    the timings (None when nothing was re-timed).
+    """
+    b9 = cheapest(rows_m, "energy_residual", 1e-9)
+    cd_time, cd_dt, measured = cd_time_at(rows_m, 1e-9)
+    out = {"cvode": best_cvode(b9), "adams": b9.get("cvode-adams"), "cd_time": cd_time,
+           "cd_dt": cd_dt, "measured": measured, "timing": None}
+    if not (measured and out["cvode"] is not None and out["adams"] is not None):
+        return out
+    cd_row = next(r for r in rows_m if r["method"] == "central_difference"
+                  and r["setting"] == cd_dt)
+    say(f"[accuracy] re-timing the 1e-9 runs ({repeats} interleaved repeats)")
+    keys = [k for k in b9 if k.startswith("cvode-")]
+    t_cd, *t_cv = retime(case[0], case[1], [cd_row] + [b9[k] for k in keys], repeats)
+    b9 = {**b9, **{k: {**b9[k], "wall_time": t} for k, t in zip(keys, t_cv)}}
+    out.update(cvode=best_cvode(b9), adams=b9["cvode-adams"], cd_time=t_cd)
+    out["timing"] = {"repeats": repeats, "cd_s": t_cd, "cvode_s": out["cvode"]["wall_time"],
+                     "cvode_default_s": out["adams"]["wall_time"],
+                     "medians_s": {k: b9[k]["wall_time"] for k in keys},
+                     "tie_rule": f"variants within {TIE:.0%} of the fastest median are tied; "
+                                 "the fewest right-hand-side evaluations wins"}
+    return out

@@ -3,21 +3,20 @@
 from __future__ import annotations
 
 from ..chain import Chain
-from ..compare import fit_order
 from ..options import CvodeOptions
 from ..simulate import simulate, stability_limit
 from ._accuracy_report import report as accuracy_report
+from ._accuracy_report import tables as report_tables
 from ._accuracy_sweep import CHECK_RTOL, REF_RTOL, sweep_case
 from ._accuracy_tables import (
     MAIN,
-    TIE,
-    best_cvode,
-    cd_time_at,
-    cheapest,
-    crossover,
+    clipping_cost,
+    conclusions,
+    convergence_orders,
     figures,
     main_rows,
-    retime,
+    must_reach,
+    steps_per_restart,
 )
 from ._output import StudyOutput
 from ._runner import Case
@@ -117,108 +116,22 @@ def run(ctx):
     keys = [k for k in all_rows[0] if k != "options"]  # the record: in summary.json
     out.csv("runs.csv", {k: [r[k] for r in all_rows] for k in keys})
 
-    # convergence orders
-    orders = {}
-    for name in cases:
-        cd = [r for r in all_rows if r["case"] == name and r["method"] == "central_difference"]
-        fine = [r for r in cd if r["setting"] <= 1e-7]
-        h = [r["setting"] for r in fine]
-        orders[name] = {
-            "cd_energy_residual": fit_order(h, [r["energy_residual"] for r in fine]),
-            "cd_dissipated_fraction": fit_order(h, [r["dissipated_fraction"] for r in fine]),
-            "cd_peak_velocity": fit_order(h, [r["peak_velocity"] for r in fine]),
-        }
-        ad = [r for r in all_rows if r["case"] == name and r["integrator"] == "adams"]
-        orders[name]["cvode_energy_residual_vs_rtol"] = fit_order(
-            [r["setting"] for r in ad], [r["energy_residual"] for r in ad])
-
-    # what a CVODE restart costs: the reference (restart at every switch) against
-    # the sweep's run at the same rtol (restart at stick -> slip only)
-    same = next((r for r in main_rows(all_rows) if r["integrator"] == "adams"
-                 and r["setting"] == REF_RTOL), None)
-    rm = refs[MAIN]
-    restart_cost = ((rm["steps"] - same["steps"]) / (rm["restarts"] - same["restarts"])
-                    if same and rm["restarts"] > same["restarts"] else None)
-
-    # what the clipping costs the central difference: its residual with
-    # friction over its residual without, dt by dt (1 = nothing)
-    def _cd_res(name):
-        return {r["setting"]: r["energy_residual"] for r in all_rows
-                if r["case"] == name and r["method"] == "central_difference"}
-    with_f, without_f = _cd_res(MAIN), _cd_res("frictionless")
-    clip_ratio = {f"{dt:g}": with_f[dt] / without_f[dt] for dt in dts
-                  if dt in with_f and dt in without_f and without_f[dt] > 0}
-    fine_ratios = [v for k, v in clip_ratio.items() if float(k) <= 1e-7]
-    clip_span = (min(fine_ratios), max(fine_ratios)) if fine_ratios else (float("nan"),) * 2
-
+    orders = convergence_orders(all_rows, list(cases))
+    restart_cost = steps_per_restart(all_rows, refs[MAIN], REF_RTOL)
+    clip_ratio, clip_span = clipping_cost(all_rows, dts)
     # stability: the largest dt whose run stayed bounded
-    stable = [r["setting"] for r in all_rows if r["method"] == "central_difference"
-              and r["case"] == MAIN and r["energy_residual"] < 1.0]
+    stable = [r["setting"] for r in main_rows(all_rows) if r["method"] == "central_difference"
+              and r["energy_residual"] < 1.0]
     est_limit = stability_limit(cases[MAIN][0])
-
-    # figures: work-precision and convergence for the main case
-    main = MAIN
-    rows_m = [r for r in all_rows if r["case"] == main]
+    rows_m = main_rows(all_rows)
     figs = figures(out, rows_m, all_rows, list(cases), orders, LOOSE)
-
-    # conclusions
-    concl = {}
-    for qn in RELATIVE + ("switch_times", "farthest_onset"):
-        concl[qn] = {}
-        for tg in TARGETS:
-            b = cheapest(rows_m, qn, tg)
-            concl[qn][f"{tg:g}"] = {k: {"setting": v["setting"], "wall_time": v["wall_time"]}
-                                    for k, v in b.items()}
-        concl[qn]["crossover"] = crossover(rows_m, qn)
-    b9 = cheapest(rows_m, "energy_residual", 1e-9)
-    cd9_time, cd9_dt, cd9_measured = cd_time_at(rows_m, 1e-9)
-    # each variant's setting is chosen by rule (the loosest reaching 1e-9); only
-    # which variant is cheapest rests on timings, re-taken here as medians
-    cv9 = best_cvode(b9)
-    adams9 = b9.get("cvode-adams")
-    timing9 = None
-    if cd9_measured and cv9 is not None and adams9 is not None:
-        cd_row = next(r for r in rows_m if r["method"] == "central_difference"
-                      and r["setting"] == cd9_dt)
-        repeats = 5
-        say(f"[accuracy] re-timing the 1e-9 runs ({repeats} interleaved repeats)")
-        keys = [k for k in b9 if k.startswith("cvode-")]
-        t_cd, *t_cv = retime(cases[main][0], cases[main][1], [cd_row] + [b9[k] for k in keys],
-                             repeats)
-        b9 = {**b9, **{k: {**b9[k], "wall_time": t} for k, t in zip(keys, t_cv)}}
-        cv9 = best_cvode(b9)
-        adams9 = b9["cvode-adams"]
-        timing9 = {"repeats": repeats, "cd_s": t_cd, "cvode_s": cv9["wall_time"],
-                   "cvode_default_s": adams9["wall_time"],
-                   "medians_s": {k: b9[k]["wall_time"] for k in keys},
-                   "tie_rule": f"variants within {TIE:.0%} of the fastest median are tied; "
-                               "the fewest right-hand-side evaluations wins"}
-        cd9_time = t_cd
+    concl = conclusions(rows_m, RELATIVE + ("switch_times", "farthest_onset"), TARGETS)
+    m9 = must_reach(rows_m, cases[MAIN][:2], say)
+    cv9, adams9 = m9["cvode"], m9["adams"]
+    cd9_time, cd9_dt, cd9_measured, timing9 = m9["cd_time"], m9["cd_dt"], m9["measured"], \
+        m9["timing"]
     ratio9 = cd9_time / cv9["wall_time"] if cv9 else None
     ratio9_default = cd9_time / adams9["wall_time"] if adams9 else None
-
-    def cell(qn, tg):
-        d = concl[qn][f"{tg:g}"]
-
-        def one(k, unit):
-            if k not in d:
-                return "not reached"
-            return f"{unit}={d[k]['setting']:g} ({1e3 * d[k]['wall_time']:.1f} ms)"
-        return (f"{one('cvode-adams', 'rtol')}; {one(f'cvode-{LOOSE}', 'rtol')}; "
-                f"{one('central_difference', 'dt')}")
-
-    table = "\n".join(f"| {qn} | " + " | ".join(cell(qn, tg) for tg in TARGETS)
-                      + (f" | {concl[qn]['crossover']:.1e} |" if concl[qn]["crossover"] else " | - |")
-                      for qn in concl)
-    ref_rows = "\n".join(
-        f"| {k} | {v['dissipated_fraction']:.12f} | {v['depth']} | {v['energy_residual']:.1e} "
-        f"| {v['self_check_errors']['dissipated_fraction']:.1e} | "
-        f"{v['loose_corrector_reference_errors']['dissipated_fraction']:.1e} | "
-        f"{v['richardson_difference']:.1e} |" for k, v in refs.items())
-    ord_rows = "\n".join(
-        f"| {k} | {o['cd_energy_residual']:.2f} | {o['cd_dissipated_fraction']:.2f} | "
-        f"{o['cd_peak_velocity']:.2f} | {o['cvode_energy_residual_vs_rtol']:.2f} |"
-        for k, o in orders.items())
     headline = {"references": refs, "orders": orders, "conclusions": concl,
                 "crossover": {qn: concl[qn]["crossover"] for qn in concl},
                 "residual_1e-9_cd_over_cvode_time": ratio9,
@@ -243,6 +156,7 @@ def run(ctx):
               f"rtols_{LOOSE}": loose_rtols, "loose_nonlin_conv_coef": LOOSE_COEF,
               "atol": "default_atol(chain, rtol): ATOL_FACTOR * rtol * natural scale",
               "quick": q}
+    table, ref_rows, ord_rows = report_tables(concl, refs, orders, TARGETS, LOOSE)
     report = accuracy_report(
         REF_RTOL=REF_RTOL, CHECK_RTOL=CHECK_RTOL, LOOSE_COEF=LOOSE_COEF, ref_rows=ref_rows,
         rtols=rtols, bdf_rtols=bdf_rtols, LOOSE=LOOSE, loose_rtols=loose_rtols, dts=dts,
