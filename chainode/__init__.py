@@ -9,7 +9,7 @@ central-difference scheme as a reference.
 
 from .analysis import nesterenko_speed, wave_speed_check
 from .central import CentralDifferenceIntegrator, stability_limit
-from .chain import Chain, hertz_kn
+from .chain import PAPER_KN, Chain, KnMismatchWarning, hertz_kn
 from .compare import compare, errors, fit_order, reference
 from .cvode import CvodeIntegrator, default_atol
 from .integrators import ChatteringError, IntegrationError, Integrator
@@ -20,7 +20,7 @@ from .simulate import METHODS, simulate
 __version__ = "0.3.0"
 
 __all__ = [
-    "Chain", "hertz_kn", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",
+    "Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",

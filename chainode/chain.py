@@ -9,9 +9,25 @@ integrators read only its derived constants (:attr:`Chain.mass`,
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, fields
 
-__all__ = ["Chain", "hertz_kn"]
+__all__ = ["Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "PAPER_MATERIALS",
+           "KN_MISMATCH"]
+
+#: the paper's rounded Hertz stiffness (Table 1), N/m^1.5
+PAPER_KN = 3.3e9
+#: the materials of Table 1 that Kn depends on: with exactly these, the
+#: default ``kn=None`` is PAPER_KN (the formula gives 3.3158e9, 0.48 % more)
+PAPER_MATERIALS = {"radius": 9e-3, "youngs_modulus": 72e9, "poisson_ratio": 0.17}
+#: a Kn given explicitly that differs from the materials' by more than this
+#: (relative) is recorded in ``Chain.notes`` and warned about; the paper's
+#: own rounding is 0.48 %
+KN_MISMATCH = 0.01
+
+
+class KnMismatchWarning(UserWarning):
+    """An explicit Kn contradicts the materials (the dynamics use Kn, formula (7) the materials)."""
 
 
 def hertz_kn(radius: float, youngs_modulus: float, poisson_ratio: float) -> float:
@@ -67,9 +83,14 @@ class Chain:
         Striker velocity towards sphere 2, m/s.
     radius, density, youngs_modulus, poisson_ratio : float
         Geometry and material (Table 1 of the paper: quartz).
-    kn : float or None
-        Hertz stiffness Kn in N/m^1.5; ``None`` derives it from the materials
-        (3.32e9 for the defaults; the paper uses the rounded 3.3e9).
+    kn : float, "hertz" or None
+        Hertz stiffness Kn in N/m^1.5.  ``None`` (default): from the materials,
+        except that the paper's materials give the paper's rounded
+        :data:`PAPER_KN` = 3.3e9 (so the paper's chain is reproduced exactly);
+        ``"hertz"``: always from the materials (3.3158e9 for the paper's);
+        a number: that value (a value more than :data:`KN_MISMATCH` away from
+        the materials' is recorded in :attr:`notes` and warned about with
+        :class:`KnMismatchWarning`, since formula (7) uses the materials).
     kt_ratio : float
         Mindlin shear stiffness ratio Kt / Kn (2/7 in the paper).
 
@@ -89,9 +110,11 @@ class Chain:
     density: float = 2200.0
     youngs_modulus: float = 72e9
     poisson_ratio: float = 0.17
-    kn: float | None = 3.3e9
+    kn: float | str | None = None
     kt_ratio: float = 2.0 / 7.0
     _derived: dict = field(init=False, repr=False, compare=False, hash=False)
+    _kn_spec: object = field(init=False, repr=False, compare=False, hash=False)
+    notes: tuple = field(init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self):
         if isinstance(self.n, bool) or not isinstance(self.n, int):
@@ -110,14 +133,30 @@ class Chain:
         }
         if not -1.0 < vals["poisson_ratio"] < 0.5:
             raise ValueError(f"poisson_ratio must be in (-1, 0.5), got {vals['poisson_ratio']}")
-        if self.kn is not None:
-            vals["kn"] = _check_real("kn", self.kn, positive=True)
+        spec = self.kn
+        if isinstance(spec, str):
+            if spec != "hertz":
+                raise ValueError(f"kn must be a number, 'hertz' or None, got {spec!r}")
+        elif spec is not None:
+            vals["kn"] = _check_real("kn", spec, positive=True)
+            spec = vals["kn"]
         for k, v in vals.items():
             object.__setattr__(self, k, v)
-        if self.kn is None:
-            object.__setattr__(
-                self, "kn", hertz_kn(self.radius, self.youngs_modulus, self.poisson_ratio)
-            )
+        implied = hertz_kn(self.radius, self.youngs_modulus, self.poisson_ratio)
+        notes = ()
+        if spec is None:
+            paper = all(getattr(self, k) == v for k, v in PAPER_MATERIALS.items())
+            object.__setattr__(self, "kn", PAPER_KN if paper else implied)
+        elif spec == "hertz":
+            object.__setattr__(self, "kn", implied)
+        elif abs(spec / implied - 1.0) > KN_MISMATCH:
+            notes = (f"kn={spec:.4g} N/m^1.5 given explicitly differs from the materials' "
+                     f"{implied:.4g} (radius, youngs_modulus, poisson_ratio) by "
+                     f"{spec / implied - 1.0:+.1%}: the dynamics use kn, formula (7) and "
+                     "wave_speed_check the materials",)
+            warnings.warn(notes[0], KnMismatchWarning, stacklevel=3)
+        object.__setattr__(self, "_kn_spec", spec)
+        object.__setattr__(self, "notes", notes)
         object.__setattr__(self, "_derived", {})
 
     # ----------------------------------------------------------- derived
@@ -185,8 +224,12 @@ class Chain:
         return 2.0 * math.pi * math.sqrt(self.mass / (2.0 * self.k_t))
 
     def replace(self, **changes) -> "Chain":
-        """Return a copy with some parameters changed (validated again)."""
-        kw = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        """Return a copy with some parameters changed (validated again).
+
+        A Kn derived from the materials follows changed materials; one given
+        explicitly stays (and is checked against them again).
+        """
+        kw = self.as_dict()
         unknown = set(changes) - set(kw)
         if unknown:
             raise TypeError(f"unknown Chain parameter(s): {', '.join(sorted(unknown))}")
@@ -194,5 +237,7 @@ class Chain:
         return Chain(**kw)
 
     def as_dict(self) -> dict:
-        """The constructor parameters as a plain dict (JSON-friendly)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        """The constructor parameters as a plain dict (JSON-friendly); ``kn`` as given."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        d["kn"] = self._kn_spec
+        return d

@@ -127,7 +127,7 @@ class Integrator(ABC):
             peak_velocity=rec.peak_velocity, peak_time=rec.peak_time,
             max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,
             first_slip_time=rec.first_slip_time, events=event_log(*rec.events),
-            stats=stats, notes=list(rec.notes))
+            stats=stats, notes=list(self.chain.notes) + list(rec.notes))
 
 
 def _plain(settings: dict) -> dict:

@@ -16,7 +16,7 @@ def test_kn_from_materials_matches_model_md():
     # MODEL.md: the table values give 3.32e9 (rounded to 3.3e9 in the paper)
     # 3.3158e9 is the formula evaluated by hand to 5 digits: 1e-4 is that rounding
     assert hertz_kn(9e-3, 72e9, 0.17) == pytest.approx(3.3158e9, rel=1e-4)
-    assert Chain(kn=None).kn == pytest.approx(hertz_kn(9e-3, 72e9, 0.17), rel=1e-15)
+    assert Chain(kn="hertz").kn == pytest.approx(hertz_kn(9e-3, 72e9, 0.17), rel=1e-15)
 
 
 def test_coulomb_cap_is_consistent():
@@ -68,3 +68,34 @@ def test_replace_validates_and_rejects_unknown():
         Chain().replace(mu=-1.0)
     with pytest.raises(TypeError, match="nonsense"):
         Chain().replace(nonsense=1)
+
+
+def test_kn_follows_the_materials_unless_given():
+    import warnings
+
+    import chainode as cn
+
+    # the paper's chain exactly: its rounded 3.3e9 while the materials are the paper's
+    assert Chain().kn == 3.3e9 and Chain().notes == ()
+    soft = Chain(youngs_modulus=7.2e9)  # before: kn stayed 3.3e9, silently
+    assert soft.kn == pytest.approx(hertz_kn(9e-3, 7.2e9, 0.17), rel=1e-15)
+    assert Chain().replace(youngs_modulus=7.2e9).kn == soft.kn  # a derived Kn follows
+    # the paper's own pair (3.3e9 with Table 1, 0.48 % apart) is no contradiction
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Chain(kn=3.3e9).notes == ()
+    # a given Kn that contradicts given materials is warned about and recorded
+    with pytest.warns(cn.KnMismatchWarning, match="kn=3.3e"):
+        odd = Chain(youngs_modulus=7.2e9, kn=3.3e9)
+    assert odd.kn == 3.3e9 and "youngs_modulus" in odd.notes[0]
+    with pytest.warns(cn.KnMismatchWarning):
+        assert Chain(kn=3.3e9).replace(youngs_modulus=7.2e9).kn == 3.3e9  # a given Kn stays
+    with pytest.warns(cn.KnMismatchWarning):
+        r = cn.simulate(odd.replace(n=10), 1e-5, n_out=2)
+    assert r.notes and "kn=" in r.notes[0]  # carried into the result
+    # the model is consistent again: formula (7) against the numerical wave
+    # (a 10x softer chain: the wave at ~280 m/s needs 6 ms to pass sphere 70)
+    chk = cn.wave_speed_check(cn.simulate(soft.replace(mu=0.0), 6e-3, rtol=1e-9), 10, 70)
+    assert abs(chk["relative_difference"]) < 0.02  # measured 1.2 % (as the paper's); 118 % before
+    with pytest.raises(ValueError, match=r"\bkn\b"):
+        Chain(kn="rounded")
