@@ -20,7 +20,8 @@ from .simulate import METHODS, simulate
 __version__ = "0.3.0"
 
 __all__ = [
-    "Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit", "METHODS", "Result", "SolverStats",
+    "Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit",
+    "METHODS", "Result", "SolverStats",
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
