@@ -5,8 +5,10 @@
 calls the step-end observer (:mod:`chainode._observer`) after every accepted
 step, and at a root return switches modes (:mod:`chainode._hybrid`) and
 restarts CVODE where a slip began.  It leaves (with ``DRIVER.exit``) when it
-is done, when the integration failed, when the event log needs more room or
-when the active window must grow (a new CVODE instance, made in Python).
+is done, when the integration failed, when the event log needs more room,
+when the active window must grow (a new CVODE instance, made in Python), or
+every ``yield_mask + 1`` steps (so that Python can act on a KeyboardInterrupt;
+the loop resumes where it left).
 
 The stepper is a :data:`STEPPER` record: for the ``capi`` backend the
 addresses of CVODE's functions and objects, called directly; for
@@ -38,7 +40,8 @@ from ._observer import close_segment, observe_step_end, open_segment
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
-           "EXIT_LOG_FULL", "EXIT_WINDOW", "CAPI", "PYTHON", "new_frames"]
+           "EXIT_LOG_FULL", "EXIT_WINDOW", "EXIT_TOO_MANY_STEPS", "EXIT_YIELD", "CAPI", "PYTHON",
+           "new_frames"]
 
 CAPI, PYTHON = 0, 1
 CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
@@ -76,6 +79,8 @@ LOOP = np.dtype([
     ("max_events", "i8"),
     ("zeno_window", "f8"),
     ("settle_rounds", "i8"),
+    ("max_steps", "i8"),       # more accepted steps than this: EXIT_TOO_MANY_STEPS
+    ("yield_mask", "i8"),      # return to Python (EXIT_YIELD) when steps & mask == 0
 ])
 
 #: The loop's status, carried over between calls (one record).
@@ -94,7 +99,7 @@ DRIVER = np.dtype([
 ])
 
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
-    EXIT_WINDOW = range(6)
+    EXIT_WINDOW, EXIT_TOO_MANY_STEPS, EXIT_YIELD = range(8)
 
 #: Output frames: the state and what its ledger needs (ledgers computed after the run).
 Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work"])
@@ -218,6 +223,7 @@ def _on_root(s, c, d, t, ya, par, hs, tr, log, g):
     open_segment(t, ya, par, hs, tr)
     if d.events > c.max_events:
         d.exit = EXIT_TOO_MANY_EVENTS
+        d.sphere = log.index[d.events - 1] + 1  # the one too many
         return False
     k = d.window
     ns = k - 1 if c.frictional else 1  # switching guards (or one constant guard)
@@ -271,3 +277,9 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, g, targets, outpu
             continue
         d.steps += 1
         observe_step_end(t, ya, par, hs, tr)
+        if d.steps >= c.max_steps:
+            d.exit = EXIT_TOO_MANY_STEPS
+            break
+        if (d.steps & c.yield_mask) == 0:  # let Python see a KeyboardInterrupt
+            d.exit = EXIT_YIELD
+            break

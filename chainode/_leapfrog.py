@@ -27,7 +27,8 @@ from .physics import (
     shear_spring_force,
 )
 
-__all__ = ["LeapfrogState", "Recording", "Peaks", "new_state", "leapfrog"]
+__all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leapfrog",
+           "final_samples"]
 
 #: The scheme's state: positions, whole-step velocities, shear, modes,
 #: accelerations, and what the peak parabolas need (the last two samples).
@@ -38,6 +39,9 @@ LeapfrogState = namedtuple("LeapfrogState", [
 Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work"])
 #: Running maxima: velocity and overlap, with their times.
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
+#: How far a run in chunks has come (one record).
+PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work", "f8"),
+                     ("max_residual", "f8")])
 
 
 def new_state(n: int, v0: float) -> LeapfrogState:
@@ -132,11 +136,14 @@ def _record(k, st, rec):
 
 
 @kernel
-def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every):
-    """Advance ``nsteps`` steps in place.
+def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
+    """Advance in place towards step ``nsteps``, at most ``chunk`` steps per call.
 
-    Returns ``(steps_done, n_events, max_residual, friction_work)``; stops early (after the
-    step in which it happened) when the switches overflow ``log``.
+    ``progress`` (a :data:`PROGRESS` record) carries the step, the frames
+    recorded, the switches, the friction work and the residual maximum
+    between calls, so that a run in chunks is the same run (Python sees a
+    KeyboardInterrupt between them).  Stops early (after the step in which
+    it happened) when the switches fill ``log``.
 
     One function on purpose (about 70 lines of loop): numba optimises each
     kernel before it links the kernels it calls, so the step split into
@@ -152,18 +159,17 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every):
     kn, wall_k, wall_f, smax, w0 = par.kn, par.wall_k, par.wall_f, par.s_max, par.first_wall
     m, e0 = par.mass, par.e0
     inv_m = 1.0 / m
-    _forces(st, par)
-    for i in range(n):
-        acc[i] *= inv_m
-    max_res = 0.0
-    work = 0.0  # friction work so far
-    nev = 0
-    krec = 0
-    while krec < rec.steps.size and rec.steps[krec] == 0:
-        _record(krec, st, rec)
-        krec += 1
-    step = 0
-    for step in range(1, nsteps + 1):
+    pg = progress[0]
+    max_res, work, nev, krec, first = pg.max_residual, pg.work, pg.events, pg.frames, pg.step
+    if first == 0:
+        _forces(st, par)
+        for i in range(n):
+            acc[i] *= inv_m
+        while krec < rec.steps.size and rec.steps[krec] == 0:
+            _record(krec, st, rec)
+            krec += 1
+    step = first
+    for step in range(first + 1, min(nsteps, first + chunk) + 1):
         t = step * dt
         for i in range(n):  # half kick, drift, shear increment clipped (rule 4)
             vh[i] = v[i] + 0.5 * dt * acc[i]
@@ -212,14 +218,13 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every):
         while krec < rec.steps.size and rec.steps[krec] == step:
             _record(krec, st, rec)
             krec += 1
-        if nev > log.t.size:
+        if nev >= log.t.size:  # the log is full: the caller's limit is exceeded
             break
-    _final_samples(st, pk, step * dt)
-    return step, nev, max_res, work
+    pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
 
 
 @kernel
-def _final_samples(st, pk, t):
+def final_samples(st, pk, t):
     """Samples at the last step can still be the maximum."""
     n = st.x.size
     for i in range(n):

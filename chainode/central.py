@@ -7,11 +7,16 @@ import math
 import numpy as np
 
 from ._hybrid import new_event_log
-from ._leapfrog import Peaks, Recording, leapfrog, new_state
-from .integrators import ChatteringError, Integrator, RunRecord
+from ._leapfrog import PROGRESS, Peaks, Recording, final_samples, leapfrog, new_state
+from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
+from .physics import MODE_NAMES
 
-__all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit"]
+__all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUNK"]
+
+#: steps per call of the compiled loop (~0.1 s on the paper's chain): between
+#: calls Python can act on a KeyboardInterrupt
+CHUNK = 1 << 20
 
 
 def stability_limit(chain, force_scale: float = 2.0) -> float:
@@ -60,15 +65,37 @@ class CentralDifferenceIntegrator(Integrator):
                         np.empty((k, n), np.int8), np.empty(k))
         st = new_state(n, chain.v0)
         pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
-        log = new_event_log(opt.max_events)
-        done, nev, max_res, _ = leapfrog(st, self.params[0], float(dt), nsteps, rec, pk, log,
-                                         opt.ledger_every)
+        log = new_event_log(opt.max_events + 1)  # room for the one switch too many
+        progress = np.zeros(1, PROGRESS)
+        pg = progress[0]
+        interrupted = None
+        try:
+            while pg["step"] < nsteps and pg["events"] <= opt.max_events:
+                leapfrog(st, self.params[0], float(dt), nsteps, rec, pk, log, opt.ledger_every,
+                         progress, CHUNK)
+        except KeyboardInterrupt:  # between two chunks: the state is that of a whole step
+            interrupted = SimulationInterrupted(
+                f"simulation interrupted at t={pg['step'] * dt:.9e} s", t=pg["step"] * dt)
+        done, nev, max_res = int(pg["step"]), int(pg["events"]), float(pg["max_residual"])
+        final_samples(st, pk, done * dt)
+        k = int(pg["frames"])  # the frames recorded
+        out = RunRecord(
+            t_end=done * dt, t=steps[:k] * dt, x=rec.x[:k], v=rec.v[:k], s=rec.s[:k],
+            mode=rec.mode[:k], work_frames=rec.work[:k], energy_residual=max_res,
+            work_sphere=st.work_sphere, peak_velocity=pk.vmax, peak_time=pk.tvmax,
+            max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
+            events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,
+            rhs_evals=done + 1)
+        if interrupted is not None:
+            interrupted.partial = self._result(out, float("nan"))
+            raise interrupted
         if nev > opt.max_events:
-            raise ChatteringError(f"more than max_events={opt.max_events} switches by "
-                                  f"t={done * dt:.9e} s", t=done * dt)
-        return RunRecord(
-            t_end=nsteps * dt, t=steps * dt, x=rec.x, v=rec.v, s=rec.s, mode=rec.mode,
-            work_frames=rec.work, energy_residual=max_res, work_sphere=st.work_sphere,
-            peak_velocity=pk.vmax, peak_time=pk.tvmax, max_overlap=pk.dmax,
-            max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
-            events=tuple(a[:nev] for a in log), steps=nsteps, rhs_evals=nsteps + 1)
+            i = int(log.index[-1])
+            mode = MODE_NAMES[int(st.mode[i])]
+            err = ChatteringError(f"more than max_events={opt.max_events} switches by "
+                                  f"t={done * dt:.9e} s (the one too many: sphere {i + 1}, "
+                                  f"now {mode})",
+                                  t=done * dt, sphere=i + 1, mode=mode)
+            err.partial = self._result(out, float("nan"))
+            raise err
+        return out

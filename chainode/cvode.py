@@ -35,7 +35,9 @@ from ._cvode_loop import (
     EXIT_DONE,
     EXIT_LOG_FULL,
     EXIT_TOO_MANY_EVENTS,
+    EXIT_TOO_MANY_STEPS,
     EXIT_WINDOW,
+    EXIT_YIELD,
     LOOP,
     new_frames,
     reinit,
@@ -46,13 +48,20 @@ from ._hybrid import (
     SWITCH_UNSETTLED,
     SWITCH_ZENO,
     grow_event_log,
+    guards,
     new_event_log,
     new_hybrid_state,
     window_size,
 )
 from ._observer import close_segment, new_tracker, open_segment
 from ._sksundae import SksundaeStepper
-from .integrators import ChatteringError, IntegrationError, Integrator, RunRecord
+from .integrators import (
+    ChatteringError,
+    IntegrationError,
+    Integrator,
+    RunRecord,
+    SimulationInterrupted,
+)
 from .options import CvodeOptions
 from .physics import MODE_NAMES, friction_work, shears
 
@@ -67,6 +76,9 @@ WINDOW_MARGIN = 12
 WINDOW_SLACK = 4
 #: initial room in the event log (it grows as needed)
 EVENT_LOG_START = 4096
+#: the compiled loop returns to Python this often (steps; ~0.1 s on the paper's
+#: chain), where a pending KeyboardInterrupt is raised and the run resumes
+YIELD_EVERY = 1 << 15
 
 #: CVODE's return flags: name and meaning (SUNDIALS' cvode.h and its guide)
 CVODE_FLAGS = {
@@ -174,15 +186,20 @@ class CvodeIntegrator(Integrator):
         open_segment(0.0, y[:2 * k], par, hs, tr)
         ya = stepper.state_view(y[:2 * k])
         reinit(stepper.record[0], 0.0, ya, self.t_end)
+        failure = None
         try:
             while True:
-                run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, ya, g, targets,
-                           outputs, frames)
-                y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
+                try:
+                    run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, ya, g,
+                               targets, outputs, frames)
+                finally:
+                    y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
                 d = drv[0]
                 t, code = float(d["t"]), int(d["exit"])
                 if code == EXIT_DONE:
                     break
+                if code == EXIT_YIELD:  # a KeyboardInterrupt is raised here, if pending
+                    continue
                 if code == EXIT_LOG_FULL:
                     log = grow_event_log(log, max(log.t.size, n * st["settle_rounds"]))
                 elif code == EXIT_WINDOW:  # a longer window: a new CVODE instance
@@ -196,7 +213,12 @@ class CvodeIntegrator(Integrator):
                     reinit(stepper.record[0], t, ya, self.t_end)
                     d["restarts"] += 1
                 else:
-                    self._fail(code, d, hs)
+                    failure = self._failure(code, d, hs, y[:2 * k])
+                    break
+        except KeyboardInterrupt:
+            t = float(drv[0]["t"])
+            failure = SimulationInterrupted(f"simulation interrupted at t={t:.9e} s", t=t)
+        try:
             close_segment(t, y[:2 * k], par, hs, tr)
             counts += stepper.counters()
             st.update(atol_min=float(atol.min()), atol_max=float(atol.max()), final_window=k)
@@ -204,7 +226,11 @@ class CvodeIntegrator(Integrator):
                 st["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
             stepper.close()
-        return self._record(t, y, hs, tr, log, drv[0], frames, counts)
+        rec = self._record(t, y, hs, tr, log, drv[0], frames, counts)
+        if failure is not None:  # the result up to the failure goes with the error
+            failure.partial = self._result(rec, float("nan"))
+            raise failure
+        return rec
 
     def _loop_record(self):
         st, chain = self.settings, self.chain
@@ -216,30 +242,44 @@ class CvodeIntegrator(Integrator):
         r["window_margin"], r["window_slack"] = WINDOW_MARGIN, WINDOW_SLACK
         r["max_events"], r["zeno_window"] = st["max_events"], st["zeno_window"]
         r["settle_rounds"] = st["settle_rounds"]
+        r["max_steps"] = self.options.step_budget(st, self.t_end)
+        r["yield_mask"] = YIELD_EVERY - 1  # a power of two: a mask, not a division
         return loop
 
-    def _fail(self, code, d, hs):
-        """Raise the error of a failed loop exit (see CVODE_FLAGS)."""
+    def _failure(self, code, d, hs, y):
+        """The error of a failed loop exit (see CVODE_FLAGS), naming time, sphere and mode."""
         t, flag, sphere = float(d["t"]), int(d["flag"]), int(d["sphere"])
         st = self.settings
+        if not sphere and self.chain.frictional:  # the sphere nearest a switch
+            g = np.zeros(y.size // 2 - 1)
+            guards(y, self.params[0], hs, g)
+            sphere = int(np.argmin(g)) + 2
+        mode = MODE_NAMES[int(hs.mode[sphere - 1])] if sphere else None
+        where = (f" (window {int(d['window'])} spheres; nearest a switch: sphere {sphere}, "
+                 f"{mode})" if sphere else f" (window {int(d['window'])} spheres)")
+        kw = dict(t=t, sphere=sphere or None, mode=mode)
         if code == EXIT_CVODE_FAILED:
             name, what = CVODE_FLAGS.get(flag, (f"flag {flag}", "unknown failure"))
-            raise IntegrationError(f"CVODE failed at t={t:.9e} s: {name} ({what})", t=t)
+            return IntegrationError(f"CVODE failed at t={t:.9e} s: {name} ({what}){where}", **kw)
+        if code == EXIT_TOO_MANY_STEPS:
+            return IntegrationError(
+                f"more than max_steps={self.options.step_budget(st, self.t_end)} steps by "
+                f"t={t:.9e} s of t_end={self.t_end:.3e} s (a hang-like run){where}", **kw)
         if code == EXIT_TOO_MANY_EVENTS:
-            raise ChatteringError(f"more than max_events={st['max_events']} switches by "
-                                  f"t={t:.9e} s", t=t)
-        mode = MODE_NAMES[int(hs.mode[sphere - 1])] if sphere else None
+            return ChatteringError(f"more than max_events={st['max_events']} switches by "
+                                   f"t={t:.9e} s (the one too many: sphere {sphere}, now {mode})",
+                                   **kw)
         if flag == SWITCH_ZENO:
-            raise ChatteringError(
+            return ChatteringError(
                 f"event storm at t={t:.9e} s: sphere {sphere} switched mode "
                 f"{st['zeno_switches']} times within {st['zeno_window']:.3e} s (now {mode}; "
-                "chattering / Zeno)", t=t, sphere=sphere, mode=mode)
+                "chattering / Zeno)", **kw)
         if flag == SWITCH_UNSETTLED:
-            raise ChatteringError(
+            return ChatteringError(
                 f"guards did not settle after {st['settle_rounds']} rounds of switching at "
-                f"t={t:.9e} s (sphere {sphere}, now {mode})", t=t, sphere=sphere, mode=mode)
+                f"t={t:.9e} s (sphere {sphere}, now {mode})", **kw)
         assert flag == SWITCH_LOG_FULL  # cannot happen: room is made before every root
-        raise IntegrationError(f"event log overflow at t={t:.9e} s", t=t)
+        return IntegrationError(f"event log overflow at t={t:.9e} s", t=t)
 
     def _record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
         n = self.chain.n
@@ -248,7 +288,7 @@ class CvodeIntegrator(Integrator):
         if self.settings["backend"] == "sksundae":  # it does not report steps
             steps = int(d["steps"])
         nev = int(d["events"])
-        k = frames.y.shape[0]
+        k = int(d["frame"])  # the frames written (all of them unless the run failed)
         s = np.zeros((k, n))
         work = np.zeros(k)
         per = np.zeros(n)
@@ -266,8 +306,8 @@ class CvodeIntegrator(Integrator):
         vmax[~np.isfinite(vmax)] = 0.0
         dmax[~np.isfinite(dmax)] = 0.0
         return RunRecord(
-            t_end=t, t=self.t_eval.copy(), x=frames.y[:, 0::2].copy(),
-            v=frames.y[:, 1::2].copy(), s=s, mode=frames.mode, work_frames=work,
+            t_end=t, t=self.t_eval[:k].copy(), x=frames.y[:k, 0::2].copy(),
+            v=frames.y[:k, 1::2].copy(), s=s, mode=frames.mode[:k].copy(), work_frames=work,
             energy_residual=float(tr.clock[0]["max_residual"]), work_sphere=work_sphere,
             peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
             max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),

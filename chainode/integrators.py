@@ -9,10 +9,13 @@ in this one place for every integrator: the ledger of every output frame,
 the event log, the per-sphere records and the statistics.
 
 Failure: an integrator raises :class:`IntegrationError` (CVODE failed, a
-switch did not settle) or its subclass :class:`ChatteringError` (an event
-storm, more than ``max_events`` switches).  The message names the time and,
-where one is to blame, the sphere and its mode; the same facts are
-attributes of the exception.
+switch did not settle, far too many steps) or its subclass
+:class:`ChatteringError` (an event storm, more than ``max_events``
+switches).  The message names the time and, where one is to blame, the
+sphere and its mode; the same facts are attributes of the exception, and
+``partial`` is the :class:`~chainode.Result` up to that time.  A
+KeyboardInterrupt during a run becomes :class:`SimulationInterrupted` (a
+KeyboardInterrupt) with the same ``partial``.
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ import numpy as np
 from .physics import ledger, pack_params
 from .result import Result, SolverStats, energy_series, event_log
 
-__all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError"]
+__all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
+           "SimulationInterrupted"]
 
 
 class IntegrationError(RuntimeError):
@@ -35,10 +39,20 @@ class IntegrationError(RuntimeError):
     def __init__(self, message, *, t=None, sphere=None, mode=None):
         super().__init__(message)
         self.t, self.sphere, self.mode = t, sphere, mode
+        #: the Result up to ``t`` (set by the integrator that raised)
+        self.partial = None
 
 
 class ChatteringError(IntegrationError):
     """An event storm: a sphere switching mode without time advancing, or too many switches."""
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """A KeyboardInterrupt during a run; ``partial`` holds the result up to ``t``."""
+
+    def __init__(self, message, *, t=None):
+        super().__init__(message)
+        self.t, self.partial = t, None
 
 
 @dataclass

@@ -226,6 +226,9 @@ class CvodeOptions(_Options):
                     "... within this time (s); default 1e-6 of the contact time"),
         OptionField("settle_rounds", 8, integer(1),
                     "rounds of guard re-evaluation at one root before ChatteringError"),
+        OptionField("max_steps", None, optional(integer(1)),
+                    "more accepted steps than this raise IntegrationError (a hang-like run); "
+                    "default 10 t_end / max_step + 100000"),
     )
     __slots__ = tuple(f.name for f in FIELDS)
 
@@ -263,6 +266,12 @@ class CvodeOptions(_Options):
             zeno_window=self.zeno_window or 1e-6 * chain.contact_time,
         )
         return d
+
+    def step_budget(self, settings, t_end) -> int:
+        """``max_steps``, or its default for ``t_end`` with the resolved ``max_step``."""
+        if self.max_steps is not None:
+            return self.max_steps
+        return int(10 * t_end / settings["max_step"]) + 100_000
 
 
 class CentralDifferenceOptions(_Options):

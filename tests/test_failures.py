@@ -1,0 +1,82 @@
+"""Failure is never silent and loses nothing: errors name time, sphere and mode, carry .partial."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode import _cvode_loop as loop
+from chainode.cvode import CVODE_FLAGS, CvodeIntegrator
+
+CHAIN = cn.Chain(n=40)
+
+
+@pytest.mark.parametrize("method", cn.METHODS)
+def test_too_many_switches_carry_the_result_so_far(method):
+    with pytest.raises(cn.ChatteringError, match=r"max_events=5 .*t=.*sphere \d+, .*(stick|slip)"):
+        cn.simulate(CHAIN, 2e-3, method, max_events=5, n_out=201)
+    try:
+        cn.simulate(CHAIN, 2e-3, method, max_events=5, n_out=201)
+    except cn.ChatteringError as e:
+        p = e.partial
+    assert isinstance(p, cn.Result) and 0.0 < p.t_end < 2e-3
+    assert p.t.size >= 2 and p.t[-1] <= p.t_end and p.x.shape == (p.t.size, CHAIN.n)
+    assert p.events.size == 6 and np.all(p.events["t"] <= p.t_end)  # the one too many
+    # the same run as far as it went: its frames equal the complete run's
+    full = cn.simulate(CHAIN, 2e-3, method, n_out=201)
+    np.testing.assert_array_equal(p.x, full.x[:p.t.size])
+    # and its ledger closes as the complete run's does (measured < 1.1e-7)
+    assert np.max(np.abs(p.energy["residual"])) < 2e-7
+
+
+def test_a_hang_like_run_stops_with_its_partial_result():
+    with pytest.raises(cn.IntegrationError, match="max_steps=300.*hang-like") as info:
+        cn.simulate(CHAIN, 2e-3, max_steps=300)
+    e = info.value
+    # CVODE's count also has the steps past a root that a restart discarded
+    assert e.partial.stats.steps <= 300 + e.partial.stats.restarts
+    assert 0.0 < e.partial.t_end == e.t < 2e-3
+    assert e.sphere is not None and e.mode in ("stick", "slip+", "slip-")
+
+
+@pytest.mark.parametrize("flag", sorted(CVODE_FLAGS))
+def test_every_cvode_flag_has_a_message(flag):
+    integ = CvodeIntegrator(CHAIN, 1e-4, np.array([0.0, 1e-4]), cn.CvodeOptions())
+    integ.hs = cn.cvode.new_hybrid_state(CHAIN.n, CHAIN.s_max, 16)
+    d = np.zeros(1, loop.DRIVER)[0]
+    d["t"], d["flag"], d["window"] = 3.5e-5, flag, 14
+    e = integ._failure(loop.EXIT_CVODE_FAILED, d, integ.hs, np.zeros(28))
+    name, what = CVODE_FLAGS[flag]
+    assert isinstance(e, cn.IntegrationError) and name in str(e) and what in str(e)
+    assert "t=3.5" in str(e) and "sphere" in str(e) and e.mode == "stick"
+
+
+INTERRUPT = """
+import json, os, signal, threading, chainode as cn
+method = {method!r}
+chain = cn.Chain(n=600, mu=0.3, normal_force=4.0)
+opts = dict(dt=2e-9) if method == "central_difference" else dict(rtol=1e-12, window=False)
+cn.simulate(chain.replace(n=20), 1e-4, method, **opts)  # compiled before the clock starts
+threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:  # about 2.7 s (CVODE) and 13 s (central difference) uninterrupted
+    cn.simulate(chain, 10e-3, method, n_out=3001, **opts)
+    print(json.dumps({{"finished": True}}))
+except cn.SimulationInterrupted as e:
+    p = e.partial
+    print(json.dumps({{"t": e.t, "t_end": p.t_end, "frames": int(p.t.size),
+                      "last_frame": float(p.t[-1]), "steps": p.stats.steps}}))
+"""
+
+
+@pytest.mark.parametrize("method", cn.METHODS)
+def test_keyboard_interrupt_stops_cleanly_with_the_partial_result(method):
+    out = subprocess.run([sys.executable, "-c", INTERRUPT.format(method=method)],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert "finished" not in r, "the run ended before the interrupt: make it longer"
+    assert 0.0 < r["t"] == r["t_end"] < 10e-3 and r["frames"] >= 1
+    assert r["last_frame"] <= r["t_end"] and r["steps"] > 0
