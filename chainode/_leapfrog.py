@@ -41,7 +41,7 @@ Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work"])
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
 #: How far a run in chunks has come (one record).
 PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work", "f8"),
-                     ("max_residual", "f8")])
+                     ("max_residual", "f8"), ("active", "i8")])
 
 
 def new_state(n: int, v0: float) -> LeapfrogState:
@@ -145,6 +145,11 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     KeyboardInterrupt between them).  Stops early (after the step in which
     it happened) when the switches fill ``log``.
 
+    Only the spheres the wave has reached are integrated (``progress.active``):
+    ahead of it every sphere is exactly at rest with zero overlap and feels
+    no force, so leaving it out changes no bit of the result; a sphere joins
+    when the contact behind it closes (checked after every drift).
+
     One function on purpose (about 70 lines of loop): numba optimises each
     kernel before it links the kernels it calls, so the step split into
     kernels (drift, forces, kick) measured 1.6x the time of this fused loop
@@ -161,6 +166,7 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     inv_m = 1.0 / m
     pg = progress[0]
     max_res, work, nev, krec, first = pg.max_residual, pg.work, pg.events, pg.frames, pg.step
+    na = pg.active  # spheres [0, na) are integrated; the rest are exactly at rest
     if first == 0:
         _forces(st, par)
         for i in range(n):
@@ -171,7 +177,7 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     step = first
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
         t = step * dt
-        for i in range(n):  # half kick, drift, shear increment clipped (rule 4)
+        for i in range(na):  # half kick, drift, shear increment clipped (rule 4)
             vh[i] = v[i] + 0.5 * dt * acc[i]
             dx = vh[i] * dt
             x[i] += dx
@@ -184,10 +190,12 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
                     nev = _log_switch(st, log, nev, i, mode[i], new, _switch_time(
                         mode[i], new, s[i], smax, dx, v[i], vh[i], t, dt))
                 s[i] = s_new
-        for i in range(n):
+        while na < n and x[na - 1] > 0.0:  # the wave closes the contact to a sphere at rest
+            na += 1
+        for i in range(na):
             acc[i] = 0.0
         he = 0.0
-        for i in range(n - 1):  # contact forces and energy, overlap maxima
+        for i in range(min(na, n - 1)):  # contact forces and energy, overlap maxima
             d = x[i] - x[i + 1]
             if in_contact(d):  # most contacts are open: skip their zero force
                 f, e = contact(d, kn)
@@ -200,11 +208,11 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
             d_back[i] = dm
             d_now[i] = d
         se = 0.0
-        for i in range(w0, n):
+        for i in range(w0, na):
             acc[i] += shear_spring_force(s[i], wall_k)
             se += shear_energy(s[i], wall_k)
         ke = 0.0
-        for i in range(n):  # second half kick, velocity maxima
+        for i in range(na):  # second half kick, velocity maxima
             acc[i] *= inv_m
             v[i] = vh[i] + 0.5 * dt * acc[i]
             ke += kinetic_energy(v[i], m)
@@ -221,6 +229,7 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
         if nev >= log.t.size:  # the log is full: the caller's limit is exceeded
             break
     pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
+    pg.active = na
 
 
 @kernel

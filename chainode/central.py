@@ -68,6 +68,7 @@ class CentralDifferenceIntegrator(Integrator):
         log = new_event_log(opt.max_events + 1)  # room for the one switch too many
         progress = np.zeros(1, PROGRESS)
         pg = progress[0]
+        pg["active"] = 1 if opt.window else n  # the striker moves; the rest join as reached
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
@@ -86,6 +87,7 @@ class CentralDifferenceIntegrator(Integrator):
             max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
             events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,
             rhs_evals=done + 1)
+        self.settings["final_window"] = int(pg["active"])
         if interrupted is not None:
             interrupted.partial = self._result(out, float("nan"))
             raise interrupted

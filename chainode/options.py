@@ -284,6 +284,10 @@ class CentralDifferenceOptions(_Options):
                     "more mode switches than this raise ChatteringError"),
         OptionField("ledger_every", 1, integer(1),
                     "evaluate the energy ledger's residual every this many steps"),
+        OptionField("window", True, boolean,
+                    "integrate only the spheres the wave has reached (those ahead are exactly "
+                    "at rest: the result is the same bit for bit); False: every sphere at "
+                    "every step"),
     )
     __slots__ = tuple(f.name for f in FIELDS)
 

@@ -44,7 +44,9 @@ def test_settings_come_from_the_record():
     assert (s["rtol"], s["nonlin_conv_coef"], s["sample_dt"]) == (1e-9, 0.5, 0.0)
     assert s["max_step"] == pytest.approx(SHORT.contact_time / 20, rel=1e-15)
     d = cn.simulate(SHORT, 1e-4, "central_difference", dt=1e-8).stats.settings
-    assert d == {"dt": 1e-8, "max_events": 1_000_000, "ledger_every": 1}
+    assert d == {"dt": 1e-8, "max_events": 1_000_000, "ledger_every": 1, "window": True,
+                 "final_window": d["final_window"]}
+    assert 2 <= d["final_window"] <= SHORT.n
 
 
 @pytest.mark.parametrize("method", cn.METHODS)
@@ -196,3 +198,25 @@ def test_no_writable_cache_directory_compiles_in_memory():
                          timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True" and out.stderr == ""
+
+
+# ------------------------------------------------ central difference: what moves
+@pytest.mark.parametrize("mu, n, t_end", [(0.0, 60, 2e-4), (0.3, 60, 2e-4),  # front inside
+                                          (0.0, 15, 1e-3), (0.3, 15, 1e-3)])  # end reached
+def test_central_difference_window_changes_no_bit(mu, n, t_end):
+    # ahead of the wave every sphere is exactly at rest and feels no force:
+    # leaving those out of the loop must give the full loop's result exactly
+    chain = cn.Chain(n=n, mu=mu)
+    a = cn.simulate(chain, t_end, "central_difference", dt=1e-8, n_out=41)
+    b = cn.simulate(chain, t_end, "central_difference", dt=1e-8, n_out=41, window=False)
+    assert b.stats.settings["final_window"] == n
+    if n == 60:
+        assert a.stats.settings["final_window"] < n  # the front did not reach the end
+    else:
+        assert a.stats.settings["final_window"] == n
+    for name in ("x", "v", "s", "mode", "peak_velocity", "peak_time", "max_overlap",
+                 "max_overlap_time", "first_slip_time", "friction_work_sphere", "events"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for k in a.energy:
+        np.testing.assert_array_equal(a.energy[k], b.energy[k], err_msg=k)
+    assert a.energy_residual == b.energy_residual
