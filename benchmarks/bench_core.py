@@ -5,7 +5,8 @@ and noisy), each as a ratio to the central-difference run at dt = 2e-8 measured
 in the same run, with the energy residual and the dissipated fraction; then
 the accuracy issue's must-reach: the cost of an energy residual of at most
 1e-9 with each integrator (the central difference at dt = 3 ms / 1.56e6 = 1.923e-9, CVODE with
-its default corrector at rtol 1.5e-11 and with the loose one at rtol 1e-10).
+its default corrector at rtol 1.5e-11 and with the loose one at rtol 1e-10), the
+central difference also without its window (every sphere at every step, as in 0.2.0).
 
     python benchmarks/bench_core.py [--repeats 7] [--backend capi|sksundae] [--ablation]
 
@@ -38,7 +39,9 @@ def configs(backend):
             for dt in (1e-7, 2e-8, 5e-9)]
     out += [("cvode rtol=1.5e-11", dict(rtol=1.5e-11, backend=backend)),
             ("cvode rtol=1e-10 coef=0.8", dict(rtol=1e-10, nonlin_conv_coef=0.8, backend=backend)),
-            (f"central_difference dt={CD_DT:.4g}", dict(method="central_difference", dt=CD_DT))]
+            (f"central_difference dt={CD_DT:.4g}", dict(method="central_difference", dt=CD_DT)),
+            ("central_difference no window", dict(method="central_difference", dt=CD_DT,
+                                                  window=False))]
     return out
 
 
@@ -89,10 +92,12 @@ def main():
     cd9 = statistics.median(times[cd_name])
     print(f"must-reach (energy residual <= 1e-9): central difference dt={CD_DT:.4g} "
           f"{cd9:.3f} s (residual {last[cd_name].energy_residual:.2e})")
+    cd9_full = statistics.median(times["central_difference no window"])
     for name in ("cvode rtol=1.5e-11", "cvode rtol=1e-10 coef=0.8"):
         t = statistics.median(times[name])
         print(f"  {name}: {t:.4f} s, residual {last[name].energy_residual:.2e}: "
-              f"central difference / CVODE = {cd9 / t:.1f}")
+              f"central difference / CVODE = {cd9 / t:.1f} ({cd9_full / t:.1f} against the "
+              "central difference without its window, 0.2.0's)")
     if a.ablation:
         ablation(a.repeats)
 
