@@ -13,6 +13,7 @@ from .chain import PAPER_KN, Chain, KnMismatchWarning, hertz_kn
 from .compare import compare, errors, fit_order, reference
 from .cvode import CvodeIntegrator, default_atol
 from .integrators import ChatteringError, IntegrationError, Integrator, SimulationInterrupted
+from .netcdf import ResultFileError, load
 from .options import CentralDifferenceOptions, CvodeOptions
 from .result import EVENT_DTYPE, Result, SolverStats
 from .simulate import METHODS, simulate
@@ -25,5 +26,6 @@ __all__ = [
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
-    "CentralDifferenceIntegrator", "SimulationInterrupted", "__version__",
+    "CentralDifferenceIntegrator", "SimulationInterrupted", "load", "ResultFileError",
+    "__version__",
 ]

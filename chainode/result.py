@@ -169,6 +169,16 @@ class Result:
             for e in self.events
         ]
 
+    def to_xarray(self):
+        """The result as an :class:`xarray.Dataset` (see :mod:`chainode.netcdf`)."""
+        from .netcdf import to_xarray
+        return to_xarray(self)
+
+    def save(self, path) -> str:
+        """Save to a NetCDF-4 file, atomically (see :mod:`chainode.netcdf`); returns the path."""
+        from .netcdf import save
+        return save(self, path)
+
     def summary(self) -> dict:
         """Headline numbers as a JSON-friendly dict."""
         return {
