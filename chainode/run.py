@@ -1,0 +1,185 @@
+"""Command line: ``python -m chainode run [CASE.toml] [--n 80 --mu 0.3 ... --rtol 1e-10]``.
+
+One chain from flags or a TOML file (flat keys named as in Python: ``n``,
+``mu``, ``normal_force``, ``t_end``, ``method``, ``rtol``, ...; flags
+override the file; unknown keys are rejected by name).  Every ``Chain``
+parameter and every field of the chosen integrator's option record is a key
+(``--normal-force`` is ``normal_force``).  Prints a short summary (or JSON
+with ``--json``), saves the result with ``--save out.nc`` and figures with
+``--plot DIR``.  Exit status: 0 done; 2 bad usage or input (one line on
+stderr); 1 the integration failed (one line naming time, sphere and mode;
+the partial result saved if ``--save`` was given).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import fields
+
+from .chain import Chain
+from .options import CentralDifferenceOptions, CvodeOptions
+from .simulate import METHODS
+
+__all__ = ["main", "case_from"]
+
+CHAIN_KEYS = [f.name for f in fields(Chain) if f.init]
+RUN_KEYS = ["t_end", "method", "n_out"]
+OPTION_KEYS = {"cvode": [f.name for f in CvodeOptions.FIELDS],
+               "central_difference": [f.name for f in CentralDifferenceOptions.FIELDS]}
+ALL_KEYS = CHAIN_KEYS + RUN_KEYS + sorted(set(OPTION_KEYS["cvode"])
+                                          | set(OPTION_KEYS["central_difference"]))
+
+
+class UsageError(Exception):
+    """Bad usage or input: one line on stderr, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def _value(text: str):
+    """A flag's value as TOML would read it: int, float, true/false, none, or a string."""
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _parser():
+    p = _Parser(prog="python -m chainode run", description=__doc__.splitlines()[0])
+    p.add_argument("config", nargs="?", help="a TOML file of flat keys (flags override it)")
+    for key in ALL_KEYS:
+        p.add_argument("--" + key.replace("_", "-"), dest=key, type=_value,
+                       default=argparse.SUPPRESS, metavar="VALUE")
+    p.add_argument("--save", help="write the result (NetCDF-4) to this path")
+    p.add_argument("--plot", help="write figures (PNG) into this directory")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return p
+
+
+def _read_toml(path):
+    try:
+        import tomllib
+    except ImportError:  # pragma: no cover - Python 3.10
+        raise UsageError("reading a TOML file needs Python 3.11 (tomllib)") from None
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise UsageError(f"config: cannot read {path!r}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"config: {path!r} is not valid TOML: {exc}") from None
+    nested = [k for k, v in data.items() if isinstance(v, dict)]
+    if nested:
+        raise UsageError(f"config: keys must be flat, got table(s) {', '.join(nested)}")
+    return data
+
+
+def case_from(values: dict):
+    """(chain, t_end, method, n_out, options) of a flat dict of keys, checked by name."""
+    method = values.get("method", "cvode")
+    if method not in METHODS:
+        raise UsageError(f"method must be one of {METHODS}, got {method!r}")
+    allowed = set(CHAIN_KEYS) | set(RUN_KEYS) | set(OPTION_KEYS[method])
+    unknown = sorted(set(values) - allowed)
+    if unknown:
+        raise UsageError(f"unknown key(s) for method {method!r}: {', '.join(unknown)}")
+    if "t_end" not in values:
+        raise UsageError("t_end is required (seconds), e.g. --t-end 3e-3")
+    try:
+        chain = Chain(**{k: values[k] for k in CHAIN_KEYS if k in values})
+        opts = {k: values[k] for k in OPTION_KEYS[method] if k in values}
+        record = (CvodeOptions if method == "cvode" else CentralDifferenceOptions)(**opts)
+    except (TypeError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    return chain, values["t_end"], method, values.get("n_out", 301), record
+
+
+def summary(r) -> dict:
+    """The headline numbers of a run."""
+    n = r.chain.n
+    first, last = (10, 70) if n >= 70 else (max(1, n // 8), max(2, n - n // 8))
+    speed = r.wave_speed(first, last)
+    return {"method": r.stats.method, "t_end": r.t_end, "depth": r.depth,
+            "dissipated_fraction": r.dissipated_fraction, "energy_residual": r.energy_residual,
+            "wave_speed": None if speed != speed else speed, "wave_speed_spheres": [first, last],
+            "events": int(r.events.size), "steps": r.stats.steps,
+            "wall_time": r.stats.wall_time, "notes": list(r.notes)}
+
+
+def _print(s, as_json):
+    if as_json:
+        print(json.dumps(s))
+        return
+    ws = "-" if s["wave_speed"] is None else f"{s['wave_speed']:.1f} m/s"
+    print(f"{s['method']} to t = {s['t_end']:.4g} s: depth {s['depth']}, dissipated fraction "
+          f"{s['dissipated_fraction']:.6f}, energy residual {s['energy_residual']:.2e}, "
+          f"wave speed {ws} (spheres {s['wave_speed_spheres'][0]}-{s['wave_speed_spheres'][1]}),"
+          f" {s['events']} switches, {s['steps']} steps, {s['wall_time']:.2f} s")
+
+
+def plot(r, folder) -> list:
+    """Space-time velocity map, peaks and forces along the chain, energy ledger: PNG files."""
+    from . import plotting
+
+    os.makedirs(folder, exist_ok=True)
+    out = []
+    fig, ax = plotting.new_figure()
+    fig.colorbar(plotting.spacetime(ax, r, "particle velocity"), ax=ax, label="velocity (m/s)")
+    out.append(os.path.join(folder, "spacetime_velocity.png"))
+    fig.savefig(out[-1], dpi=120)
+    fig, axes = plotting.new_figure(2, 2, 9.0, 6.5)
+    plotting.along_chain(axes.ravel(), [r], [r.stats.method])
+    out.append(os.path.join(folder, "along_chain.png"))
+    fig.savefig(out[-1], dpi=120)
+    fig, ax = plotting.new_figure()
+    plotting.energy_shares(ax, r)
+    out.append(os.path.join(folder, "energy_ledger.png"))
+    fig.savefig(out[-1], dpi=120)
+    plotting.plt.close("all")
+    return out
+
+
+def main(argv=None) -> int:
+    """Run the command; returns the exit status."""
+    from . import ChatteringError, IntegrationError, SimulationInterrupted, simulate
+
+    try:
+        a = _parser().parse_args(argv)
+        values = _read_toml(a.config) if a.config else {}
+        values.update({k: v for k, v in vars(a).items() if k in ALL_KEYS})
+        chain, t_end, method, n_out, record = case_from(values)
+        if a.save and not os.path.isdir(os.path.dirname(os.path.abspath(a.save))):
+            raise UsageError(f"save: the directory of {a.save!r} does not exist")
+        try:
+            r = simulate(chain, t_end, method, n_out=n_out, options=record)
+        except (TypeError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
+    except UsageError as exc:
+        print(f"chainode run: error: {exc}", file=sys.stderr)
+        return 2
+    except (IntegrationError, ChatteringError, SimulationInterrupted) as exc:
+        saved = ""
+        if a.save and getattr(exc, "partial", None) is not None:
+            exc.partial.save(a.save)
+            saved = f"; the partial result is in {a.save}"
+        print(f"chainode run: {type(exc).__name__}: {exc}{saved}", file=sys.stderr)
+        return 1
+    if a.save:
+        r.save(a.save)
+    if a.plot:
+        plot(r, a.plot)
+    _print(summary(r), a.json)
+    return 0
