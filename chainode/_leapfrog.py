@@ -143,7 +143,7 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     recorded, the switches, the friction work and the residual maximum
     between calls, so that a run in chunks is the same run (Python sees a
     KeyboardInterrupt between them).  Stops early (after the step in which
-    it happened) when the switches fill ``log``.
+    it happened) when ``log`` might not hold the next step's switches.
 
     Only the spheres the wave has reached are integrated (``progress.active``):
     ahead of it every sphere is exactly at rest with zero overlap and feels
@@ -226,8 +226,8 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
         while krec < rec.steps.size and rec.steps[krec] == step:
             _record(krec, st, rec)
             krec += 1
-        if nev >= log.t.size:  # the log is full: the caller's limit is exceeded
-            break
+        if log.t.size - nev < n:  # maybe no room for the next step's switches: the
+            break  # caller grows the log (or stops: more than max_events)
     pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
     pg.active = na
 

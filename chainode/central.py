@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ._hybrid import new_event_log
+from ._hybrid import grow_event_log, new_event_log
 from ._leapfrog import PROGRESS, Peaks, Recording, final_samples, leapfrog, new_state
 from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
@@ -14,6 +14,8 @@ from .physics import MODE_NAMES
 
 __all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUNK"]
 
+#: initial room in the event log (it grows as needed, up to max_events + n)
+EVENT_LOG_START = 4096
 #: steps per call of the compiled loop (~0.1 s on the paper's chain): between
 #: calls Python can act on a KeyboardInterrupt
 CHUNK = 1 << 20
@@ -65,13 +67,16 @@ class CentralDifferenceIntegrator(Integrator):
                         np.empty((k, n), np.int8), np.empty(k))
         st = new_state(n, chain.v0)
         pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
-        log = new_event_log(opt.max_events + 1)  # room for the one switch too many
+        # the log grows between calls (a step logs at most one switch per sphere)
+        log = new_event_log(min(opt.max_events, EVENT_LOG_START) + n)
         progress = np.zeros(1, PROGRESS)
         pg = progress[0]
         pg["active"] = 1 if opt.window else n  # the striker moves; the rest join as reached
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
+                if log.t.size - pg["events"] < n:
+                    log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
                 leapfrog(st, self.params[0], float(dt), nsteps, rec, pk, log, opt.ledger_every,
                          progress, CHUNK)
         except KeyboardInterrupt:  # between two chunks: the state is that of a whole step
@@ -92,7 +97,7 @@ class CentralDifferenceIntegrator(Integrator):
             interrupted.partial = self._result(out, float("nan"))
             raise interrupted
         if nev > opt.max_events:
-            i = int(log.index[-1])
+            i = int(log.index[opt.max_events])  # the one too many
             mode = MODE_NAMES[int(st.mode[i])]
             err = ChatteringError(f"more than max_events={opt.max_events} switches by "
                                   f"t={done * dt:.9e} s (the one too many: sphere {i + 1}, "

@@ -9,8 +9,11 @@ integrators read only its derived constants (:attr:`Chain.mass`,
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from dataclasses import dataclass, field, fields
+
+import numpy as np
 
 __all__ = ["Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "PAPER_MATERIALS",
            "KN_MISMATCH"]
@@ -53,7 +56,7 @@ def hertz_kn(radius: float, youngs_modulus: float, poisson_ratio: float) -> floa
 
 
 def _check_real(name: str, value, *, positive: bool = False, nonneg: bool = False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     value = float(value)
     if not math.isfinite(value):
@@ -117,8 +120,9 @@ class Chain:
     notes: tuple = field(init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self):
-        if isinstance(self.n, bool) or not isinstance(self.n, int):
+        if isinstance(self.n, (bool, np.bool_)) or not isinstance(self.n, numbers.Integral):
             raise TypeError(f"n must be an int, got {type(self.n).__name__}")
+        object.__setattr__(self, "n", int(self.n))  # numpy integers too
         if self.n < 2:
             raise ValueError(f"n must be >= 2 (a striker and one walled sphere), got {self.n}")
         vals = {

@@ -80,3 +80,35 @@ def test_keyboard_interrupt_stops_cleanly_with_the_partial_result(method):
     assert "finished" not in r, "the run ended before the interrupt: make it longer"
     assert 0.0 < r["t"] == r["t_end"] < 10e-3 and r["frames"] >= 1
     assert r["last_frame"] <= r["t_end"] and r["steps"] > 0
+
+
+def test_found_by_a_new_user():
+    # numpy scalars are numbers (before: TypeError for n=np.int64(80), mu=np.float32(0.3))
+    c = cn.Chain(n=np.int64(30), mu=np.float32(0.3), normal_force=np.float64(4.0))
+    assert type(c.n) is int and type(c.mu) is float
+    # a huge max_events is a limit, not an allocation (before: MemoryError)
+    a = cn.simulate(c, 5e-4, "central_difference", max_events=10**12, n_out=3)
+    b = cn.simulate(c, 5e-4, "central_difference", n_out=3)
+    assert np.array_equal(a.events, b.events) and a.events.size > 0
+    # the parameter is named
+    with pytest.raises(TypeError, match="atol"):
+        cn.simulate(c, 1e-4, atol="abc")
+    with pytest.raises(TypeError, match="t_eval"):
+        cn.simulate(c, 1e-4, t_eval="abc")
+
+
+def test_central_difference_log_grows_losslessly(monkeypatch):
+    # a log that starts with room for 1 + n switches must grow, between chunks,
+    # to the same log as one with room for everything from the start
+    from chainode import central
+
+    chain = cn.Chain(n=20, mu=0.3, normal_force=4.0)
+    full = cn.simulate(chain, 3e-3, "central_difference", n_out=3)
+    assert full.events.size > 3 * chain.n
+    monkeypatch.setattr(central, "EVENT_LOG_START", 1)
+    monkeypatch.setattr(central, "CHUNK", 1000)  # many chunks: many chances to grow
+    small = cn.simulate(chain, 3e-3, "central_difference", n_out=3)
+    assert np.array_equal(small.events, full.events)
+    np.testing.assert_array_equal(small.x, full.x)
+    with pytest.raises(cn.ChatteringError):
+        cn.simulate(chain, 3e-3, "central_difference", n_out=3, max_events=full.events.size - 1)

@@ -180,3 +180,21 @@ def test_cache_entry_with_wrong_contents_is_recomputed(tmp_path):
     s = json.loads(summary.read_text())
     assert s["solver_statistics"]["damaged_recomputed"] == 1
     assert s["dissipated_fraction"] == first
+
+
+@pytest.mark.parametrize("flag", ["--out", "--cache"])
+def test_output_that_cannot_be_written_is_one_line(tmp_path, flag):
+    afile = tmp_path / "a_file"
+    afile.write_text("x")
+    p = subprocess.run([sys.executable, "-m", "chainode.study", "energy_balance", "--quick",
+                        flag, str(afile / "sub")], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and p.stdout == ""
+    line = p.stderr.strip()
+    assert len(line.splitlines()) == 1 and flag in line and "is a file" in line
+
+
+def test_temporary_names_are_never_shared(tmp_path):
+    from chainode.study._output import _tmp_name
+
+    names = {_tmp_name(str(tmp_path / "energy_shares.csv")) for _ in range(1000)}
+    assert len(names) == 1000 and all(str(os.getpid()) in n for n in names)

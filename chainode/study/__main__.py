@@ -31,6 +31,20 @@ def _parser():
     return p
 
 
+def _unusable_dir(path):
+    """Why ``path`` cannot be (made) a writable directory, or None."""
+    if path is None:
+        return None
+    probe = os.path.abspath(path)
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        return f"{probe!r} is a file, not a directory"
+    if not os.access(probe, os.W_OK):
+        return f"{probe!r} is not writable"
+    return None
+
+
 def main(argv=None) -> int:
     """Entry point; returns the exit status."""
     p = _parser()
@@ -46,6 +60,10 @@ def main(argv=None) -> int:
         p.error(f"unknown study {a.name!r}; choose from {', '.join(STUDIES + ['all'])}")
     if a.jobs < 1:
         p.error(f"--jobs must be >= 1, got {a.jobs}")
+    for flag, path in (("--out", a.out), ("--cache", a.cache)):
+        problem = _unusable_dir(path)
+        if problem:
+            p.error(f"{flag} {path!r}: {problem}")
     try:
         summary = run_study(a.name, a.out, quick=a.quick, jobs=a.jobs, method=a.method,
                             quiet=a.quiet, cache=a.cache)

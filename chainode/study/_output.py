@@ -30,6 +30,11 @@ def versions() -> dict:
     return out
 
 
+def _tmp_name(path: str) -> str:
+    """A temporary name beside ``path`` that no other process uses (pid and a random part)."""
+    return f"{path}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
+
+
 def _clean(obj):
     if isinstance(obj, dict):
         return {str(k): _clean(v) for k, v in obj.items()}
@@ -63,13 +68,14 @@ class StudyOutput:
         keys = list(columns)
         cols = [np.asarray(columns[k]).ravel() for k in keys]
         n = max((c.size for c in cols), default=0)
-        with open(path + ".tmp", "w", newline="") as fh:
+        tmp = _tmp_name(path)
+        with open(tmp, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(keys)
             for i in range(n):
                 w.writerow([(repr(float(c[i])) if c.dtype.kind == "f" else c[i])
                             if i < c.size else "" for c in cols])
-        os.replace(path + ".tmp", path)
+        os.replace(tmp, path)
         self.files.append(fname)
         return fname
 
@@ -110,9 +116,10 @@ class StudyOutput:
             "files": sorted(set(self.files)),
         }
         summary = _clean(summary)
-        with open(os.path.join(self.dir, "summary.json.tmp"), "w") as fh:
+        tmp = _tmp_name(os.path.join(self.dir, "summary.json"))
+        with open(tmp, "w") as fh:
             json.dump(summary, fh, indent=2)
-        os.replace(os.path.join(self.dir, "summary.json.tmp"),
+        os.replace(tmp,
                    os.path.join(self.dir, "summary.json"))
         with open(os.path.join(self.dir, "report.md"), "w") as fh:
             fh.write(report.rstrip() + "\n\n---\n" + _footer(summary))
