@@ -7,8 +7,8 @@ step, and at a root return switches modes (:mod:`chainode._hybrid`) and
 restarts CVODE where a slip began.  It leaves (with ``DRIVER.exit``) when it
 is done, when the integration failed, when the event log needs more room,
 when the active window must grow (a new CVODE instance, made in Python), or
-every ``yield_mask + 1`` steps (so that Python can act on a KeyboardInterrupt;
-the loop resumes where it left).
+after ``yield_work`` unknown-steps (~0.1 s: Python acts on a KeyboardInterrupt
+and shows progress; the loop resumes where it left).
 
 The stepper is a :data:`STEPPER` record: for the ``capi`` backend the
 addresses of CVODE's functions and objects, called directly; for
@@ -80,7 +80,7 @@ LOOP = np.dtype([
     ("zeno_window", "f8"),
     ("settle_rounds", "i8"),
     ("max_steps", "i8"),       # more accepted steps than this: EXIT_TOO_MANY_STEPS
-    ("yield_mask", "i8"),      # return to Python (EXIT_YIELD) when steps & mask == 0
+    ("yield_work", "i8"),      # return to Python (EXIT_YIELD) after this many unknown-steps
 ])
 
 #: The loop's status, carried over between calls (one record).
@@ -95,6 +95,7 @@ DRIVER = np.dtype([
     ("flag", "i8"),         # CVODE's flag or the switch status behind the exit
     ("sphere", "i8"),       # the sphere behind the exit (striker = 1), 0 if none
     ("new_window", "i8"),   # EXIT_WINDOW: the window wanted
+    ("work", "i8"),         # unknowns times steps since the last return to Python
     ("t", "f8"),            # the last time reached
 ])
 
@@ -280,6 +281,8 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, g, targets, outpu
         if d.steps >= c.max_steps:
             d.exit = EXIT_TOO_MANY_STEPS
             break
-        if (d.steps & c.yield_mask) == 0:  # let Python see a KeyboardInterrupt
+        d.work += ya.size
+        if d.work >= c.yield_work:  # let Python see a KeyboardInterrupt, show progress
+            d.work = 0
             d.exit = EXIT_YIELD
             break

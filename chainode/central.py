@@ -16,9 +16,11 @@ __all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUN
 
 #: initial room in the event log (it grows as needed, up to max_events + n)
 EVENT_LOG_START = 4096
-#: steps per call of the compiled loop (~0.1 s on the paper's chain): between
-#: calls Python can act on a KeyboardInterrupt
-CHUNK = 1 << 20
+#: sphere-steps per call of the compiled loop (~0.3 s): between calls Python
+#: acts on a KeyboardInterrupt and shows progress
+CHUNK_WORK = 1 << 26
+#: steps per call (None: CHUNK_WORK / n)
+CHUNK = None
 
 
 def stability_limit(chain, force_scale: float = 2.0) -> float:
@@ -78,7 +80,8 @@ class CentralDifferenceIntegrator(Integrator):
                 if log.t.size - pg["events"] < n:
                     log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
                 leapfrog(st, self.params[0], float(dt), nsteps, rec, pk, log, opt.ledger_every,
-                         progress, CHUNK)
+                         progress, CHUNK or max(1, CHUNK_WORK // n))
+                self.report(pg["step"] * dt)
         except KeyboardInterrupt:  # between two chunks: the state is that of a whole step
             interrupted = SimulationInterrupted(
                 f"simulation interrupted at t={pg['step'] * dt:.9e} s", t=pg["step"] * dt)

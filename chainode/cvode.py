@@ -76,9 +76,10 @@ WINDOW_MARGIN = 12
 WINDOW_SLACK = 4
 #: initial room in the event log (it grows as needed)
 EVENT_LOG_START = 4096
-#: the compiled loop returns to Python this often (steps; ~0.1 s on the paper's
-#: chain), where a pending KeyboardInterrupt is raised and the run resumes
-YIELD_EVERY = 1 << 15
+#: the compiled loop returns to Python after this many unknowns times steps
+#: (~0.1 s whatever the window), where a pending KeyboardInterrupt is raised,
+#: progress is shown, and the run resumes
+YIELD_WORK = 1 << 22
 
 #: CVODE's return flags: name and meaning (SUNDIALS' cvode.h and its guide)
 CVODE_FLAGS = {
@@ -199,6 +200,7 @@ class CvodeIntegrator(Integrator):
                 if code == EXIT_DONE:
                     break
                 if code == EXIT_YIELD:  # a KeyboardInterrupt is raised here, if pending
+                    self.report(t)
                     continue
                 if code == EXIT_LOG_FULL:
                     log = grow_event_log(log, max(log.t.size, n * st["settle_rounds"]))
@@ -243,7 +245,7 @@ class CvodeIntegrator(Integrator):
         r["max_events"], r["zeno_window"] = st["max_events"], st["zeno_window"]
         r["settle_rounds"] = st["settle_rounds"]
         r["max_steps"] = self.options.step_budget(st, self.t_end)
-        r["yield_mask"] = YIELD_EVERY - 1  # a power of two: a mask, not a division
+        r["yield_work"] = YIELD_WORK
         return loop
 
     def _failure(self, code, d, hs, y):

@@ -97,6 +97,9 @@ class Integrator(ABC):
     #: the option record class
     Options: type = type(None)
 
+    #: called with the simulated time now and then during a run (see :meth:`report`)
+    progress = None
+
     def __init__(self, chain, t_end: float, t_eval: np.ndarray, options):
         if not isinstance(options, self.Options):
             raise TypeError(f"options must be a {self.Options.__name__}, "
@@ -111,6 +114,11 @@ class Integrator(ABC):
 
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
+
+    def report(self, t: float):
+        """Tell the progress callback (if any) that the run has reached ``t``."""
+        if self.progress is not None:
+            self.progress(float(t))
 
     @abstractmethod
     def integrate(self) -> RunRecord:

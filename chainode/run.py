@@ -8,7 +8,8 @@ parameter and every field of the chosen integrator's option record is a key
 with ``--json``), saves the result with ``--save out.nc`` and figures with
 ``--plot DIR``.  Exit status: 0 done; 2 bad usage or input (one line on
 stderr); 1 the integration failed (one line naming time, sphere and mode;
-the partial result saved if ``--save`` was given).
+the partial result saved if ``--save`` was given).  A progress bar on
+stderr when it is a terminal (``--quiet``: none).
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ def _parser():
     p.add_argument("--save", help="write the result (NetCDF-4) to this path")
     p.add_argument("--plot", help="write figures (PNG) into this directory")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (there is none when stderr is not a terminal)")
     return p
 
 
@@ -164,7 +167,8 @@ def main(argv=None) -> int:
         if a.save and not os.path.isdir(os.path.dirname(os.path.abspath(a.save))):
             raise UsageError(f"save: the directory of {a.save!r} does not exist")
         try:
-            r = simulate(chain, t_end, method, n_out=n_out, options=record)
+            r = simulate(chain, t_end, method, n_out=n_out, options=record,
+                         progress=not a.quiet)
         except (TypeError, ValueError) as exc:
             raise UsageError(str(exc)) from None
     except UsageError as exc:

@@ -38,7 +38,7 @@ def output_times(t_end: float, t_eval=None, n_out: int = 301) -> np.ndarray:
 
 
 def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
-             n_out: int = 301, options=None, **kwargs):
+             n_out: int = 301, options=None, progress=False, **kwargs):
     """Simulate the impact on a chain.
 
     Parameters
@@ -58,6 +58,10 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         Number of output times when ``t_eval`` is not given.
     options : CvodeOptions or CentralDifferenceOptions, optional
         The integrator's option record; ``**kwargs`` override its fields.
+    progress : bool or callable
+        ``True``: a progress bar on stderr (simulated time, rate, time left;
+        tqdm, silent when stderr is not a terminal).  A callable is called
+        with the simulated time about every 0.1-0.3 s of computing.
     **kwargs
         Fields of the option record of ``method``: see
         :class:`chainode.CvodeOptions` (``rtol``, ``atol``, ``integrator``,
@@ -89,4 +93,28 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     opts = options_for(method, options, **kwargs)
     t_out = output_times(t_end, t_eval, n_out)
-    return INTEGRATORS[method](chain, t_end, t_out, opts).run()
+    integ = INTEGRATORS[method](chain, t_end, t_out, opts)
+    if progress is True:
+        return _with_bar(integ, t_end)
+    if callable(progress):
+        integ.progress = progress
+    elif progress is not False and progress is not None:
+        raise TypeError(f"progress must be True, False or a callable, "
+                        f"got {type(progress).__name__}")
+    return integ.run()
+
+
+def _with_bar(integ, t_end):
+    """Run ``integ`` with a tqdm bar of simulated time (in ms)."""
+    from tqdm import tqdm
+
+    with tqdm(total=round(t_end * 1e3, 9), unit="ms", desc=f"{integ.name} (simulated)",
+              disable=None, leave=False,
+              bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3g}/{total:.3g} ms "
+                         "[{elapsed}<{remaining}, {rate_fmt}]") as bar:
+        def update(t):
+            bar.update(max(0.0, t * 1e3 - bar.n))
+        integ.progress = update
+        result = integ.run()
+        update(t_end)
+    return result

@@ -112,3 +112,60 @@ def test_central_difference_log_grows_losslessly(monkeypatch):
     np.testing.assert_array_equal(small.x, full.x)
     with pytest.raises(cn.ChatteringError):
         cn.simulate(chain, 3e-3, "central_difference", n_out=3, max_events=full.events.size - 1)
+
+
+@pytest.mark.parametrize("method", cn.METHODS)
+def test_progress_reports_simulated_time(method, monkeypatch):
+    from chainode import central, cvode
+
+    monkeypatch.setattr(cvode, "YIELD_WORK", 1 << 14)  # report often on a short run
+    monkeypatch.setattr(central, "CHUNK", 2000)
+    seen = []
+    r = cn.simulate(CHAIN, 1e-3, method, progress=seen.append, n_out=3)
+    assert len(seen) >= 5 and all(0.0 < t <= 1e-3 * (1 + 1e-12) for t in seen)
+    assert seen == sorted(seen)
+    # reporting changes nothing
+    q = cn.simulate(CHAIN, 1e-3, method, n_out=3)
+    np.testing.assert_array_equal(r.x, q.x)
+    assert r.energy_residual == q.energy_residual
+    with pytest.raises(TypeError, match="progress"):
+        cn.simulate(CHAIN, 1e-4, method, progress="yes")
+
+
+def test_progress_bar_is_silent_off_a_terminal():
+    code = ("import chainode as cn\n"
+            "cn.simulate(cn.Chain(n=300), 3e-3, rtol=1e-12, window=False, progress=True)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0 and out.stdout == "" and out.stderr == ""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
+def test_progress_bar_on_a_terminal():
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    code = ("import chainode as cn\n"
+            "cn.simulate(cn.Chain(n=600), 6e-3, rtol=1e-12, window=False, progress=True)\n")
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=slave, stderr=slave,
+                         close_fds=True)
+    os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    assert p.wait(timeout=600) == 0
+    lines = out.decode(errors="replace").replace("\r", "\n").split("\n")
+    bars = [ln for ln in lines if "cvode (simulated)" in ln and "ms/s" in ln]
+    assert len(bars) >= 3  # updated as it goes: simulated ms, rate, time left
+    assert "/6 ms" in bars[-1]
