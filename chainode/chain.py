@@ -135,8 +135,8 @@ class Chain:
             "poisson_ratio": _check_real("poisson_ratio", self.poisson_ratio),
             "kt_ratio": _check_real("kt_ratio", self.kt_ratio, positive=True),
         }
-        if not -1.0 < vals["poisson_ratio"] < 0.5:
-            raise ValueError(f"poisson_ratio must be in (-1, 0.5), got {vals['poisson_ratio']}")
+        if not -1.0 < vals["poisson_ratio"] <= 0.5:
+            raise ValueError(f"poisson_ratio must be in (-1, 0.5], got {vals['poisson_ratio']}")
         spec = self.kn
         if isinstance(spec, str):
             if spec != "hertz":
