@@ -12,7 +12,13 @@ from .central import CentralDifferenceIntegrator, stability_limit
 from .chain import PAPER_KN, Chain, KnMismatchWarning, hertz_kn
 from .compare import compare, errors, fit_order, reference
 from .cvode import CvodeIntegrator, default_atol
-from .integrators import ChatteringError, IntegrationError, Integrator, SimulationInterrupted
+from .integrators import (
+    ChatteringError,
+    IntegrationError,
+    Integrator,
+    LongRunWarning,
+    SimulationInterrupted,
+)
 from .netcdf import ResultFileError, load
 from .options import CentralDifferenceOptions, CvodeOptions
 from .result import EVENT_DTYPE, Result, SolverStats
@@ -26,6 +32,7 @@ __all__ = [
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
-    "CentralDifferenceIntegrator", "SimulationInterrupted", "load", "ResultFileError",
+    "CentralDifferenceIntegrator", "SimulationInterrupted", "LongRunWarning", "load",
+    "ResultFileError",
     "__version__",
 ]

@@ -58,6 +58,10 @@ class CentralDifferenceIntegrator(Integrator):
             raise ValueError(f"dt={dt:.3e} s is beyond the stability limit {limit:.3e} s "
                              "of the stiffest Hertz contact")
 
+    def estimated_seconds(self) -> float:
+        """Steps times spheres at ~4 ns per sphere-step (the window only lowers it)."""
+        return self.t_end / self.options.dt * self.chain.n * 4e-9
+
     def integrate(self) -> RunRecord:
         """Run the fixed-step scheme (see :mod:`chainode._leapfrog`)."""
         chain, opt, n = self.chain, self.options, self.chain.n

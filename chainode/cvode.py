@@ -141,6 +141,10 @@ class CvodeIntegrator(Integrator):
             raise ValueError(f"atol must be a scalar or have 2 n = {2 * self.chain.n} entries, "
                              f"got {len(atol)}")
 
+    def estimated_seconds(self) -> float:
+        """At least t_end / max_step steps at ~1.5 us per step for 80 spheres (a floor)."""
+        return self.t_end / self.settings["max_step"] * 1.5e-6 * max(1.0, self.chain.n / 80)
+
     def _stepper(self, k, atol):
         """A new CVODE instance for a window of ``k`` spheres, and room for its guards."""
         n, st = self.chain.n, self.settings

@@ -30,7 +30,7 @@ from .physics import ledger, pack_params
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
-           "SimulationInterrupted"]
+           "SimulationInterrupted", "LongRunWarning", "LONG_RUN"]
 
 
 class IntegrationError(RuntimeError):
@@ -45,6 +45,14 @@ class IntegrationError(RuntimeError):
 
 class ChatteringError(IntegrationError):
     """An event storm: a sphere switching mode without time advancing, or too many switches."""
+
+
+class LongRunWarning(UserWarning):
+    """A run estimated to take far longer than usual (the message gives the estimate)."""
+
+
+#: warn when a run is estimated to take longer than this (s)
+LONG_RUN = 600.0
 
 
 class SimulationInterrupted(KeyboardInterrupt):
@@ -111,9 +119,24 @@ class Integrator(ABC):
         self.settings = options.resolved(chain)
         self.params = pack_params(chain)
         self.check()
+        self.warn_if_long()
 
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
+
+    def estimated_seconds(self) -> float:
+        """A rough lower bound of the run's cost (subclasses; 0: no estimate)."""
+        return 0.0
+
+    def warn_if_long(self):
+        """Warn (:class:`LongRunWarning`) when the run will take longer than LONG_RUN."""
+        est = self.estimated_seconds()
+        if est > LONG_RUN:
+            import warnings
+
+            warnings.warn(f"t_end={self.t_end:g} s: this {self.name} run is estimated to take "
+                          f"at least {est / 3600:.1f} h (progress=True shows the time left)",
+                          LongRunWarning, stacklevel=4)
 
     def report(self, t: float):
         """Tell the progress callback (if any) that the run has reached ``t``."""

@@ -169,3 +169,18 @@ def test_progress_bar_on_a_terminal():
     bars = [ln for ln in lines if "cvode (simulated)" in ln and "ms/s" in ln]
     assert len(bars) >= 3  # updated as it goes: simulated ms, rate, time left
     assert "/6 ms" in bars[-1]
+
+
+@pytest.mark.parametrize("method", cn.METHODS)
+def test_an_absurdly_long_run_is_warned_about(method):
+    # (built, not run: the estimate is made before the integration starts)
+    from chainode.simulate import INTEGRATORS
+
+    cls = INTEGRATORS[method]
+    with pytest.warns(cn.LongRunWarning, match=r"t_end=1000 s.*at least [\d.]+ h"):
+        cls(cn.Chain(), 1e3, np.array([0.0, 1e3]), cls.Options())
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the paper's runs: no warning
+        cls(cn.Chain(), 3e-3, np.array([0.0, 3e-3]), cls.Options())
