@@ -24,7 +24,7 @@ from numba import carray, types
 from . import _nvector
 from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
-from ._cvode_loop import CAPI, STEPPER
+from ._cvode_loop import CAPI, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
 from .physics import PARAMS
 
@@ -288,8 +288,6 @@ class CApiStepper:
 
     def counters(self):
         """(steps, rhs evaluations, jacobian evaluations) since construction."""
-        from ._cvode_loop import add_counters
-
         rec = self.record.copy()  # restarted instances' counters plus the current one's
         add_counters(rec[0])
         return np.array([rec[0]["steps"], rec[0]["rhs_evals"], 0], np.int64)

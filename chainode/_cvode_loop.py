@@ -35,7 +35,7 @@ from ._cinterop import (
     nvector_data,
 )
 from ._compile import kernel
-from ._hybrid import SWITCH_OK, guards, switch_modes, window_size
+from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
 from ._observer import close_segment, observe_step_end, open_segment
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
@@ -208,8 +208,12 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
 
 
 @kernel
-def _on_root(s, c, d, t, ya, par, hs, tr, log, g):
-    """A root at ``t``: switch, decide on a restart or a longer window. False: leave."""
+def _on_root(s, c, d, t, ya, par, hs, tr, log):
+    """A root at ``t``: switch, decide on a restart or a longer window. False: leave.
+
+    The next segment is opened only where this loop goes on (a longer window
+    opens it in the caller, with the new window).
+    """
     close_segment(t, ya, par, hs, tr)
     new_slip = False
     if c.frictional:
@@ -221,15 +225,12 @@ def _on_root(s, c, d, t, ya, par, hs, tr, log, g):
             d.flag = status
             d.sphere = who
             return False
-    open_segment(t, ya, par, hs, tr)
     if d.events > c.max_events:
         d.exit = EXIT_TOO_MANY_EVENTS
         d.sphere = log.index[d.events - 1] + 1  # the one too many
         return False
     k = d.window
-    ns = k - 1 if c.frictional else 1  # switching guards (or one constant guard)
-    guards(ya, par, hs, g)
-    grow = g.size > ns and g[ns] <= 0.0  # the edge guard of the window
+    grow = k < c.n and edge_guard(ya) <= 0.0  # the window's edge guard fired
     restart = new_slip or c.restart_always or grow
     if restart and c.window and k < c.n:
         k_new = window_size(ya, k, c.n, grow, c.window_margin, c.window_slack)
@@ -237,6 +238,7 @@ def _on_root(s, c, d, t, ya, par, hs, tr, log, g):
             d.exit = EXIT_WINDOW
             d.new_window = k_new
             return False
+    open_segment(t, ya, par, hs, tr)
     if restart:
         reinit(s, t, ya, c.t_end)
         d.restarts += 1
@@ -244,14 +246,13 @@ def _on_root(s, c, d, t, ya, par, hs, tr, log, g):
 
 
 @kernel
-def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, g, targets, outputs, frames):
+def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, targets, outputs, frames):
     """Integrate until every target is passed (or an exit); see the module docstring.
 
     The records (``stepper``, ``loop``, ``driver``, ``params``) come as
     arrays of one.  ``ya``: the active interleaved state ``y[:2 K]`` (for the
     capi backend CVODE's output vector itself: see ``state_view`` of the
-    steppers, no copy per step); ``g``: room
-    for the root functions of this window; ``targets`` / ``outputs``: times
+    steppers, no copy per step); ``targets`` / ``outputs``: times
     to reach and whether each is an output frame.
     """
     s = stepper[0]
@@ -273,7 +274,7 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, g, targets, outpu
                                                        hs, d):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, t, ya, par, hs, tr, log, g):
+            if not _on_root(s, c, d, t, ya, par, hs, tr, log):
                 break
             continue
         d.steps += 1

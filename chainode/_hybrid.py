@@ -18,7 +18,6 @@ import numpy as np
 
 from ._compile import inline, kernel
 from .physics import (
-    GUARD_BAND,
     contact_force,
     contact_stiffness,
     guard,
@@ -29,7 +28,7 @@ from .physics import (
 )
 
 __all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "jacobian",
-           "guards", "switch_modes", "window_size", "SWITCH_OK", "SWITCH_ZENO",
+           "guards", "edge_guard", "switch_modes", "window_size", "SWITCH_OK", "SWITCH_ZENO",
            "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
 
 #: The discrete state of the walled spheres, one entry per sphere.
@@ -59,7 +58,7 @@ EDGE_LAG = 4
 def new_hybrid_state(n: int, s_max: float, zeno_switches: int) -> HybridState:
     """All spheres in stick at zero shear, no slip yet."""
     return HybridState(mode=np.zeros(n, np.int8), anchor=np.zeros(n),
-                       limit=np.full(n, s_max * (1.0 + GUARD_BAND)),
+                       limit=np.full(n, stick_limit(0.0, s_max)),
                        slip_start=np.zeros(n), closed_work=np.zeros(n),
                        first_slip=np.full(n, np.nan),
                        recent=np.full((n, zeno_switches), -np.inf))
@@ -126,15 +125,16 @@ def jacobian(y, par, hs, jj):
         jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], par.wall_k) * inv_m
 
 
-@kernel
+@inline
 def sphere_guard(i, y, hs):
-    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state.
-
-    (A kernel, not inlined: inlining a function that takes the state's
-    arrays costs reference counting; the hot loop of :func:`guards` calls
-    the scalar model function directly.)
-    """
+    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state."""
     return guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
+
+
+@inline
+def edge_guard(y):
+    """The window's edge guard: ``EDGE_X - |x|`` of the sphere EDGE_LAG before its end."""
+    return EDGE_X - abs(y[2 * (y.size // 2 - EDGE_LAG)])
 
 
 @inline
@@ -152,11 +152,10 @@ def guards(y, par, hs, g):
         ns = 1
     else:
         ns = n - 1
-        mode, anchor, limit = hs.mode, hs.anchor, hs.limit
         for i in range(1, n):
-            g[i - 1] = guard(y[2 * i], y[2 * i + 1], mode[i], anchor[i], limit[i])
+            g[i - 1] = sphere_guard(i, y, hs)
     if g.size > ns:
-        g[ns] = EDGE_X - abs(y[2 * (n - EDGE_LAG)])
+        g[ns] = edge_guard(y)
 
 
 @kernel

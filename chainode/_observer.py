@@ -220,7 +220,7 @@ def close_segment(t, y, par, hs, tr):
 @kernel
 def open_segment(t, y, par, hs, tr):
     """Start a new segment at ``t`` with the current modes."""
-    prev, pend = _buffers(tr)
+    prev, _ = _buffers(tr)
     c = tr.clock[0]
     _note_residual(tr, fill_sample(y, par, hs, prev))
     c.t_prev = t
@@ -259,31 +259,35 @@ def hermite_max(f0, d0, c0, f1, d1, c1, h):
     return tau * h, val
 
 
+@inline
+def _segment_max(turned, f0, d0, c0, f1, d1, c1, t0, t1, best, t_best):
+    """The running maximum (value, time) after the segment [t0, t1].
+
+    ``turned``: the derivative changed sign from + to - inside, so the
+    maximum may lie there (on the quintic Hermite); else only the end counts.
+    """
+    if turned and t1 > t0:
+        off, val = hermite_max(f0, d0, c0, f1, d1, c1, t1 - t0)
+        if val > best:
+            best, t_best = val, t0 + off
+    if f1 > best:
+        best, t_best = f1, t1
+    return best, t_best
+
+
 @kernel
 def commit(t0, t1, prev, pend, tr, n):
     """Update the maxima of the first ``n`` spheres with the segment [t0, t1]."""
-    h = t1 - t0
     for i in range(n):
         # a strict sign change: an acceleration that drops to exactly 0 is a
         # free sphere (all its contacts open, no wall force) whose velocity
         # has levelled off, a maximum at the segment's end; the interpolant
         # across the contact's opening (where a ~ (t0 - t)^1.5) would overshoot
-        if prev.a[i] > 0.0 and pend.a[i] < 0.0 and h > 0.0:
-            off, val = hermite_max(prev.v[i], prev.a[i], prev.jerk[i],
-                                   pend.v[i], pend.a[i], pend.jerk[i], h)
-            if val > tr.vmax[i]:
-                tr.vmax[i] = val
-                tr.tvmax[i] = t0 + off
-        if pend.v[i] > tr.vmax[i]:
-            tr.vmax[i] = pend.v[i]
-            tr.tvmax[i] = t1
+        tr.vmax[i], tr.tvmax[i] = _segment_max(
+            prev.a[i] > 0.0 and pend.a[i] < 0.0, prev.v[i], prev.a[i], prev.jerk[i],
+            pend.v[i], pend.a[i], pend.jerk[i], t0, t1, tr.vmax[i], tr.tvmax[i])
     for i in range(n - 1):
-        if prev.d_rate[i] > 0.0 and pend.d_rate[i] <= 0.0 and h > 0.0 and pend.d[i] > 0.0:
-            off, val = hermite_max(prev.d[i], prev.d_rate[i], prev.d_accel[i],
-                                   pend.d[i], pend.d_rate[i], pend.d_accel[i], h)
-            if val > tr.dmax[i]:
-                tr.dmax[i] = val
-                tr.tdmax[i] = t0 + off
-        if pend.d[i] > tr.dmax[i]:
-            tr.dmax[i] = pend.d[i]
-            tr.tdmax[i] = t1
+        tr.dmax[i], tr.tdmax[i] = _segment_max(
+            prev.d_rate[i] > 0.0 and pend.d_rate[i] <= 0.0 and pend.d[i] > 0.0, prev.d[i],
+            prev.d_rate[i], prev.d_accel[i], pend.d[i], pend.d_rate[i], pend.d_accel[i], t0, t1,
+            tr.dmax[i], tr.tdmax[i])

@@ -146,15 +146,24 @@ class CvodeIntegrator(Integrator):
         return self.t_end / self.settings["max_step"] * 1.5e-6 * max(1.0, self.chain.n / 80)
 
     def _stepper(self, k, atol):
-        """A new CVODE instance for a window of ``k`` spheres, and room for its guards."""
+        """A new CVODE instance for a window of ``k`` spheres."""
         n, st = self.chain.n, self.settings
         ns = k - 1 if self.chain.frictional else 1  # switching guards (or one constant guard)
         ng = ns + (1 if k < n else 0)  # plus the edge guard
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
         max_num_steps = int(10 * self.t_end / st["max_step"]) + 100_000
-        stepper = cls(self.params, self.hs, 2 * k, ng, st, atol[:2 * k],
-                      st["max_step"], max_num_steps, self.t_end)
-        return stepper, np.zeros(ng)
+        return cls(self.params, self.hs, 2 * k, ng, st, atol[:2 * k], st["max_step"],
+                   max_num_steps, self.t_end)
+
+    def _start(self, stepper, t, y, k):
+        """Start ``stepper`` at ``t`` from ``y[:2 k]``: a new segment, CVODE (re)initialised.
+
+        Returns the active state the loop works on (see ``state_view``).
+        """
+        open_segment(t, y[:2 * k], self.params[0], self.hs, self.tracker)
+        ya = stepper.state_view(y[:2 * k])
+        reinit(stepper.record[0], t, ya, self.t_end)
+        return ya
 
     def integrate(self) -> RunRecord:
         """Integrate the hybrid ODE (see the module docstring)."""
@@ -164,7 +173,7 @@ class CvodeIntegrator(Integrator):
         atol = default_atol(chain, st["rtol"]) if atol is None else \
             np.broadcast_to(np.asarray(atol, float), (2 * n)).copy()
         self.hs = hs = new_hybrid_state(n, chain.s_max, st["zeno_switches"])
-        tr = new_tracker(n, st["sample_dt"])
+        self.tracker = tr = new_tracker(n, st["sample_dt"])
         log = new_event_log(EVENT_LOG_START)
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
         y[1] = chain.v0
@@ -185,18 +194,16 @@ class CvodeIntegrator(Integrator):
         drv[0]["frame"] = j
         k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if st["window"] else n
         drv[0]["window"] = k
-        stepper, g = self._stepper(k, atol)
+        stepper = self._stepper(k, atol)
         counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
         t = 0.0
-        open_segment(0.0, y[:2 * k], par, hs, tr)
-        ya = stepper.state_view(y[:2 * k])
-        reinit(stepper.record[0], 0.0, ya, self.t_end)
+        ya = self._start(stepper, t, y, k)
         failure = None
         try:
             while True:
                 try:
-                    run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, ya, g,
-                               targets, outputs, frames)
+                    run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, ya, targets,
+                               outputs, frames)
                 finally:
                     y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
                 d = drv[0]
@@ -213,10 +220,8 @@ class CvodeIntegrator(Integrator):
                     stepper.close()
                     k = int(d["new_window"])
                     d["window"] = k
-                    stepper, g = self._stepper(k, atol)
-                    open_segment(t, y[:2 * k], par, hs, tr)
-                    ya = stepper.state_view(y[:2 * k])
-                    reinit(stepper.record[0], t, ya, self.t_end)
+                    stepper = self._stepper(k, atol)
+                    ya = self._start(stepper, t, y, k)
                     d["restarts"] += 1
                 else:
                     failure = self._failure(code, d, hs, y[:2 * k])

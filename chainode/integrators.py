@@ -21,6 +21,7 @@ KeyboardInterrupt) with the same ``partial``.
 from __future__ import annotations
 
 import time
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -132,8 +133,6 @@ class Integrator(ABC):
         """Warn (:class:`LongRunWarning`) when the run will take longer than LONG_RUN."""
         est = self.estimated_seconds()
         if est > LONG_RUN:
-            import warnings
-
             warnings.warn(f"t_end={self.t_end:g} s: this {self.name} run is estimated to take "
                           f"at least {est / 3600:.1f} h (progress=True shows the time left)",
                           LongRunWarning, stacklevel=4)

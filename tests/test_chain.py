@@ -78,6 +78,7 @@ def test_kn_follows_the_materials_unless_given():
     # the paper's chain exactly: its rounded 3.3e9 while the materials are the paper's
     assert Chain().kn == 3.3e9 and Chain().notes == ()
     soft = Chain(youngs_modulus=7.2e9)  # before: kn stayed 3.3e9, silently
+    # the same formula on the same numbers: rounding only
     assert soft.kn == pytest.approx(hertz_kn(9e-3, 7.2e9, 0.17), rel=1e-15)
     assert Chain().replace(youngs_modulus=7.2e9).kn == soft.kn  # a derived Kn follows
     # the paper's own pair (3.3e9 with Table 1, 0.48 % apart) is no contradiction

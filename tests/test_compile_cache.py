@@ -79,9 +79,12 @@ def test_a_force_law_edited_in_one_place_changes_both_integrators(runs):
     assert variant["speed"] > base["speed"] * 1.01
     for k in ("cvode", "cd"):
         assert abs(variant[k] - base[k]) > 1e-3 * base[k], k
-    # the two integrators still agree (CD's O(dt^2) error at 1e-8 s: ~1e-8)
+    # the two integrators still agree (CD's O(dt^2) error at 1e-8 s: ~1e-8;
+    # measured 1.8e-8 relative; 1e-5 is the bound of test_friction's pairs)
     assert variant["cvode"] == pytest.approx(variant["cd"], rel=1e-5)
-    # and the ledger closes with the variant's energy: force and energy changed together
+    # and the ledger closes with the variant's energy: force and energy changed
+    # together (measured 2.5e-9 and 2.3e-8; an energy left at the Hertz law
+    # would leave the linear term's share, ~1e-1, in the residual)
     assert variant["res_cvode"] < 1e-7 and variant["res_cd"] < 1e-6
 
 

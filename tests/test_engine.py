@@ -42,6 +42,7 @@ def test_settings_come_from_the_record():
         assert f.name in r.stats.settings, f.name
     s = r.stats.settings
     assert (s["rtol"], s["nonlin_conv_coef"], s["sample_dt"]) == (1e-9, 0.5, 0.0)
+    # the same product computed twice (MAX_STEP_FRACTION * contact_time): rounding only
     assert s["max_step"] == pytest.approx(SHORT.contact_time / 20, rel=1e-15)
     d = cn.simulate(SHORT, 1e-4, "central_difference", dt=1e-8).stats.settings
     assert d == {"dt": 1e-8, "max_events": 1_000_000, "ledger_every": 1, "window": True,
@@ -112,6 +113,9 @@ def test_vanishing_friction_approaches_the_frictionless_chain():
         # converge to the frictionless ones as F_y -> 0, monotonically
         assert diff < prev
         prev = diff
+    # measured 1.1e-5, 6.9e-8, 1.1e-8 of v0: at 1e-10 N what is left is
+    # CVODE's own error at rtol 1e-10 (~1e-8 on peaks); the bound 1e-6 only
+    # says the limit is reached, the monotone fall above is the finer check
     assert prev < 1e-6
 
 
