@@ -26,7 +26,7 @@ from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
-from .physics import PARAMS
+from .physics import PARAMS, SPHERE
 
 __all__ = ["available", "CApiStepper", "load_error", "CALLBACK_DATA"]
 
@@ -159,7 +159,7 @@ CV_ADAMS, CV_BDF = 1, 2
 #: What the C callbacks receive as user data: where the model and the hybrid
 #: state live (addresses of their arrays) and the sizes.
 CALLBACK_DATA = np.dtype([
-    ("params", "i8"), ("mode", "i8"), ("anchor", "i8"), ("limit", "i8"),
+    ("params", "i8"), ("spheres", "i8"), ("mode", "i8"), ("anchor", "i8"), ("limit", "i8"),
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
 ])
@@ -167,7 +167,7 @@ CALLBACK_DATA = np.dtype([
 
 @inline
 def _unpack(ud):
-    """(callback data, parameters, HybridState) from the callbacks' user data.
+    """(callback data, parameters, spheres, HybridState) from the callbacks' user data.
 
     The two records come as arrays of one (numba cannot return a record).
     """
@@ -175,6 +175,7 @@ def _unpack(ud):
     cb = cbs[0]
     pars = carray(as_pointer(cb.params), (1,), PARAMS)
     n = cb.n
+    sp = carray(as_pointer(cb.spheres), (n,), SPHERE)
     hs = HybridState(carray(as_pointer(cb.mode), (n,), np.int8),
                      carray(as_pointer(cb.anchor), (n,), np.float64),
                      carray(as_pointer(cb.limit), (n,), np.float64),
@@ -182,14 +183,14 @@ def _unpack(ud):
                      carray(as_pointer(cb.closed_work), (n,), np.float64),
                      carray(as_pointer(cb.first_slip), (n,), np.float64),
                      carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64))
-    return cbs, pars, hs
+    return cbs, pars, sp, hs
 
 
 @callback(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr))
 def _rhs_c(t, yv, ypv, ud):
-    cbs, pars, hs = _unpack(ud)
+    cbs, pars, sp, hs = _unpack(ud)
     cb = cbs[0]
-    rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], hs,
+    rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs,
         nvector_data(ypv, cb.nv_offset, cb.neq))
     return 0
 
@@ -197,16 +198,17 @@ def _rhs_c(t, yv, ypv, ud):
 @callback(types.int32(types.float64, types.voidptr, types.CPointer(types.float64),
                       types.voidptr))
 def _root_c(t, yv, gout, ud):
-    cbs, pars, hs = _unpack(ud)
+    cbs, pars, sp, hs = _unpack(ud)
     cb = cbs[0]
-    guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], hs, carray(gout, (cb.ng,)))
+    guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs, carray(gout, (cb.ng,)))
     return 0
 
 
 class CApiStepper:
     """CVODE on compiled callbacks, as a :data:`chainode._cvode_loop.STEPPER` record.
 
-    ``params``: a :data:`chainode.physics.PARAMS` array; ``hs``: the
+    ``params``, ``spheres``: the :data:`chainode.physics.PARAMS` and
+    :data:`~chainode.physics.SPHERE` arrays; ``hs``: the
     :class:`~chainode._hybrid.HybridState` (both must outlive the stepper);
     ``neq``: state length; ``ng``: root functions; ``options``: the
     resolved settings of a :class:`chainode.CvodeOptions` (its ``resolved``).
@@ -214,15 +216,17 @@ class CApiStepper:
 
     name = "capi"
 
-    def __init__(self, params, hs, neq, ng, options, atol, max_step, max_num_steps, t_end):
+    def __init__(self, params, spheres, hs, neq, ng, options, atol, max_step, max_num_steps,
+                 t_end):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
         self._lib = L = lib
-        self._keep = (params, hs)
+        self._keep = (params, spheres, hs)
         self._data = np.zeros(1, CALLBACK_DATA)  # the callbacks' user data
         d = self._data[0]
         d["params"] = params.ctypes.data
+        d["spheres"] = spheres.ctypes.data
         for name in HybridState._fields:
             d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]

@@ -36,7 +36,13 @@ from ._cinterop import (
 )
 from ._compile import kernel
 from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
-from ._observer import close_segment, observe_step_end, open_segment
+from ._observer import (
+    close_segment,
+    integrals_at,
+    observe_step_end,
+    open_segment,
+    quadrature_step,
+)
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
@@ -102,8 +108,9 @@ DRIVER = np.dtype([
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
     EXIT_WINDOW, EXIT_TOO_MANY_STEPS, EXIT_YIELD = range(8)
 
-#: Output frames: the state and what its ledger needs (ledgers computed after the run).
-Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work"])
+#: Output frames: the state and what its ledgers need (ledgers computed after the run).
+Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work",
+                               "wall_impulse", "end_impulse", "damp_work"])
 
 #: Python steppers (``kind == PYTHON``) by key.
 PYTHON_STEPPERS: dict = {}
@@ -112,7 +119,7 @@ PYTHON_STEPPERS: dict = {}
 def new_frames(k: int, n: int) -> Frames:
     """Room for ``k`` frames of ``n`` spheres."""
     return Frames(np.zeros((k, 2 * n)), np.zeros((k, n), np.int8), np.zeros((k, n)),
-                  np.zeros((k, n)), np.zeros((k, n)))
+                  np.zeros((k, n)), np.zeros((k, n)), np.zeros(k), np.zeros(k), np.zeros(k))
 
 
 # ------------------------------------------------------------ stepper primitives
@@ -186,7 +193,7 @@ def add_counters(s):
 
 # ------------------------------------------------------------------- the loop
 @kernel
-def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
+def _emit_frames(s, t, y_now, targets, outputs, frames, hs, tr, d):
     """Write the output frames at every target up to ``t``; False on a failure."""
     while d.target < targets.size and targets[d.target] <= t:
         if outputs[d.target]:
@@ -202,22 +209,24 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
                 frames.anchor[j, i] = hs.anchor[i]
                 frames.slip_start[j, i] = hs.slip_start[i]
                 frames.closed_work[j, i] = hs.closed_work[i]
+            frames.wall_impulse[j], frames.end_impulse[j], frames.damp_work[j] = integrals_at(
+                targets[d.target], tr)
             d.frame += 1
         d.target += 1
     return True
 
 
 @kernel
-def _on_root(s, c, d, t, ya, par, hs, tr, log):
+def _on_root(s, c, d, t, ya, par, sp, hs, tr, log):
     """A root at ``t``: switch, decide on a restart or a longer window. False: leave.
 
     The next segment is opened only where this loop goes on (a longer window
     opens it in the caller, with the new window).
     """
-    close_segment(t, ya, par, hs, tr)
+    close_segment(t, ya, par, sp, hs, tr)
     new_slip = False
     if c.frictional:
-        status, nev, new_slip, who = switch_modes(t, ya, par, hs, log, d.events,
+        status, nev, new_slip, who = switch_modes(t, ya, sp, hs, log, d.events,
                                                   c.zeno_window, c.settle_rounds)
         d.events = nev
         if status != SWITCH_OK:
@@ -238,7 +247,7 @@ def _on_root(s, c, d, t, ya, par, hs, tr, log):
             d.exit = EXIT_WINDOW
             d.new_window = k_new
             return False
-    open_segment(t, ya, par, hs, tr)
+    open_segment(t, ya, par, sp, hs, tr)
     if restart:
         reinit(s, t, ya, c.t_end)
         d.restarts += 1
@@ -246,11 +255,11 @@ def _on_root(s, c, d, t, ya, par, hs, tr, log):
 
 
 @kernel
-def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, targets, outputs, frames):
+def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outputs, frames):
     """Integrate until every target is passed (or an exit); see the module docstring.
 
     The records (``stepper``, ``loop``, ``driver``, ``params``) come as
-    arrays of one.  ``ya``: the active interleaved state ``y[:2 K]`` (for the
+    arrays of one; ``sp`` is the :data:`chainode.physics.SPHERE` array.  ``ya``: the active interleaved state ``y[:2 K]`` (for the
     capi backend CVODE's output vector itself: see ``state_view`` of the
     steppers, no copy per step); ``targets`` / ``outputs``: times
     to reach and whether each is an output frame.
@@ -270,15 +279,16 @@ def run_hybrid(stepper, loop, driver, params, hs, tr, log, ya, targets, outputs,
             d.flag = flag
             break
         d.t = t
+        quadrature_step(t, ya, par, sp, hs, tr)
         if targets[d.target] <= t and not _emit_frames(s, t, ya, targets, outputs, frames,
-                                                       hs, d):
+                                                       hs, tr, d):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, t, ya, par, hs, tr, log):
+            if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log):
                 break
             continue
         d.steps += 1
-        observe_step_end(t, ya, par, hs, tr)
+        observe_step_end(t, ya, par, sp, hs, tr)
         if d.steps >= c.max_steps:
             d.exit = EXIT_TOO_MANY_STEPS
             break

@@ -20,6 +20,8 @@ from ._compile import inline, kernel
 from .physics import (
     contact_force,
     contact_stiffness,
+    damping_force,
+    end_overlap,
     guard,
     in_contact,
     stick_limit,
@@ -55,10 +57,11 @@ EDGE_X = 1e-30
 EDGE_LAG = 4
 
 
-def new_hybrid_state(n: int, s_max: float, zeno_switches: int) -> HybridState:
-    """All spheres in stick at zero shear, no slip yet."""
-    return HybridState(mode=np.zeros(n, np.int8), anchor=np.zeros(n),
-                       limit=np.full(n, stick_limit(0.0, s_max)),
+def new_hybrid_state(x0, s_max, zeno_switches: int) -> HybridState:
+    """All spheres in stick at zero shear at ``x0``, no slip yet (``s_max`` per sphere)."""
+    n = x0.size
+    return HybridState(mode=np.zeros(n, np.int8), anchor=np.array(x0, float),
+                       limit=np.array([stick_limit(x, s) for x, s in zip(x0, s_max)]),
                        slip_start=np.zeros(n), closed_work=np.zeros(n),
                        first_slip=np.full(n, np.nan),
                        recent=np.full((n, zeno_switches), -np.inf))
@@ -76,36 +79,50 @@ def grow_event_log(log: EventLog, extra: int) -> EventLog:
 
 
 @inline
-def rhs(y, par, hs, yp):
-    """``dy/dt``: Hertz contacts (1) and both walls (2)-(3), per unit mass (5)-(6)."""
+def rhs(y, par, sp, hs, yp):
+    """``dy/dt``: Hertz contacts (1) and both walls (2)-(3), per unit mass (5)-(6).
+
+    Plus, where the chain has them, contact damping, the far-end wall (on
+    the last sphere, once the window holds it) and the load on sphere 2.
+    """
     n = y.size // 2
-    kn_m = par.kn / par.mass
-    k_m = par.wall_k / par.mass
-    f_m = par.wall_f / par.mass
     w0 = par.first_wall
+    damp = par.damping
     mode, anchor = hs.mode, hs.anchor
-    carry = 0.0  # force of the contact behind sphere i, per unit mass
+    carry = 0.0  # force of the contact behind sphere i, per unit stiffness
     for i in range(n):
         x = y[2 * i]
-        a = carry
+        a = sp[i].kb * carry
         carry = 0.0
         if i < n - 1:
             d = x - y[2 * i + 2]
             if in_contact(d):
-                f = contact_force(d, kn_m)
-                a -= f
+                f = contact_force(d, 1.0)
+                if damp > 0.0:
+                    f += damping_force(d, y[2 * i + 1] - y[2 * i + 3], 1.0, damp, f)
+                a -= sp[i].kf * f
                 carry = f
         if i >= w0:
-            a += wall_force(x, mode[i], anchor[i], k_m, f_m)
+            a += wall_force(x, mode[i], anchor[i], sp[i].wall_km, sp[i].wall_fm)
         yp[2 * i] = y[2 * i + 1]
         yp[2 * i + 1] = a
+    if n == par.n:
+        if par.end_k > 0.0:
+            yp[2 * n - 1] -= contact_force(end_overlap(y[2 * n - 2], par), par.end_k) \
+                * sp[n - 1].inv_m
+        if par.load != 0.0:
+            yp[3] += par.load * sp[1].inv_m
 
 
 @kernel
-def jacobian(y, par, hs, jj):
-    """Analytic Jacobian of :func:`rhs` into the dense-indexed band ``jj``."""
+def jacobian(y, par, sp, hs, jj):
+    """Analytic Jacobian of :func:`rhs` into the dense-indexed band ``jj``.
+
+    With damping, only its elastic part: the damping's coupling of
+    velocities lies outside the band (upper 1) and a modified Newton
+    iteration converges without it.
+    """
     n = y.size // 2
-    inv_m = 1.0 / par.mass
     for i in range(n):
         r = 2 * i
         jj[r, r + 1] = 1.0
@@ -115,19 +132,25 @@ def jacobian(y, par, hs, jj):
         if i < n - 1:
             jj[r + 1, r + 2] = 0.0
     for i in range(n - 1):
-        g = contact_stiffness(y[2 * i] - y[2 * i + 2], par.kn) * inv_m
+        d = y[2 * i] - y[2 * i + 2]
+        g = contact_stiffness(d, 1.0)
         a, b = 2 * i, 2 * i + 2
-        jj[a + 1, a] -= g
-        jj[a + 1, b] += g
-        jj[b + 1, a] += g
-        jj[b + 1, b] -= g
+        jj[a + 1, a] -= g * sp[i].kf
+        jj[a + 1, b] += g * sp[i].kf
+        jj[b + 1, a] += g * sp[i + 1].kb
+        jj[b + 1, b] -= g * sp[i + 1].kb
     for i in range(par.first_wall, n):
-        jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], par.wall_k) * inv_m
+        jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], sp[i].wall_km)
+    if n == par.n and par.end_k > 0.0:
+        jj[2 * n - 1, 2 * n - 2] -= contact_stiffness(end_overlap(y[2 * n - 2], par),
+                                                      par.end_k) * sp[n - 1].inv_m
 
 
 @inline
-def sphere_guard(i, y, hs):
-    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state."""
+def sphere_guard(i, y, sp, hs):
+    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state (1 if unwalled)."""
+    if sp[i].walled == 0:
+        return 1.0
     return guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
 
 
@@ -138,7 +161,7 @@ def edge_guard(y):
 
 
 @inline
-def guards(y, par, hs, g):
+def guards(y, par, sp, hs, g):
     """The root functions: ``g[k]`` is the guard of sphere ``k + 1``.
 
     A frictionless chain has one constant guard (CVODE then still calls back
@@ -153,13 +176,13 @@ def guards(y, par, hs, g):
     else:
         ns = n - 1
         for i in range(1, n):
-            g[i - 1] = sphere_guard(i, y, hs)
+            g[i - 1] = sphere_guard(i, y, sp, hs)
     if g.size > ns:
         g[ns] = edge_guard(y)
 
 
 @kernel
-def _switch_one(t, i, y, par, hs, log, nev):
+def _switch_one(t, i, y, sp, hs, log, nev):
     """Switch sphere ``i`` (its guard is <= 0) and log it; returns (new mode, logged).
 
     A stick guard that fires while the velocity already points back from the
@@ -173,17 +196,17 @@ def _switch_one(t, i, y, par, hs, log, nev):
     if m == 0:
         new = 1 if x - hs.anchor[i] > 0.0 else -1
         if new * y[2 * i + 1] <= 0.0:
-            hs.anchor[i] = x - new * par.s_max
-            hs.limit[i] = stick_limit(x, par.s_max)
+            hs.anchor[i] = x - new * sp[i].s_max
+            hs.limit[i] = stick_limit(x, sp[i].s_max)
             return 0, False
         hs.slip_start[i] = x
         if math.isnan(hs.first_slip[i]):
             hs.first_slip[i] = t
     else:
         new = 0
-        hs.closed_work[i] += par.wall_f * m * (x - hs.slip_start[i])
-        hs.anchor[i] = x - m * par.s_max  # s = +-s_max exactly where it re-sticks
-        hs.limit[i] = stick_limit(x, par.s_max)
+        hs.closed_work[i] += sp[i].wall_f * m * (x - hs.slip_start[i])
+        hs.anchor[i] = x - m * sp[i].s_max  # s = +-s_max exactly where it re-sticks
+        hs.limit[i] = stick_limit(x, sp[i].s_max)
     log.t[nev] = t
     log.index[nev] = i
     log.from_mode[nev] = m
@@ -193,7 +216,7 @@ def _switch_one(t, i, y, par, hs, log, nev):
 
 
 @kernel
-def switch_modes(t, y, par, hs, log, nev, zeno_window, rounds):
+def switch_modes(t, y, sp, hs, log, nev, zeno_window, rounds):
     """At a root: switch every sphere whose guard is <= 0, re-evaluating until none is.
 
     (A guard CVODE reports as fired is <= 0 at the root it returns: both are
@@ -211,12 +234,12 @@ def switch_modes(t, y, par, hs, log, nev, zeno_window, rounds):
     for _ in range(rounds):
         any_switch = False
         for i in range(1, n):
-            if sphere_guard(i, y, hs) > 0.0:
+            if sphere_guard(i, y, sp, hs) > 0.0:
                 continue
             if nev >= log.t.size:
                 return SWITCH_LOG_FULL, nev, new_slip, i + 1
             any_switch = True
-            new, logged = _switch_one(t, i, y, par, hs, log, nev)
+            new, logged = _switch_one(t, i, y, sp, hs, log, nev)
             if not logged:
                 continue
             new_slip = new_slip or new != 0
@@ -228,13 +251,13 @@ def switch_modes(t, y, par, hs, log, nev, zeno_window, rounds):
                 return SWITCH_ZENO, nev, new_slip, i + 1
         if not any_switch:
             return SWITCH_OK, nev, new_slip, 0
-    return SWITCH_UNSETTLED, nev, new_slip, _first_unsettled(y, hs) + 1
+    return SWITCH_UNSETTLED, nev, new_slip, _first_unsettled(y, sp, hs) + 1
 
 
 @kernel
-def _first_unsettled(y, hs):
+def _first_unsettled(y, sp, hs):
     for i in range(1, y.size // 2):
-        if sphere_guard(i, y, hs) <= 0.0:
+        if sphere_guard(i, y, sp, hs) <= 0.0:
             return i
     return 0
 

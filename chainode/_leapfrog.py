@@ -20,9 +20,11 @@ from ._compile import inline, kernel
 from .physics import (
     contact,
     contact_force,
+    damping_force,
+    end_overlap,
     in_contact,
     kinetic_energy,
-    relative_residual,
+    ledger_residual,
     shear_energy,
     shear_spring_force,
 )
@@ -34,23 +36,32 @@ __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leap
 #: accelerations, and what the peak parabolas need (the last two samples).
 LeapfrogState = namedtuple("LeapfrogState", [
     "x", "v", "s", "mode", "acc", "v_half", "v_back", "v_now", "d_back", "d_now",
-    "work_sphere", "first_slip"])
-#: Recorded steps and the frames at them (``work``: friction work per frame).
-Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work"])
+    "work_sphere", "first_slip", "f_damp"])
+#: Recorded steps and the frames at them (``work``: friction work per frame; the
+#: time integrals ``wall_j``, ``end_j`` (impulses) and ``damp`` (damping work)).
+Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work", "wall_j", "end_j",
+                                     "damp"])
 #: Running maxima: velocity and overlap, with their times.
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
 #: How far a run in chunks has come (one record).
 PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work", "f8"),
-                     ("max_residual", "f8"), ("active", "i8")])
+                     ("max_residual", "f8"), ("active", "i8"),
+                     ("wall_j", "f8"), ("end_j", "f8"),    # impulses of side and far-end wall
+                     ("f_wall", "f8"), ("f_end", "f8"),    # their forces at the last step
+                     ("damp", "f8"),                       # damping work
+                     ("max_p_residual", "f8")])            # of the momentum ledger
 
 
-def new_state(n: int, v0: float) -> LeapfrogState:
-    """The chain at the impact: striker at ``v0``, all else at rest, all in stick."""
+def new_state(x0, v0: float) -> LeapfrogState:
+    """The chain at the impact: striker at ``v0``, all else at rest at ``x0``, all in stick."""
+    n = x0.size
     v = np.zeros(n)
     v[0] = v0
-    return LeapfrogState(np.zeros(n), v, np.zeros(n), np.zeros(n, np.int8), np.zeros(n),
-                         np.zeros(n), v.copy(), v.copy(), np.zeros(n), np.zeros(n),
-                         np.zeros(n), np.full(n, np.nan))
+    d = np.zeros(n)
+    d[:-1] = x0[:-1] - x0[1:]
+    return LeapfrogState(np.array(x0, float), v, np.zeros(n), np.zeros(n, np.int8), np.zeros(n),
+                         np.zeros(n), v.copy(), v.copy(), d.copy(), d, np.zeros(n),
+                         np.full(n, np.nan), np.zeros(n))
 
 
 @inline
@@ -98,17 +109,27 @@ def _switch_time(old, new, s, smax, dx, v_old, v_half, t, dt):
 
 
 @kernel
-def _forces(st, par):
-    """Forces at the current positions into ``st.acc`` (the start of the run)."""
+def _forces(st, par, sp):
+    """Forces at the current positions into ``st.acc`` (the start of the run).
+
+    Returns the side walls' and the far-end wall's force.
+    """
     n = st.x.size
     for i in range(n):
         st.acc[i] = 0.0
     for i in range(n - 1):
-        f = contact_force(st.x[i] - st.x[i + 1], par.kn)
+        f = contact_force(st.x[i] - st.x[i + 1], sp[i].kn)
         st.acc[i] -= f
         st.acc[i + 1] += f
+    fw = 0.0
     for i in range(par.first_wall, n):
-        st.acc[i] += shear_spring_force(st.s[i], par.wall_k)
+        f = shear_spring_force(st.s[i], sp[i].wall_k)
+        st.acc[i] += f
+        fw += f
+    fe = -contact_force(end_overlap(st.x[n - 1], par), par.end_k)
+    st.acc[n - 1] += fe
+    st.acc[1] += par.load
+    return fw, fe
 
 
 @kernel
@@ -136,7 +157,14 @@ def _record(k, st, rec):
 
 
 @kernel
-def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
+def _record_integrals(k, pg, rec):
+    rec.wall_j[k] = pg.wall_j
+    rec.end_j[k] = pg.end_j
+    rec.damp[k] = pg.damp
+
+
+@kernel
+def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     """Advance in place towards step ``nsteps``, at most ``chunk`` steps per call.
 
     ``progress`` (a :data:`PROGRESS` record) carries the step, the frames
@@ -150,6 +178,12 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     no force, so leaving it out changes no bit of the result; a sphere joins
     when the contact behind it closes (checked after every drift).
 
+    Contact damping acts with the half-step relative velocity (the scheme
+    stays explicit); its work is summed as ``dt f_d d'`` with whole-step
+    velocities.  The impulses of the walls are summed by the trapezoid rule
+    on whole steps, which is what the scheme's whole-step velocities obey:
+    the momentum ledger closes to rounding.
+
     One function on purpose (about 70 lines of loop): numba optimises each
     kernel before it links the kernels it calls, so the step split into
     kernels (drift, forces, kick) measured 1.6x the time of this fused loop
@@ -160,19 +194,22 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     x, v, s, mode, acc, vh = st.x, st.v, st.s, st.mode, st.acc, st.v_half
     d_back, d_now, v_back, v_now, work_sphere = st.d_back, st.d_now, st.v_back, st.v_now, \
         st.work_sphere
+    f_damp = st.f_damp
     vmax, tvmax, dmax, tdmax = pk
-    kn, wall_k, wall_f, smax, w0 = par.kn, par.wall_k, par.wall_f, par.s_max, par.first_wall
-    m, e0 = par.mass, par.e0
-    inv_m = 1.0 / m
+    w0, damp, end_k, load = par.first_wall, par.damping, par.end_k, par.load
+    p0 = par.p0
     pg = progress[0]
     max_res, work, nev, krec, first = pg.max_residual, pg.work, pg.events, pg.frames, pg.step
+    max_pres, wall_j, end_j, f_wall, f_end, dwork = pg.max_p_residual, pg.wall_j, pg.end_j, \
+        pg.f_wall, pg.f_end, pg.damp
     na = pg.active  # spheres [0, na) are integrated; the rest are exactly at rest
     if first == 0:
-        _forces(st, par)
+        f_wall, f_end = _forces(st, par, sp)
         for i in range(n):
-            acc[i] *= inv_m
+            acc[i] *= sp[i].inv_m
         while krec < rec.steps.size and rec.steps[krec] == 0:
             _record(krec, st, rec)
+            _record_integrals(krec, pg, rec)
             krec += 1
     step = first
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
@@ -181,11 +218,13 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
             vh[i] = v[i] + 0.5 * dt * acc[i]
             dx = vh[i] * dt
             x[i] += dx
-            if i >= w0:
+            if i >= w0 and sp[i].walled:
+                smax = sp[i].s_max
                 s_new, new, slid = _clip(s[i], dx, smax)
                 if slid > 0.0:
-                    work_sphere[i] += wall_f * slid
-                    work += wall_f * slid
+                    wf = sp[i].wall_f * slid
+                    work_sphere[i] += wf
+                    work += wf
                 if new != mode[i]:
                     nev = _log_switch(st, log, nev, i, mode[i], new, _switch_time(
                         mode[i], new, s[i], smax, dx, v[i], vh[i], t, dt))
@@ -198,38 +237,70 @@ def leapfrog(st, par, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
         for i in range(min(na, n - 1)):  # contact forces and energy, overlap maxima
             d = x[i] - x[i + 1]
             if in_contact(d):  # most contacts are open: skip their zero force
-                f, e = contact(d, kn)
+                f, e = contact(d, sp[i].kn)
+                if damp > 0.0:
+                    fd = damping_force(d, vh[i] - vh[i + 1], sp[i].kn, damp, f)
+                    f += fd
+                    f_damp[i] = fd
                 acc[i] -= f
                 acc[i + 1] += f
                 he += e
+            elif damp > 0.0:
+                f_damp[i] = 0.0
             dm = d_now[i]
             if dm > dmax[i] and dm >= d_back[i] and dm >= d:
                 dmax[i], tdmax[i] = _peak(d_back[i], dm, d, t, dt)
             d_back[i] = dm
             d_now[i] = d
         se = 0.0
+        fw = 0.0
         for i in range(w0, na):
-            acc[i] += shear_spring_force(s[i], wall_k)
-            se += shear_energy(s[i], wall_k)
+            fs = shear_spring_force(s[i], sp[i].wall_k)
+            acc[i] += fs
+            fw += fs
+            se += shear_energy(s[i], sp[i].wall_k)
+        fe = 0.0
+        ee = 0.0
+        if na == n and end_k > 0.0:
+            fc, ee = contact(end_overlap(x[n - 1], par), end_k)
+            fe = -fc
+            acc[n - 1] += fe
+        if load != 0.0:
+            acc[1] += load
         ke = 0.0
+        p = 0.0
         for i in range(na):  # second half kick, velocity maxima
-            acc[i] *= inv_m
+            acc[i] *= sp[i].inv_m
             v[i] = vh[i] + 0.5 * dt * acc[i]
-            ke += kinetic_energy(v[i], m)
+            ke += kinetic_energy(v[i], sp[i].mass)
+            p += sp[i].mass * v[i]
             vm = v_now[i]
             if vm > vmax[i] and vm >= v_back[i] and vm >= v[i]:
                 vmax[i], tvmax[i] = _peak(v_back[i], vm, v[i], t, dt)
             v_back[i] = vm
             v_now[i] = v[i]
+        if damp > 0.0:
+            for i in range(min(na, n - 1)):
+                dwork += dt * f_damp[i] * (v[i] - v[i + 1])
+        wall_j += 0.5 * dt * (f_wall + fw)
+        end_j += 0.5 * dt * (f_end + fe)
+        f_wall, f_end = fw, fe
         if step % ledger_every == 0 or step == nsteps:
-            max_res = max(max_res, abs(relative_residual(ke + he + se + work, e0)))
+            lw = load * (x[1] - par.load_x0)
+            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
+            max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
         while krec < rec.steps.size and rec.steps[krec] == step:
             _record(krec, st, rec)
+            rec.wall_j[krec] = wall_j
+            rec.end_j[krec] = end_j
+            rec.damp[krec] = dwork
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
             break  # caller grows the log (or stops: more than max_events)
     pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
     pg.active = na
+    pg.max_p_residual, pg.wall_j, pg.end_j, pg.f_wall, pg.f_end, pg.damp = max_pres, wall_j, \
+        end_j, f_wall, f_end, dwork
 
 
 @kernel

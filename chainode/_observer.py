@@ -24,11 +24,15 @@ from ._compile import inline, kernel
 from .physics import (
     contact,
     contact_energy,
+    contact_force,
     contact_stiffness,
+    damping_force,
+    end_overlap,
+    external_force,
     in_contact,
     kinetic_energy,
+    ledger_residual,
     open_slip_work,
-    relative_residual,
     shear,
     shear_energy,
     wall_force,
@@ -36,7 +40,8 @@ from .physics import (
 )
 
 __all__ = ["PeakTracker", "Sample", "CLOCK", "SAMPLE_FRACTION", "new_tracker",
-           "observe_step_end", "close_segment", "open_segment", "hermite_max"]
+           "observe_step_end", "close_segment", "open_segment", "hermite_max",
+           "quadrature_step", "integrals_at"]
 
 #: default interval of the peak-tracking samples, as a fraction of the contact
 #: time.  The quintic Hermite through two samples ``h`` apart misses a pulse
@@ -58,10 +63,20 @@ CLOCK = np.dtype([
     ("pending_is_b", "i8"),   # which of the two sample buffers is the pending one
     ("max_residual", "f8"),   # running maximum of |ledger residual|
     ("sample_dt", "f8"),      # least time between two samples (0: every step end)
+    ("max_p_residual", "f8"),  # running maximum of |momentum ledger residual|
+    # the time integrals, at the last two quadrature points (a: before, b: now)
+    # of the side walls' force (f, df, j), the far-end wall's (fe, dfe, je) and the damping
+    ("t_qa", "f8"), ("f_qa", "f8"), ("df_qa", "f8"), ("j_qa", "f8"), ("w_qa", "f8"),
+    ("fe_qa", "f8"), ("dfe_qa", "f8"), ("je_qa", "f8"),
+    ("t_qb", "f8"), ("f_qb", "f8"), ("df_qb", "f8"), ("j_qb", "f8"), ("w_qb", "f8"),
+    ("fe_qb", "f8"), ("dfe_qb", "f8"), ("je_qb", "f8"),
 ])
 
-#: The peak tracker: its clock, two sample buffers and the running maxima.
-PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dmax", "tdmax"])
+#: The peak tracker: its clock, two sample buffers, the running maxima, and
+#: per contact the damping power and its rate at the last quadrature point
+#: (``acc``: scratch accelerations).
+PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dmax", "tdmax",
+                                         "power", "power_rate", "acc"])
 
 
 def new_tracker(n: int, sample_dt: float) -> PeakTracker:
@@ -69,28 +84,30 @@ def new_tracker(n: int, sample_dt: float) -> PeakTracker:
     clock = np.zeros(1, CLOCK)
     clock[0]["sample_dt"] = sample_dt
     return PeakTracker(clock, Sample(*np.zeros((6, n))), Sample(*np.zeros((6, n))),
-                       np.full(n, -np.inf), np.zeros(n), np.full(n, -np.inf), np.zeros(n))
+                       np.full(n, -np.inf), np.zeros(n), np.full(n, -np.inf), np.zeros(n),
+                       np.zeros(n), np.zeros(n), np.zeros(n))
 
 
 @kernel
-def fill_sample(y, par, hs, smp):
-    """Fill ``smp`` (:data:`Sample`) from the interleaved state; returns |ledger residual|."""
+def fill_sample(y, par, sp, hs, tr, smp):
+    """Fill ``smp`` (:data:`Sample`) from the interleaved state; returns |ledger residual|.
+
+    (With damping, the jerk holds the elastic part only: peaks are then
+    interpolated with a less accurate third derivative.)
+    """
     n = y.size // 2
-    inv_m = 1.0 / par.mass
-    k_m = par.wall_k * inv_m
-    f_m = par.wall_f * inv_m
     w0 = par.first_wall
-    kn, wall_k, wall_f, s_max, mass = par.kn, par.wall_k, par.wall_f, par.s_max, par.mass
+    damp = par.damping
     mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
     ke = he = se = work = 0.0
-    carry_a = 0.0  # contribution of the contact behind sphere i
+    carry_a = 0.0  # contribution of the contact behind sphere i, per unit stiffness
     carry_j = 0.0
     a_prev = 0.0
     for i in range(n):
         x = y[2 * i]
         v = y[2 * i + 1]
-        a = carry_a
-        jk = carry_j
+        a = sp[i].kb * carry_a
+        jk = sp[i].kb * carry_j
         carry_a = 0.0
         carry_j = 0.0
         if i < n - 1:
@@ -99,46 +116,61 @@ def fill_sample(y, par, hs, smp):
             smp.d[i] = d
             smp.d_rate[i] = dd
             if in_contact(d):
-                fc, ec = contact(d, kn)
-                f = fc * inv_m
-                df = contact_stiffness(d, kn) * inv_m * dd
-                a -= f
-                jk -= df
-                carry_a = f
+                fc, ec = contact(d, 1.0)
+                if damp > 0.0:
+                    fc += damping_force(d, dd, 1.0, damp, fc)
+                df = contact_stiffness(d, 1.0) * dd
+                a -= sp[i].kf * fc
+                jk -= sp[i].kf * df
+                carry_a = fc
                 carry_j = df
-                he += ec
+                he += sp[i].kn * ec
         if i >= w0:
             m = mode[i]
-            a += wall_force(x, m, anchor[i], k_m, f_m)
-            jk -= wall_stiffness(m, k_m) * v
-            se += shear_energy(shear(x, m, anchor[i], s_max), wall_k)
-            work += open_slip_work(x, m, slip_start[i], wall_f) + closed[i]
+            a += wall_force(x, m, anchor[i], sp[i].wall_km, sp[i].wall_fm)
+            jk -= wall_stiffness(m, sp[i].wall_km) * v
+            se += shear_energy(shear(x, m, anchor[i], sp[i].s_max), sp[i].wall_k)
+            work += open_slip_work(x, m, slip_start[i], sp[i].wall_f) + closed[i]
+        if n == par.n and i == n - 1 and par.end_k > 0.0:
+            de = end_overlap(x, par)
+            fe, ee = contact(de, par.end_k)
+            a -= fe * sp[i].inv_m
+            jk -= contact_stiffness(de, par.end_k) * v * sp[i].inv_m
+            he += ee
+        if i == 1 and n == par.n:
+            a += par.load * sp[i].inv_m
         smp.v[i] = v
         smp.a[i] = a
         smp.jerk[i] = jk
         if i > 0:
             smp.d_accel[i - 1] = a_prev - a
         a_prev = a
-        ke += kinetic_energy(v, mass)
-    return abs(relative_residual(ke + he + se + work, par.e0))
+        ke += kinetic_energy(v, sp[i].mass)
+    c = tr.clock[0]
+    lw = par.load * (y[2] - par.load_x0) if n == par.n else 0.0
+    return abs(ledger_residual(ke + he + se + work + c.w_qb, lw, par))
 
 
 @kernel(fastmath={"reassoc", "nsz"})
-def _moving_energy(y, par):
-    """Kinetic plus Hertz energy of the interleaved state."""
+def _moving_energy(y, par, sp):
+    """Kinetic plus Hertz energy (far-end wall included) and momentum of the interleaved state."""
     n = y.size // 2
-    m, kn = par.mass, par.kn
     ke = 0.0
+    p = 0.0
     for i in range(n):
-        ke += kinetic_energy(y[2 * i + 1], m)
+        v = y[2 * i + 1]
+        ke += kinetic_energy(v, sp[i].mass)
+        p += sp[i].mass * v
     he = 0.0
     for k in range(n - 1):
-        he += contact_energy(y[2 * k] - y[2 * k + 2], kn)
-    return ke + he
+        he += contact_energy(y[2 * k] - y[2 * k + 2], sp[k].kn)
+    if n == par.n:
+        he += contact_energy(end_overlap(y[2 * n - 2], par), par.end_k)
+    return ke + he, p
 
 
 @kernel(fastmath={"reassoc", "nsz"})
-def _wall_energy(y, par, hs):
+def _wall_energy(y, par, sp, hs):
     """Wall shear energy plus friction work (closed and under way).
 
     (Reassociated sums, as in :func:`_moving_energy`: they vectorise; the
@@ -146,14 +178,147 @@ def _wall_energy(y, par, hs):
     """
     se = 0.0
     work = 0.0
-    wall_k, wall_f, s_max = par.wall_k, par.wall_f, par.s_max
     mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
     for i in range(par.first_wall, y.size // 2):
         x = y[2 * i]
         m = mode[i]
-        se += shear_energy(shear(x, m, anchor[i], s_max), wall_k)
-        work += open_slip_work(x, m, slip_start[i], wall_f) + closed[i]
+        se += shear_energy(shear(x, m, anchor[i], sp[i].s_max), sp[i].wall_k)
+        work += open_slip_work(x, m, slip_start[i], sp[i].wall_f) + closed[i]
     return se + work
+
+
+@kernel(fastmath={"reassoc", "nsz"})
+def _external(y, par, sp, hs):
+    """Force of the side walls on the active spheres, of the far-end wall, and their rates."""
+    n = y.size // 2
+    f = 0.0
+    df = 0.0
+    mode, anchor = hs.mode, hs.anchor
+    for i in range(par.first_wall, n):
+        f += wall_force(y[2 * i], mode[i], anchor[i], sp[i].wall_k, sp[i].wall_f)
+        df -= wall_stiffness(mode[i], sp[i].wall_k) * y[2 * i + 1]
+    fe = 0.0
+    dfe = 0.0
+    if n == par.n and par.end_k > 0.0:
+        d = end_overlap(y[2 * n - 2], par)
+        fe = -contact_force(d, par.end_k)
+        dfe = -contact_stiffness(d, par.end_k) * y[2 * n - 1]
+    return f, df, fe, dfe
+
+
+@inline
+def _hermite_area(fa, dfa, fb, dfb, h, s):
+    """Integral over ``[0, s h]`` of the cubic Hermite through (fa, dfa) at 0 and (fb, dfb) at h."""
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    return h * (fa * (s - s3 + 0.5 * s4) + h * dfa * (0.5 * s2 - 2.0 * s3 / 3.0 + 0.25 * s4)
+                + fb * (s3 - 0.5 * s4) + h * dfb * (-s3 / 3.0 + 0.25 * s4))
+
+
+@kernel
+def _damping_power(y, par, sp, hs, tr, h):
+    """Damping work over the last ``h`` (per-contact trapezoid, Hermite-corrected).
+
+    The power ``P = f_d d'`` of each contact and its rate (from the
+    accelerations) are kept in ``tr``; where a contact is closed and its
+    damping force unclipped at both ends, the trapezoid gets the end
+    correction ``h^2 / 12 (P'_a - P'_b)`` (exact for cubics); elsewhere (a
+    contact that opens or closes, where ``P ~ sqrt(t)``) the plain trapezoid.
+    Returns the work; ``h = 0`` only sets the powers.
+    """
+    n = y.size // 2
+    a = tr.acc
+    carry = 0.0
+    for i in range(n):  # accelerations (the rhs)
+        acc = sp[i].kb * carry
+        carry = 0.0
+        if i < n - 1:
+            d = y[2 * i] - y[2 * i + 2]
+            if in_contact(d):
+                f = contact_force(d, 1.0)
+                f += damping_force(d, y[2 * i + 1] - y[2 * i + 3], 1.0, par.damping, f)
+                acc -= sp[i].kf * f
+                carry = f
+        if i >= par.first_wall:
+            acc += wall_force(y[2 * i], hs.mode[i], hs.anchor[i], sp[i].wall_km, sp[i].wall_fm)
+        a[i] = acc
+    if n == par.n:
+        if par.end_k > 0.0:
+            a[n - 1] -= contact_force(end_overlap(y[2 * n - 2], par), par.end_k) * sp[n - 1].inv_m
+        a[1] += par.load * sp[1].inv_m
+    w = 0.0
+    for i in range(n - 1):
+        d = y[2 * i] - y[2 * i + 2]
+        dd = y[2 * i + 1] - y[2 * i + 3]
+        p = 0.0
+        dp = np.nan  # no derivative: open, clipped
+        if in_contact(d):
+            k = sp[i].kn
+            sq = np.sqrt(d)
+            fe = k * d * sq
+            fd = damping_force(d, dd, k, par.damping, fe)
+            p = fd * dd
+            if fd > -fe:  # unclipped: fd = 1.5 A k d^0.5 d'
+                ddd = a[i] - a[i + 1]
+                c = 1.5 * par.damping * k
+                dp = c * (0.5 * dd * dd * dd / sq + 2.0 * sq * dd * ddd)
+        if h > 0.0:
+            w += 0.5 * h * (tr.power[i] + p)
+            if not (np.isnan(dp) or np.isnan(tr.power_rate[i])):
+                w += h * h / 12.0 * (tr.power_rate[i] - dp)
+        tr.power[i] = p
+        tr.power_rate[i] = dp
+    return -w  # the power f_d d' is what the contact takes out: the work is its integral
+
+
+@kernel
+def quadrature_step(t, y, par, sp, hs, tr):
+    """Advance the time integrals to ``t`` (after a step, with the modes of the step).
+
+    The impulses of the side walls and of the far-end wall (the momentum
+    ledger) by the trapezoid with end corrections ``h^2 / 12 (F'_a - F'_b)``:
+    exact for a cubic, and the wall force is smooth inside a step (modes
+    change only at roots, where a step ends); the damping work by
+    :func:`_damping_power`.
+    """
+    c = tr.clock[0]
+    h = t - c.t_qb
+    f, df, fe, dfe = _external(y, par, sp, hs)
+    c.t_qa, c.f_qa, c.df_qa, c.j_qa, c.w_qa = c.t_qb, c.f_qb, c.df_qb, c.j_qb, c.w_qb
+    c.fe_qa, c.dfe_qa, c.je_qa = c.fe_qb, c.dfe_qb, c.je_qb
+    c.j_qb += _hermite_area(c.f_qb, c.df_qb, f, df, h, 1.0)
+    c.je_qb += _hermite_area(c.fe_qb, c.dfe_qb, fe, dfe, h, 1.0)
+    if par.damping > 0.0:
+        c.w_qb += _damping_power(y, par, sp, hs, tr, h)
+    c.t_qb, c.f_qb, c.df_qb, c.fe_qb, c.dfe_qb = t, f, df, fe, dfe
+
+
+@kernel
+def restart_quadrature(t, y, par, sp, hs, tr):
+    """At ``t`` the modes changed: the integrands start again from their new values."""
+    c = tr.clock[0]
+    c.f_qb, c.df_qb, c.fe_qb, c.dfe_qb = _external(y, par, sp, hs)
+    c.t_qb = t
+    if par.damping > 0.0:
+        _damping_power(y, par, sp, hs, tr, 0.0)
+
+
+@kernel
+def integrals_at(t, tr):
+    """(side-wall impulse, far-end impulse, damping work) at ``t`` in the last interval.
+
+    The impulses on the cubic Hermite of the force through both ends (the
+    rule of :func:`quadrature_step`); the damping work interpolated linearly.
+    """
+    c = tr.clock[0]
+    h = c.t_qb - c.t_qa
+    if h <= 0.0 or t >= c.t_qb:
+        return c.j_qb, c.je_qb, c.w_qb
+    s = (t - c.t_qa) / h
+    return (c.j_qa + _hermite_area(c.f_qa, c.df_qa, c.f_qb, c.df_qb, h, s),
+            c.je_qa + _hermite_area(c.fe_qa, c.dfe_qa, c.fe_qb, c.dfe_qb, h, s),
+            c.w_qa + s * (c.w_qb - c.w_qa))
 
 
 @inline
@@ -172,24 +337,36 @@ def _note_residual(tr, res):
 
 
 @inline
-def observe_step_end(t, y, par, hs, tr):
-    """After an accepted step: the ledger residual and, when due, a peak sample."""
+def observe_step_end(t, y, par, sp, hs, tr):
+    """After an accepted step: the ledgers' residuals and, when due, a peak sample."""
     c = tr.clock[0]
     if c.has_pending == 0 or t - c.t_pending >= c.sample_dt:
-        _take_sample(t, y, par, hs, tr)
+        _take_sample(t, y, par, sp, hs, tr)
     else:
-        total = _moving_energy(y, par) + _wall_energy(y, par, hs)
-        _note_residual(tr, abs(relative_residual(total, par.e0)))
+        e, p = _moving_energy(y, par, sp)
+        lw = par.load * (y[2] - par.load_x0) if y.size == 2 * par.n else 0.0
+        _note_residual(tr, abs(ledger_residual(e + _wall_energy(y, par, sp, hs) + c.w_qb, lw,
+                                               par)))
+        _note_momentum(tr, p, par)
 
 
 @inline
-def _take_sample(t, y, par, hs, tr):
+def _note_momentum(tr, p, par):
+    c = tr.clock[0]
+    res = abs(p - par.p0 - c.j_qb - c.je_qb - par.load * c.t_qb) / par.p0
+    if res > c.max_p_residual:
+        c.max_p_residual = res
+
+
+@inline
+def _take_sample(t, y, par, sp, hs, tr):
     """A new pending sample at ``t`` (committing the pending segment first)."""
     c = tr.clock[0]
     if c.has_pending:
         _shift(tr, y.size // 2)
     prev, pend = _buffers(tr)
-    _note_residual(tr, fill_sample(y, par, hs, pend))
+    _note_residual(tr, fill_sample(y, par, sp, hs, tr, pend))
+    _note_momentum(tr, _moving_energy(y, par, sp)[1], par)
     c.t_pending = t
     c.has_pending = 1
 
@@ -205,24 +382,26 @@ def _shift(tr, n):
 
 
 @kernel
-def close_segment(t, y, par, hs, tr):
+def close_segment(t, y, par, sp, hs, tr):
     """End the current segment exactly at ``t`` (a root, or the end of the run)."""
     c = tr.clock[0]
     if c.has_pending and c.t_pending < t:
         _shift(tr, y.size // 2)
     prev, pend = _buffers(tr)
-    _note_residual(tr, fill_sample(y, par, hs, pend))
+    _note_residual(tr, fill_sample(y, par, sp, hs, tr, pend))
+    _note_momentum(tr, _moving_energy(y, par, sp)[1], par)
     c.t_pending = t
     commit(c.t_prev, t, prev, pend, tr, y.size // 2)
     c.has_pending = 0
 
 
 @kernel
-def open_segment(t, y, par, hs, tr):
+def open_segment(t, y, par, sp, hs, tr):
     """Start a new segment at ``t`` with the current modes."""
     prev, _ = _buffers(tr)
     c = tr.clock[0]
-    _note_residual(tr, fill_sample(y, par, hs, prev))
+    restart_quadrature(t, y, par, sp, hs, tr)
+    _note_residual(tr, fill_sample(y, par, sp, hs, tr, prev))
     c.t_prev = t
     c.has_pending = 0
 

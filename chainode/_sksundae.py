@@ -31,19 +31,20 @@ class SksundaeStepper:
 
     name = "sksundae"
 
-    def __init__(self, params, hs, neq, ng, options, atol, max_step, max_num_steps, t_end):
+    def __init__(self, params, spheres, hs, neq, ng, options, atol, max_step, max_num_steps,
+                 t_end):
         import sksundae as sun
 
         par = params[0]
 
         def rhs_fn(t, y, yp):
-            rhs(y, par, hs, yp)
+            rhs(y, par, spheres, hs, yp)
 
         def jac_fn(t, y, yp, jj):
-            jacobian(y, par, hs, jj)
+            jacobian(y, par, spheres, hs, jj)
 
         def events(t, y, g):
-            guards(y, par, hs, g)
+            guards(y, par, spheres, hs, g)
 
         events.direction = [-1] * ng  # every guard fires going + -> -
         events.terminal = [False] * ng  # the loop decides what a root means
@@ -53,7 +54,7 @@ class SksundaeStepper:
                     max_num_steps=int(max_num_steps))
         if options['max_order'] is not None:
             opts["max_order"] = int(options['max_order'])
-        self._keep = (params, hs)
+        self._keep = (params, spheres, hs)
         self._solver = sun.cvode.CVODE(rhs_fn, **opts)
         self._nfev = self._njev = 0
         self._last = None

@@ -30,11 +30,15 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     sphere between two compressed contacts, ``omega_max^2 = 4 k_c / m``, with
     the linearised Hertz stiffness ``k_c = 1.5 Kn delta^0.5`` at an overlap
     ``force_scale`` times the head-on collision overlap (the contact force in
-    the chain stays below that).
+    the chain stays below that).  In a heterogeneous chain the stiffest contact, the stiffest wall and the
+    lightest sphere are combined (a bound); a precompressed chain adds its
+    static overlap.
     """
-    delta = force_scale * chain.overlap_scale
-    k_c = 1.5 * chain.kn * math.sqrt(delta) + (2.0 * chain.k_t if chain.frictional else 0.0)
-    omega = math.sqrt(4.0 * k_c / chain.mass)
+    delta = force_scale * chain.overlap_scale + float(chain.static_overlaps.max())
+    wall = float(np.max(2.0 * chain.k_t_spheres)) if chain.frictional else 0.0
+    kn = max(float(chain.kn_contacts.max()), chain.end_kn)
+    k_c = 1.5 * kn * math.sqrt(delta) + wall
+    omega = math.sqrt(4.0 * k_c / float(chain.masses.min()))
     return 2.0 / omega
 
 
@@ -70,20 +74,23 @@ class CentralDifferenceIntegrator(Integrator):
         steps = np.unique(np.clip(np.rint(self.t_eval / dt), 0, nsteps).astype(np.int64))
         k = steps.size
         rec = Recording(steps, np.empty((k, n)), np.empty((k, n)), np.empty((k, n)),
-                        np.empty((k, n), np.int8), np.empty(k))
-        st = new_state(n, chain.v0)
+                        np.empty((k, n), np.int8), np.empty(k), np.empty(k), np.empty(k),
+                        np.empty(k))
+        st = new_state(chain.initial_positions, chain.v0)
         pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
         # the log grows between calls (a step logs at most one switch per sphere)
         log = new_event_log(min(opt.max_events, EVENT_LOG_START) + n)
         progress = np.zeros(1, PROGRESS)
         pg = progress[0]
-        pg["active"] = 1 if opt.window else n  # the striker moves; the rest join as reached
+        # the striker moves; the rest join as reached (all at once when precompressed)
+        pg["active"] = 1 if opt.window and chain.precompression == 0.0 else n
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
                 if log.t.size - pg["events"] < n:
                     log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
-                leapfrog(st, self.params[0], float(dt), nsteps, rec, pk, log, opt.ledger_every,
+                leapfrog(st, self.params[0], self.spheres, float(dt), nsteps, rec, pk, log,
+                         opt.ledger_every,
                          progress, CHUNK or max(1, CHUNK_WORK // n))
                 self.report(pg["step"] * dt)
         except KeyboardInterrupt:  # between two chunks: the state is that of a whole step
@@ -98,7 +105,8 @@ class CentralDifferenceIntegrator(Integrator):
             work_sphere=st.work_sphere, peak_velocity=pk.vmax, peak_time=pk.tvmax,
             max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
             events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,
-            rhs_evals=done + 1)
+            rhs_evals=done + 1, wall_impulse=rec.wall_j[:k], end_impulse=rec.end_j[:k],
+            damp_work=rec.damp[:k], momentum_residual=float(pg["max_p_residual"]))
         self.settings["final_window"] = int(pg["active"])
         if interrupted is not None:
             interrupted.partial = self._result(out, float("nan"))

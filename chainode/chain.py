@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "PAPER_MATERIALS",
+__all__ = ["Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "PAPER_MATERIALS", "PER_SPHERE",
            "KN_MISMATCH"]
 
 #: the paper's rounded Hertz stiffness (Table 1), N/m^1.5
@@ -68,53 +68,124 @@ def _check_real(name: str, value, *, positive: bool = False, nonneg: bool = Fals
     return value
 
 
+#: the constructor parameters that take a scalar or one value per sphere
+PER_SPHERE = ("radius", "density", "youngs_modulus", "poisson_ratio", "mu", "normal_force")
+#: what the last sphere faces: nothing, or a fixed rigid wall (Hertz sphere-on-plane)
+FAR_ENDS = ("free", "wall")
+#: the side walls' contact stiffness: the paper's shared Kn, or Hertz sphere-on-plane
+SIDE_WALLS = ("shared_kn", "hertz")
+
+_PLURAL = {"mass": "masses", "theta": "thetas", "wall_overlap": "wall_overlaps",
+           "k_t": "k_t_spheres", "s_max": "s_max_spheres"}
+
+
+def _check_values(name: str, value, n: int, **kw):
+    """A scalar, or a sequence of ``n`` values (returned as a tuple), each checked."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        arr = np.asarray(value, dtype=object)
+        if arr.ndim != 1 or arr.size != n:
+            raise ValueError(f"{name} must be a scalar or have n = {n} entries, "
+                             f"got shape {np.shape(value)}")
+        return tuple(_check_real(f"{name}[{i}]", v, **kw) for i, v in enumerate(arr))
+    return _check_real(name, value, **kw)
+
+
+def _choice(name: str, value, allowed):
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, "
+                         f"got {value!r}")
+    return value
+
+
+def _theta(youngs_modulus, poisson_ratio):
+    """Elastic constant theta = 3 (1 - nu^2) / (4 Y) (1/Pa), elementwise."""
+    return 3.0 * (1.0 - np.asarray(poisson_ratio) ** 2) / (4.0 * np.asarray(youngs_modulus))
+
+
+def _hertz_time(m_eff, k, v):
+    """Duration of a Hertz collision (stiffness ``k``, reduced mass ``m_eff``, speed ``v``)."""
+    return 2.943 * (m_eff**2 / (k**2 * v)) ** 0.2
+
+
 @dataclass(frozen=True)
 class Chain:
-    """A frictional granular chain struck at one end (MODEL.md).
+    """A frictional granular chain struck at one end (MODEL.md), and its generalisations.
+
+    The paper's chain is ``Chain()``.  Per-sphere parameters take a scalar
+    (every sphere) or one value per sphere (index 0 is the striker, whose
+    wall entries are ignored); :meth:`dimer`, :meth:`tapered` and
+    :meth:`from_arrays` build the common heterogeneous chains.
 
     Parameters
     ----------
     n : int
         Number of spheres, striker included (sphere 1 = array index 0).
-    mu : float
-        Coulomb friction coefficient of the wall contacts. ``mu=0`` is the
-        frictionless chain.
-    normal_force : float
-        Normal force F_y per wall in newtons on every sphere 2..n.
-        ``normal_force=0`` is the frictionless chain.
+    mu : float or array of n
+        Coulomb friction coefficient of the wall contacts (0: no friction).
+    normal_force : float or array of n
+        Normal force F_y per wall in newtons (0: no wall contact).
     v0 : float
         Striker velocity towards sphere 2, m/s.
-    radius, density, youngs_modulus, poisson_ratio : float
+    radius, density, youngs_modulus, poisson_ratio : float or array of n
         Geometry and material (Table 1 of the paper: quartz).
     kn : float, "hertz" or None
-        Hertz stiffness Kn in N/m^1.5.  ``None`` (default): from the materials,
-        except that the paper's materials give the paper's rounded
-        :data:`PAPER_KN` = 3.3e9 (so the paper's chain is reproduced exactly);
-        ``"hertz"``: always from the materials (3.3158e9 for the paper's);
-        a number: that value (a value more than :data:`KN_MISMATCH` away from
-        the materials' is recorded in :attr:`notes` and warned about with
-        :class:`KnMismatchWarning`, since formula (7) uses the materials).
+        Hertz stiffness of the neighbour contacts, N/m^1.5.  ``None``
+        (default): from the two spheres' materials and radii,
+        ``sqrt(R_eff) / (theta_1 + theta_2)``, except that the paper's
+        materials give the paper's rounded :data:`PAPER_KN` = 3.3e9 (so the
+        paper's chain is reproduced exactly); ``"hertz"``: always from the
+        materials; a number: that value for every contact (a value more than
+        :data:`KN_MISMATCH` away from the materials' is recorded in
+        :attr:`notes` and warned about with :class:`KnMismatchWarning`).
     kt_ratio : float
         Mindlin shear stiffness ratio Kt / Kn (2/7 in the paper).
+    precompression : float
+        Static axial force F_0 (N).  The chain (spheres 2..n) starts in
+        equilibrium under F_0 (overlaps from F_0, all at rest, the walls in
+        stick at zero shear), F_0 pushing on sphere 2 as a constant load and
+        the far-end wall holding sphere n; the striker touches sphere 2 with
+        zero overlap.  Needs ``far_end="wall"``.
+    far_end : {"free", "wall"}
+        Free far end (the paper), or a fixed rigid wall touching sphere n
+        (Hertz sphere-on-plane contact with the wall's material).
+    side_walls : {"shared_kn", "hertz"}
+        Stiffness of the side-wall contacts: the neighbour-contact Kn of two
+        copies of the sphere (the paper's shared Kn), or Hertz sphere-on-plane
+        ``sqrt(R) / (theta_sphere + theta_wall)``.
+    wall_youngs_modulus, wall_poisson_ratio : float
+        Material of the walls (``side_walls="hertz"`` and the far-end wall);
+        steel by default.
+    damping : float or None
+        Viscoelastic neighbour contacts (Kuwabara & Kono 1987; Brilliantov,
+        Spahn, Hertzsch & Poeschel, Phys Rev E 53, 5382, 1996): the force is
+        ``Kn (delta^1.5 + 1.5 A delta^0.5 d(delta)/dt)``, never tensile, with
+        the dissipative constant ``A = damping`` in seconds.  None (default)
+        or 0: elastic contacts.
 
     Raises
     ------
     TypeError
         A parameter of the wrong type, or an unknown keyword.
     ValueError
-        A parameter out of range (the message names it).
+        A parameter out of range (the message names it, and the sphere).
     """
 
     n: int = 80
-    mu: float = 0.3
-    normal_force: float = 4.0
+    mu: float | tuple = 0.3
+    normal_force: float | tuple = 4.0
     v0: float = 0.88
-    radius: float = 9e-3
-    density: float = 2200.0
-    youngs_modulus: float = 72e9
-    poisson_ratio: float = 0.17
+    radius: float | tuple = 9e-3
+    density: float | tuple = 2200.0
+    youngs_modulus: float | tuple = 72e9
+    poisson_ratio: float | tuple = 0.17
     kn: float | str | None = None
     kt_ratio: float = 2.0 / 7.0
+    precompression: float = 0.0
+    far_end: str = "free"
+    side_walls: str = "shared_kn"
+    wall_youngs_modulus: float = 210e9
+    wall_poisson_ratio: float = 0.3
+    damping: float | None = None
     _derived: dict = field(init=False, repr=False, compare=False, hash=False)
     _kn_spec: object = field(init=False, repr=False, compare=False, hash=False)
     notes: tuple = field(init=False, repr=False, compare=False, hash=False)
@@ -123,20 +194,37 @@ class Chain:
         if isinstance(self.n, (bool, np.bool_)) or not isinstance(self.n, numbers.Integral):
             raise TypeError(f"n must be an int, got {type(self.n).__name__}")
         object.__setattr__(self, "n", int(self.n))  # numpy integers too
-        if self.n < 2:
-            raise ValueError(f"n must be >= 2 (a striker and one walled sphere), got {self.n}")
+        n = self.n
+        if n < 2:
+            raise ValueError(f"n must be >= 2 (a striker and one walled sphere), got {n}")
         vals = {
-            "mu": _check_real("mu", self.mu, nonneg=True),
-            "normal_force": _check_real("normal_force", self.normal_force, nonneg=True),
+            "mu": _check_values("mu", self.mu, n, nonneg=True),
+            "normal_force": _check_values("normal_force", self.normal_force, n, nonneg=True),
             "v0": _check_real("v0", self.v0, positive=True),
-            "radius": _check_real("radius", self.radius, positive=True),
-            "density": _check_real("density", self.density, positive=True),
-            "youngs_modulus": _check_real("youngs_modulus", self.youngs_modulus, positive=True),
-            "poisson_ratio": _check_real("poisson_ratio", self.poisson_ratio),
+            "radius": _check_values("radius", self.radius, n, positive=True),
+            "density": _check_values("density", self.density, n, positive=True),
+            "youngs_modulus": _check_values("youngs_modulus", self.youngs_modulus, n,
+                                            positive=True),
+            "poisson_ratio": _check_values("poisson_ratio", self.poisson_ratio, n),
             "kt_ratio": _check_real("kt_ratio", self.kt_ratio, positive=True),
+            "precompression": _check_real("precompression", self.precompression, nonneg=True),
+            "far_end": _choice("far_end", self.far_end, FAR_ENDS),
+            "side_walls": _choice("side_walls", self.side_walls, SIDE_WALLS),
+            "wall_youngs_modulus": _check_real("wall_youngs_modulus", self.wall_youngs_modulus,
+                                               positive=True),
+            "wall_poisson_ratio": _check_real("wall_poisson_ratio", self.wall_poisson_ratio),
         }
-        if not -1.0 < vals["poisson_ratio"] <= 0.5:
-            raise ValueError(f"poisson_ratio must be in (-1, 0.5], got {vals['poisson_ratio']}")
+        if self.damping is not None:
+            vals["damping"] = _check_real("damping", self.damping, nonneg=True)
+        for name in ("poisson_ratio", "wall_poisson_ratio"):
+            nu = vals[name]
+            for i, v in enumerate(nu if isinstance(nu, tuple) else (nu,)):
+                if not -1.0 < v <= 0.5:
+                    where = f"{name}[{i}]" if isinstance(nu, tuple) else name
+                    raise ValueError(f"{where} must be in (-1, 0.5], got {v}")
+        if vals["precompression"] > 0.0 and vals["far_end"] != "wall":
+            raise ValueError(f"precompression={vals['precompression']} needs far_end='wall' "
+                             "(something must hold the far end of a precompressed chain)")
         spec = self.kn
         if isinstance(spec, str):
             if spec != "hertz":
@@ -146,86 +234,329 @@ class Chain:
             spec = vals["kn"]
         for k, v in vals.items():
             object.__setattr__(self, k, v)
-        implied = hertz_kn(self.radius, self.youngs_modulus, self.poisson_ratio)
+        object.__setattr__(self, "_derived", {})
+        object.__setattr__(self, "_kn_spec", spec)
+        implied = self.implied_kn_contacts
         notes = ()
         if spec is None:
-            paper = all(getattr(self, k) == v for k, v in PAPER_MATERIALS.items())
-            object.__setattr__(self, "kn", PAPER_KN if paper else implied)
+            kn = np.full(n - 1, PAPER_KN) if self.paper_materials else implied
         elif spec == "hertz":
-            object.__setattr__(self, "kn", implied)
-        elif abs(spec / implied - 1.0) > KN_MISMATCH:
-            notes = (f"kn={spec:.4g} N/m^1.5 given explicitly differs from the materials' "
-                     f"{implied:.4g} (radius, youngs_modulus, poisson_ratio) by "
-                     f"{spec / implied - 1.0:+.1%}: the dynamics use kn, formula (7) and "
-                     "wave_speed_check the materials",)
-            warnings.warn(notes[0], KnMismatchWarning, stacklevel=3)
-        object.__setattr__(self, "_kn_spec", spec)
+            kn = implied
+        else:
+            kn = np.full(n - 1, spec)
+            dev = spec / implied - 1.0
+            worst = int(np.argmax(np.abs(dev)))
+            if abs(dev[worst]) > KN_MISMATCH:
+                notes = (f"kn={spec:.4g} N/m^1.5 given explicitly differs from the materials' "
+                         f"{implied[worst]:.4g} (radius, youngs_modulus, poisson_ratio) by "
+                         f"{dev[worst]:+.1%}: the dynamics use kn, formula (7) and "
+                         "wave_speed_check the materials",)
+                warnings.warn(notes[0], KnMismatchWarning, stacklevel=3)
+        self._derived["kn_contacts"] = kn
+        object.__setattr__(self, "kn", float(kn[0]) if np.all(kn == kn[0]) else math.nan)
         object.__setattr__(self, "notes", notes)
-        object.__setattr__(self, "_derived", {})
 
-    # ----------------------------------------------------------- derived
+    # ------------------------------------------------------- constructors
+    @classmethod
+    def from_arrays(cls, **params) -> "Chain":
+        """A chain whose per-sphere parameters are arrays; ``n`` from their length."""
+        lengths = {k: len(v) for k, v in params.items()
+                   if k in PER_SPHERE and isinstance(v, (list, tuple, np.ndarray))}
+        if not lengths:
+            raise ValueError("from_arrays needs at least one per-sphere array "
+                             f"({', '.join(PER_SPHERE)})")
+        if "n" not in params:
+            params["n"] = max(lengths.values())
+        return cls(**params)
+
+    @classmethod
+    def dimer(cls, n: int, *, radius=(9e-3, 6e-3), density=2200.0, youngs_modulus=72e9,
+              poisson_ratio=0.17, **params) -> "Chain":
+        """Alternating spheres of two kinds (the striker is of the first).
+
+        Each of ``radius``, ``density``, ``youngs_modulus``, ``poisson_ratio``
+        is a pair (first kind, second kind) or a scalar for both.
+        """
+        arrays = {}
+        for name, value in (("radius", radius), ("density", density),
+                            ("youngs_modulus", youngs_modulus),
+                            ("poisson_ratio", poisson_ratio)):
+            if isinstance(value, (list, tuple, np.ndarray)):
+                if len(value) != 2:
+                    raise ValueError(f"{name} of a dimer must be a scalar or a pair, "
+                                     f"got {len(value)} values")
+                value = [value[i % 2] for i in range(int(n))] if isinstance(
+                    n, numbers.Integral) else value
+            arrays[name] = value
+        return cls(n=n, **arrays, **params)
+
+    @classmethod
+    def tapered(cls, n: int, q: float, *, radius: float = 9e-3, **params) -> "Chain":
+        """A tapered chain: sphere ``i`` (striker = 0) has radius ``radius * q**i``.
+
+        ``q < 1`` tapers forward (the spheres shrink away from the striker).
+        """
+        q = _check_real("q", q, positive=True)
+        radius = _check_real("radius", radius, positive=True)
+        if not isinstance(n, numbers.Integral) or isinstance(n, (bool, np.bool_)):
+            raise TypeError(f"n must be an int, got {type(n).__name__}")
+        return cls(n=n, radius=tuple(radius * q ** np.arange(int(n))), **params)
+
+    # ----------------------------------------------------- per sphere
+    def values(self, name: str) -> np.ndarray:
+        """A per-sphere parameter (:data:`PER_SPHERE`) as an array of n."""
+        if name not in PER_SPHERE:
+            raise ValueError(f"not a per-sphere parameter: {name!r} (one of {PER_SPHERE})")
+        return np.broadcast_to(np.asarray(getattr(self, name), float), (self.n,)).copy()
+
+    def _cached(self, key, make):
+        d = self._derived
+        if key not in d:
+            d[key] = make()
+        return d[key]
+
+    @property
+    def uniform(self) -> bool:
+        """True when every per-sphere parameter is one scalar (the paper's kind of chain)."""
+        return not any(isinstance(getattr(self, k), tuple) for k in PER_SPHERE)
+
+    @property
+    def paper_materials(self) -> bool:
+        """True when every sphere has the paper's radius, Young's modulus and Poisson ratio."""
+        return all(np.all(self.values(k) == v) for k, v in PAPER_MATERIALS.items())
+
+    @property
+    def masses(self) -> np.ndarray:
+        """Sphere masses rho 4/3 pi R^3 (kg), shape (n,)."""
+        return self._cached("masses", lambda: self.values("density") * 4.0 / 3.0 * math.pi
+                            * self.values("radius") ** 3)
+
+    @property
+    def thetas(self) -> np.ndarray:
+        """Elastic constants theta = 3 (1 - nu^2) / (4 Y) (1/Pa), shape (n,)."""
+        return self._cached("thetas", lambda: _theta(self.values("youngs_modulus"),
+                                                     self.values("poisson_ratio")))
+
+    @property
+    def wall_theta(self) -> float:
+        """theta of the walls' material (1/Pa)."""
+        return float(_theta(self.wall_youngs_modulus, self.wall_poisson_ratio))
+
+    @property
+    def implied_kn_contacts(self) -> np.ndarray:
+        """Kn of each contact from the two spheres' materials, shape (n - 1,)."""
+        def make():
+            r, th = self.values("radius"), self.thetas
+            r_eff = r[:-1] * r[1:] / (r[:-1] + r[1:])
+            return np.sqrt(r_eff) / (th[:-1] + th[1:])
+        return self._cached("implied_kn", make)
+
+    @property
+    def kn_contacts(self) -> np.ndarray:
+        """Hertz stiffness Kn of each neighbour contact (N/m^1.5), shape (n - 1,)."""
+        return self._derived["kn_contacts"]
+
+    @property
+    def wall_kn(self) -> np.ndarray:
+        """Hertz stiffness of each sphere's side-wall contact (N/m^1.5), shape (n,)."""
+        def make():
+            r, th = self.values("radius"), self.thetas
+            if self.side_walls == "hertz":
+                return np.sqrt(r) / (th + self.wall_theta)
+            spec = self._kn_spec
+            if isinstance(spec, float):
+                return np.full(self.n, spec)
+            same = np.sqrt(r / 2.0) / (2.0 * th)  # two copies of the sphere
+            if spec is None and self.paper_materials:
+                return np.full(self.n, PAPER_KN)
+            return same
+        return self._cached("wall_kn", make)
+
+    @property
+    def walled(self) -> np.ndarray:
+        """Which spheres feel wall friction (mu > 0 and F_y > 0; never the striker)."""
+        def make():
+            w = (self.values("mu") > 0.0) & (self.values("normal_force") > 0.0)
+            w[0] = False
+            return w
+        return self._cached("walled", make)
+
+    @property
+    def wall_overlaps(self) -> np.ndarray:
+        """Side-wall overlap delta_w with F_y = Kn_w delta_w^1.5 (m), shape (n,)."""
+        return self._cached("wall_overlaps", lambda: np.where(
+            self.walled, (self.values("normal_force") / self.wall_kn) ** (2.0 / 3.0), 0.0))
+
+    @property
+    def k_t_spheres(self) -> np.ndarray:
+        """Stick stiffness per wall k_t = Kt delta_w^0.5 (N/m), shape (n,); 0 without friction."""
+        return self._cached("k_t", lambda: self.kt_ratio * self.wall_kn
+                            * np.sqrt(self.wall_overlaps))
+
+    @property
+    def s_max_spheres(self) -> np.ndarray:
+        """Shear displacement at the Coulomb cap mu F_y / k_t (m), shape (n,); 0 without."""
+        def make():
+            k = self.k_t_spheres
+            f = self.values("mu") * self.values("normal_force")
+            return np.where(self.walled, f / np.where(k > 0.0, k, 1.0), 0.0)
+        return self._cached("s_max", make)
+
+    @property
+    def end_kn(self) -> float:
+        """Hertz stiffness of sphere n on the far-end wall (N/m^1.5); 0 for a free end."""
+        if self.far_end != "wall":
+            return 0.0
+        return float(math.sqrt(self.values("radius")[-1]) / (self.thetas[-1] + self.wall_theta))
+
+    @property
+    def static_overlaps(self) -> np.ndarray:
+        """Overlaps of the n - 1 contacts and the far-end wall under F_0 (m), shape (n,).
+
+        Entry ``i < n - 1`` is contact ``i`` (0 for the striker's), entry
+        ``n - 1`` the far-end wall's.
+        """
+        def make():
+            d = np.zeros(self.n)
+            f0 = self.precompression
+            if f0 > 0.0:
+                d[1:-1] = (f0 / self.kn_contacts[1:]) ** (2.0 / 3.0)
+                d[-1] = (f0 / self.end_kn) ** (2.0 / 3.0)
+            return d
+        return self._cached("static_overlaps", make)
+
+    @property
+    def initial_positions(self) -> np.ndarray:
+        """Displacements at the impact from the touching start positions (m), shape (n,).
+
+        Zero without precompression; under F_0 the chain is pushed into the
+        far-end wall (fixed where it touches the unloaded last sphere).
+        """
+        def make():
+            d = self.static_overlaps
+            x = np.zeros(self.n)
+            if self.precompression > 0.0:
+                x[-1] = d[-1]
+                for i in range(self.n - 2, 0, -1):
+                    x[i] = x[i + 1] + d[i]
+                x[0] = x[1]
+            return x
+        return self._cached("x0", make)
+
+    @property
+    def centres(self) -> np.ndarray:
+        """Centre positions of the touching spheres from the striker's left edge (m)."""
+        r = self.values("radius")
+        return r[0] + np.concatenate([[0.0], np.cumsum(r[:-1] + r[1:])])
+
+    @property
+    def static_energy(self) -> float:
+        """Elastic energy stored by the precompression (J)."""
+        d = self.static_overlaps
+        return float(np.sum(0.4 * self.kn_contacts * d[:-1] ** 2.5)
+                     + 0.4 * self.end_kn * d[-1] ** 2.5)
+
+    # ------------------------------------------- scalars of the whole chain
+    def _one(self, name: str, arr: np.ndarray) -> float:
+        """The common value of a per-sphere quantity, or an error naming the array."""
+        if arr.size and not np.all(arr == arr[0]):
+            raise ValueError(f"{name} differs between the spheres of this chain: use "
+                             f"Chain.{_PLURAL[name]}")
+        return float(arr[0]) if arr.size else 0.0
+
     @property
     def frictional(self) -> bool:
-        """True when the walls exert friction (mu > 0 and F_y > 0)."""
-        return self.mu > 0.0 and self.normal_force > 0.0
+        """True when some wall exerts friction (mu > 0 and F_y > 0 on some sphere)."""
+        return bool(self.walled.any())
 
     @property
     def mass(self) -> float:
-        """Sphere mass m = rho 4/3 pi R^3 (kg)."""
-        return self.density * 4.0 / 3.0 * math.pi * self.radius**3
+        """Sphere mass m = rho 4/3 pi R^3 (kg) when all are equal (else see :attr:`masses`)."""
+        return self._one("mass", self.masses)
 
     @property
     def theta(self) -> float:
-        """Elastic constant theta = 3 (1 - nu^2) / (4 Y) (1/Pa)."""
-        return 3.0 * (1.0 - self.poisson_ratio**2) / (4.0 * self.youngs_modulus)
+        """Elastic constant theta = 3 (1 - nu^2) / (4 Y) (1/Pa), when all are equal."""
+        return self._one("theta", self.thetas)
 
     @property
     def wall_overlap(self) -> float:
-        """Wall overlap delta_w with F_y = Kn delta_w^1.5 (m)."""
-        return (self.normal_force / self.kn) ** (2.0 / 3.0)
+        """Wall overlap delta_w with F_y = Kn delta_w^1.5 (m), when all walled are equal."""
+        if not self.frictional:
+            return float((self.values("normal_force")[1] / self.wall_kn[1]) ** (2.0 / 3.0))
+        return self._one("wall_overlap", self.wall_overlaps[self.walled])
 
     @property
     def k_t(self) -> float:
-        """Stick stiffness per wall k_t = Kt delta_w^0.5 (N/m)."""
-        return self.kt_ratio * self.kn * math.sqrt(self.wall_overlap)
+        """Stick stiffness per wall k_t = Kt delta_w^0.5 (N/m), when all walled are equal."""
+        return self.kt_ratio * self.wall_kn[1] * math.sqrt(self.wall_overlap) \
+            if not self.frictional else self._one("k_t", self.k_t_spheres[self.walled])
 
     @property
     def s_max(self) -> float:
-        """Shear displacement at the Coulomb cap, mu F_y / k_t (m).
+        """Shear displacement at the Coulomb cap, mu F_y / k_t (m), when all are equal.
 
-        Equals ``7 mu delta_w / 2`` for ``kt_ratio = 2/7``.
+        Equals ``7 mu delta_w / 2`` for ``kt_ratio = 2/7``; 0 without friction.
         """
         if not self.frictional:
             return 0.0
-        return self.mu * self.normal_force / self.k_t
+        return self._one("s_max", self.s_max_spheres[self.walled])
 
     @property
     def energy_in(self) -> float:
-        """Input energy E0 = m V0^2 / 2 (J)."""
-        return 0.5 * self.mass * self.v0**2
+        """Input energy E0 = m_1 V0^2 / 2 (J): the striker's kinetic energy."""
+        return 0.5 * float(self.masses[0]) * self.v0**2
+
+    @property
+    def momentum_in(self) -> float:
+        """Input momentum p0 = m_1 V0 (kg m/s)."""
+        return float(self.masses[0]) * self.v0
 
     @property
     def overlap_scale(self) -> float:
-        """Peak overlap of a head-on Hertz collision at v0 (m).
+        """Peak overlap of the striker's head-on Hertz collision with sphere 2 (m).
 
-        ``(5 m_eff v0^2 / (4 Kn))^(2/5)`` with ``m_eff = m/2``: the natural
-        scale of the contact overlaps, used to scale absolute tolerances.
+        ``(5 m_eff v0^2 / (4 Kn))^(2/5)`` with the pair's reduced mass: the
+        natural scale of the contact overlaps, used to scale absolute
+        tolerances.
         """
-        m_eff = 0.5 * self.mass
-        return (5.0 * m_eff * self.v0**2 / (4.0 * self.kn)) ** 0.4
+        m = self.masses
+        m_eff = m[0] * m[1] / (m[0] + m[1])
+        return (5.0 * m_eff * self.v0**2 / (4.0 * self.kn_contacts[0])) ** 0.4
 
     @property
     def contact_time(self) -> float:
-        """Duration of a head-on Hertz collision at v0 (s), 2.94 (m_eff^2/(Kn^2 v0))^(1/5)."""
-        m_eff = 0.5 * self.mass
-        return 2.943 * (m_eff**2 / (self.kn**2 * self.v0)) ** 0.2
+        """The shortest contact duration expected in the chain (s).
+
+        Per contact, Hertz's ``2.943 (m_eff^2 / (Kn^2 v))^(1/5)`` with the
+        pair's reduced mass at the fastest speed energy allows,
+        ``v = v0 sqrt(m_1 / min(m_i, m_j))`` (``v0`` in a uniform chain: the
+        paper's head-on collision); the far-end wall likewise; under
+        precompression also half the period of the linearised contact.
+        """
+        def make():
+            m = self.masses
+            pair = np.minimum(m[:-1], m[1:])
+            v = self.v0 * np.sqrt(np.maximum(m[0] / pair, 1.0))
+            m_eff = m[:-1] * m[1:] / (m[:-1] + m[1:])
+            times = list(_hertz_time(m_eff, self.kn_contacts, v))
+            if self.far_end == "wall":
+                v_end = self.v0 * math.sqrt(max(m[0] / m[-1], 1.0))
+                times.append(_hertz_time(m[-1], self.end_kn, v_end))
+            f0 = self.precompression
+            if f0 > 0.0:
+                k_lin = 1.5 * self.kn_contacts[1:] ** (2.0 / 3.0) * f0 ** (1.0 / 3.0)
+                times.extend(math.pi * np.sqrt(m_eff[1:] / k_lin))
+            return float(min(times))
+        return self._cached("contact_time", make)
 
     @property
     def stick_period(self) -> float:
-        """Period of a sphere on its two stick springs, 2 pi sqrt(m / (2 k_t)) (s)."""
+        """Shortest period of a sphere on its two stick springs, 2 pi sqrt(m / (2 k_t)) (s)."""
         if not self.frictional:
             return math.inf
-        return 2.0 * math.pi * math.sqrt(self.mass / (2.0 * self.k_t))
+        w = self.walled
+        return float(np.min(2.0 * math.pi * np.sqrt(self.masses[w] / (2.0 * self.k_t_spheres[w]))))
 
     def replace(self, **changes) -> "Chain":
         """Return a copy with some parameters changed (validated again).
@@ -244,4 +575,7 @@ class Chain:
         """The constructor parameters as a plain dict (JSON-friendly); ``kn`` as given."""
         d = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
         d["kn"] = self._kn_spec
+        for k, v in d.items():
+            if isinstance(v, tuple):
+                d[k] = list(v)
         return d

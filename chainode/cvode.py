@@ -121,7 +121,7 @@ def default_atol(chain, rtol: float) -> np.ndarray:
     a = ATOL_FACTOR * rtol
     x_scale = chain.overlap_scale
     if chain.frictional:
-        x_scale = min(x_scale, chain.s_max)
+        x_scale = min(x_scale, float(chain.s_max_spheres[chain.walled].min()))
     atol = np.empty(2 * chain.n)
     atol[0::2] = a * x_scale
     atol[1::2] = a * chain.v0
@@ -152,15 +152,15 @@ class CvodeIntegrator(Integrator):
         ng = ns + (1 if k < n else 0)  # plus the edge guard
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
         max_num_steps = int(10 * self.t_end / st["max_step"]) + 100_000
-        return cls(self.params, self.hs, 2 * k, ng, st, atol[:2 * k], st["max_step"],
-                   max_num_steps, self.t_end)
+        return cls(self.params, self.spheres, self.hs, 2 * k, ng, st, atol[:2 * k],
+                   st["max_step"], max_num_steps, self.t_end)
 
     def _start(self, stepper, t, y, k):
         """Start ``stepper`` at ``t`` from ``y[:2 k]``: a new segment, CVODE (re)initialised.
 
         Returns the active state the loop works on (see ``state_view``).
         """
-        open_segment(t, y[:2 * k], self.params[0], self.hs, self.tracker)
+        open_segment(t, y[:2 * k], self.params[0], self.spheres, self.hs, self.tracker)
         ya = stepper.state_view(y[:2 * k])
         reinit(stepper.record[0], t, ya, self.t_end)
         return ya
@@ -172,10 +172,14 @@ class CvodeIntegrator(Integrator):
         atol = self.options.atol
         atol = default_atol(chain, st["rtol"]) if atol is None else \
             np.broadcast_to(np.asarray(atol, float), (2 * n)).copy()
-        self.hs = hs = new_hybrid_state(n, chain.s_max, st["zeno_switches"])
+        if chain.precompression > 0.0:  # nothing ahead of the wave is at rest at zero overlap
+            st["window"] = False
+        x0 = chain.initial_positions
+        self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
         self.tracker = tr = new_tracker(n, st["sample_dt"])
         log = new_event_log(EVENT_LOG_START)
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
+        y[0::2] = x0
         y[1] = chain.v0
         loop = self._loop_record()
         drv = np.zeros(1, DRIVER)
@@ -184,6 +188,7 @@ class CvodeIntegrator(Integrator):
         j = 0
         while j < t_out.size and t_out[j] <= 0.0:  # frames at the start
             frames.y[j] = y
+            frames.anchor[j] = hs.anchor
             j += 1
         targets = list(t_out[j:])
         outputs = [True] * len(targets)
@@ -202,8 +207,8 @@ class CvodeIntegrator(Integrator):
         try:
             while True:
                 try:
-                    run_hybrid(stepper.record, loop, drv, self.params, hs, tr, log, ya, targets,
-                               outputs, frames)
+                    run_hybrid(stepper.record, loop, drv, self.params, self.spheres, hs, tr, log,
+                               ya, targets, outputs, frames)
                 finally:
                     y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
                 d = drv[0]
@@ -230,7 +235,7 @@ class CvodeIntegrator(Integrator):
             t = float(drv[0]["t"])
             failure = SimulationInterrupted(f"simulation interrupted at t={t:.9e} s", t=t)
         try:
-            close_segment(t, y[:2 * k], par, hs, tr)
+            close_segment(t, y[:2 * k], par, self.spheres, hs, tr)
             counts += stepper.counters()
             st.update(atol_min=float(atol.min()), atol_max=float(atol.max()), final_window=k)
             if st["backend"] == "capi" and not stepper.vector_kernels:
@@ -263,7 +268,7 @@ class CvodeIntegrator(Integrator):
         st = self.settings
         if not sphere and self.chain.frictional:  # the sphere nearest a switch
             g = np.zeros(y.size // 2 - 1)
-            guards(y, self.params[0], hs, g)
+            guards(y, self.params[0], self.spheres, hs, g)
             sphere = int(np.argmin(g)) + 2
         mode = MODE_NAMES[int(hs.mode[sphere - 1])] if sphere else None
         where = (f" (window {int(d['window'])} spheres; nearest a switch: sphere {sphere}, "
@@ -294,7 +299,7 @@ class CvodeIntegrator(Integrator):
 
     def _record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
         n = self.chain.n
-        par = self.params[0]
+        sp = self.spheres
         steps, nfev, njev = (int(v) for v in counts)
         if self.settings["backend"] == "sksundae":  # it does not report steps
             steps = int(d["steps"])
@@ -305,13 +310,12 @@ class CvodeIntegrator(Integrator):
         per = np.zeros(n)
         for j in range(k):
             xs = frames.y[j, 0::2]
-            shears(xs, frames.mode[j], frames.anchor[j], par, s[j])
-            friction_work(xs, frames.mode[j], frames.slip_start[j], frames.closed_work[j],
-                          par["wall_f"], per)
+            shears(xs, frames.mode[j], frames.anchor[j], sp, s[j])
+            friction_work(xs, frames.mode[j], frames.slip_start[j], frames.closed_work[j], sp,
+                          per)
             work[j] = per.sum()
         work_sphere = np.zeros(n)
-        friction_work(y[0::2].copy(), hs.mode, hs.slip_start, hs.closed_work, par["wall_f"],
-                      work_sphere)
+        friction_work(y[0::2].copy(), hs.mode, hs.slip_start, hs.closed_work, sp, work_sphere)
         # spheres never reached by the window never moved (by more than ~1e-100 m)
         vmax, dmax = tr.vmax.copy(), tr.dmax.copy()
         vmax[~np.isfinite(vmax)] = 0.0
@@ -323,4 +327,7 @@ class CvodeIntegrator(Integrator):
             peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
             max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),
             events=tuple(a[:nev].copy() for a in log), steps=steps, rhs_evals=nfev,
-            jac_evals=njev, restarts=int(d["restarts"]))
+            jac_evals=njev, restarts=int(d["restarts"]),
+            wall_impulse=frames.wall_impulse[:k].copy(), end_impulse=frames.end_impulse[:k].copy(),
+            damp_work=frames.damp_work[:k].copy(),
+            momentum_residual=float(tr.clock[0]["max_p_residual"]))

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .physics import ledger, pack_params
+from .physics import ledger, momentum, pack_model
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
@@ -74,6 +74,9 @@ class RunRecord:
     ``work_sphere`` (friction work at the end); per contact ``max_overlap`` /
     ``max_overlap_time``.  ``events``: columns (t, index, from, to) of the
     switch log.  ``steps``, ``rhs_evals``, ``jac_evals``, ``restarts``: cost.
+    Per frame, the time integrals: ``wall_impulse`` and ``end_impulse`` (of
+    the side walls and the far-end wall), ``damp_work`` (damping work);
+    ``momentum_residual``: the momentum ledger's maximum residual.
     """
 
     t_end: float
@@ -96,6 +99,10 @@ class RunRecord:
     jac_evals: int = 0
     restarts: int = 0
     notes: list = field(default_factory=list)
+    wall_impulse: np.ndarray | None = None
+    end_impulse: np.ndarray | None = None
+    damp_work: np.ndarray | None = None
+    momentum_residual: float = 0.0
 
 
 class Integrator(ABC):
@@ -118,7 +125,7 @@ class Integrator(ABC):
         self.t_eval = np.asarray(t_eval, float)
         self.options = options
         self.settings = options.resolved(chain)
-        self.params = pack_params(chain)
+        self.params, self.spheres = pack_model(chain)
         self.check()
         self.warn_if_long()
 
@@ -154,10 +161,21 @@ class Integrator(ABC):
         return self._result(rec, wall)
 
     def _result(self, rec: RunRecord, wall: float) -> Result:
-        par = self.params[0]
-        rows = np.empty((rec.t.size, 4))
-        for j in range(rec.t.size):
-            rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, float(rec.work_frames[j]))[:4]
+        par, sp = self.params[0], self.spheres
+        k = rec.t.size
+        zero = np.zeros(k)
+        damp = zero if rec.damp_work is None else rec.damp_work
+        rows = np.empty((k, 8))
+        for j in range(k):
+            rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp, float(rec.work_frames[j]),
+                             float(damp[j]))
+        p = np.array([momentum(rec.v[j], sp) for j in range(k)])
+        j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
+        j_end = zero if rec.end_impulse is None else rec.end_impulse
+        j_load = self.chain.precompression * rec.t
+        mom = {"momentum": p, "wall_impulse": j_wall, "end_impulse": j_end,
+               "load_impulse": j_load,
+               "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
         work_sphere = rec.work_sphere
         stats = SolverStats(
             method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),
@@ -165,8 +183,9 @@ class Integrator(ABC):
             restarts=int(rec.restarts), wall_time=wall, settings=_plain(self.settings))
         return Result(
             chain=self.chain, t_end=float(rec.t_end), t=rec.t, x=rec.x, v=rec.v, s=rec.s,
-            mode=rec.mode, energy=energy_series(rows, self.chain.energy_in),
-            energy_residual=float(rec.energy_residual),
+            mode=rec.mode, energy=energy_series(rows),
+            energy_residual=float(rec.energy_residual), momentum=mom,
+            momentum_residual=float(rec.momentum_residual),
             friction_work=float(work_sphere.sum()), friction_work_sphere=work_sphere,
             peak_velocity=rec.peak_velocity, peak_time=rec.peak_time,
             max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,

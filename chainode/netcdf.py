@@ -25,7 +25,7 @@ import numpy as np
 __all__ = ["to_xarray", "from_xarray", "save", "load", "ResultFileError", "FORMAT"]
 
 #: the format's name and version, written into every file
-FORMAT = "chainode-result-1"
+FORMAT = "chainode-result-2"
 
 _FRAMES = {  # name: (long name, units)
     "x": ("displacement from the touching start position", "m"),
@@ -43,7 +43,10 @@ _CONTACTS = {
     "max_overlap": ("maximum Hertz overlap", "m"),
     "max_overlap_time": ("time of the maximum overlap", "s"),
 }
-_ENERGY = {"kinetic": "J", "hertz": "J", "shear": "J", "friction": "J", "residual": "1"}
+_ENERGY = {"kinetic": "J", "hertz": "J", "end_wall": "J", "shear": "J", "friction": "J",
+           "damping": "J", "load": "J", "residual": "1"}
+_MOMENTUM = {"momentum": "kg m/s", "wall_impulse": "N s", "end_impulse": "N s",
+             "load_impulse": "N s", "residual": "1"}
 _EVENTS = {"t": ("switch time", "s"), "index": ("array index (striker = 0)", "1"),
            "sphere": ("sphere number (striker = 1)", "1"),
            "from_mode": ("mode before", "1"), "to_mode": ("mode after", "1")}
@@ -86,6 +89,9 @@ def to_xarray(result):
     for k, unit in _ENERGY.items():
         data[f"energy_{k}"] = (("time",), result.energy[k],
                                {"long_name": f"energy ledger: {k}", "units": unit})
+    for k, unit in _MOMENTUM.items():
+        data[f"momentum_{k}"] = (("time",), result.momentum[k],
+                                 {"long_name": f"momentum ledger: {k}", "units": unit})
     for k, (name, unit) in _EVENTS.items():
         data[f"event_{k}"] = (("event",), result.events[k], {"long_name": name, "units": unit})
     coords = {"time": ("time", result.t, {"long_name": "output time", "units": "s"}),
@@ -94,6 +100,7 @@ def to_xarray(result):
                                                        "spheres k and k + 1"})}
     attrs = {"format": FORMAT, "t_end": result.t_end,
              "energy_residual": result.energy_residual, "friction_work": result.friction_work,
+             "momentum_residual": result.momentum_residual,
              "chain": json.dumps(result.chain.as_dict()),
              "stats": json.dumps(result.stats.as_dict()), "notes": json.dumps(result.notes),
              "versions": json.dumps(_versions()), "complete": 1}
@@ -114,6 +121,8 @@ def from_xarray(ds):
         t=ds["time"].values, **{k: ds[k].values for k in _FRAMES},
         energy={k: ds[f"energy_{k}"].values for k in _ENERGY},
         energy_residual=float(meta["energy_residual"]),
+        momentum={k: ds[f"momentum_{k}"].values for k in _MOMENTUM},
+        momentum_residual=float(meta["momentum_residual"]),
         friction_work=float(meta["friction_work"]),
         **{k: ds[k].values for k in (*_SPHERES, *_CONTACTS)}, events=events,
         stats=SolverStats(**json.loads(meta["stats"])), notes=json.loads(meta["notes"]))

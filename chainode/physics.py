@@ -24,7 +24,8 @@ import numpy as np
 
 from ._compile import inline, kernel
 
-__all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "pack_params",
+__all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "SPHERE", "pack_model",
+           "damping_force", "end_overlap", "ledger_residual", "momentum", "external_force",
            "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
            "contact_stiffness", "contact_energy", "wall_force", "wall_stiffness", "shear",
            "shear_spring_force", "shear_energy", "open_slip_work", "friction_work", "shears",
@@ -33,15 +34,37 @@ __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "pack_params
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
 
-#: The model's derived constants, one record (``pack_params(chain)[0]``).
+#: The model's constants of the whole chain, one record (``pack_model(chain)[0]``).
 PARAMS = np.dtype([
-    ("kn", "f8"),          # Hertz stiffness Kn (N/m^1.5)
-    ("mass", "f8"),        # sphere mass m (kg)
-    ("wall_k", "f8"),      # stick stiffness of both walls, 2 k_t (N/m); 0 if frictionless
-    ("wall_f", "f8"),      # Coulomb force of both walls, 2 mu F_y (N); 0 if frictionless
-    ("s_max", "f8"),       # shear displacement at the Coulomb cap (m)
-    ("e0", "f8"),          # input energy E0 (J)
+    ("n", "i8"),           # spheres in the chain
+    ("e0", "f8"),          # input energy E0 (J): the striker's kinetic energy
+    ("e_ref", "f8"),       # the ledger's total at the start, E0 plus the static elastic energy
+    ("p0", "f8"),          # input momentum p0 (kg m/s)
     ("first_wall", "i8"),  # index of the first walled sphere (n if frictionless)
+    ("end_k", "f8"),       # Hertz stiffness of the far-end wall (0: a free end)
+    ("end_x", "f8"),       # where the last sphere touches the far-end wall (displacement, m)
+    ("load", "f8"),        # the precompression F_0 (N), a constant force on sphere 2
+    ("load_x0", "f8"),     # sphere 2's displacement at the start (load work from there)
+    ("damping", "f8"),     # dissipative constant A of the contacts (s); 0: elastic
+])
+
+#: The per-sphere constants, one record per sphere (``pack_model(chain)[1]``).
+#: Contact ``i`` joins spheres ``i`` and ``i + 1``; its stiffness is kept on
+#: sphere ``i`` (``kn``) and, per unit mass, on both spheres (``kf`` on
+#: ``i``, ``kb`` on ``i + 1``), so that a contact costs one power and two
+#: multiplications in the right-hand side.
+SPHERE = np.dtype([
+    ("mass", "f8"),        # m_i (kg)
+    ("inv_m", "f8"),       # 1 / m_i
+    ("kn", "f8"),          # Kn of contact i (to sphere i + 1); 0 for the last sphere
+    ("kf", "f8"),          # Kn of contact i / m_i
+    ("kb", "f8"),          # Kn of contact i - 1 / m_i; 0 for the striker
+    ("wall_k", "f8"),      # stick stiffness of both walls, 2 k_t (N/m); 0 without friction
+    ("wall_f", "f8"),      # Coulomb force of both walls, 2 mu F_y (N); 0 without friction
+    ("wall_km", "f8"),     # wall_k / m_i
+    ("wall_fm", "f8"),     # wall_f / m_i
+    ("s_max", "f8"),       # shear displacement at the Coulomb cap (m)
+    ("walled", "i8"),      # 1 if the sphere switches between stick and slip
 ])
 
 #: relative width of the stick band beyond s_max: a sphere that re-sticks at
@@ -60,18 +83,37 @@ GUARD_BAND = 1e-12
 GUARD_ULPS = 2.0
 
 
-def pack_params(chain) -> np.ndarray:
-    """The derived constants of a :class:`~chainode.Chain` as a :data:`PARAMS` array of one."""
+def pack_model(chain):
+    """The constants of a :class:`~chainode.Chain`: (:data:`PARAMS` array of one, :data:`SPHERE` array)."""
+    n = chain.n
     p = np.zeros(1, PARAMS)
     r = p[0]
-    r["kn"] = chain.kn
-    r["mass"] = chain.mass
-    r["wall_k"] = 2.0 * chain.k_t if chain.frictional else 0.0
-    r["wall_f"] = 2.0 * chain.mu * chain.normal_force if chain.frictional else 0.0
-    r["s_max"] = chain.s_max
+    walled = chain.walled
+    r["n"] = n
     r["e0"] = chain.energy_in
-    r["first_wall"] = 1 if chain.frictional else chain.n
-    return p
+    r["e_ref"] = chain.energy_in + chain.static_energy
+    r["p0"] = chain.momentum_in
+    r["first_wall"] = int(np.argmax(walled)) if walled.any() else n
+    r["end_k"] = chain.end_kn
+    r["end_x"] = 0.0
+    r["load"] = chain.precompression
+    r["load_x0"] = chain.initial_positions[1]
+    r["damping"] = chain.damping or 0.0
+    sp = np.zeros(n, SPHERE)
+    m = chain.masses
+    kn = chain.kn_contacts
+    sp["mass"] = m
+    sp["inv_m"] = 1.0 / m
+    sp["kn"][:-1] = kn
+    sp["kf"][:-1] = kn / m[:-1]
+    sp["kb"][1:] = kn / m[1:]
+    sp["wall_k"] = np.where(walled, 2.0 * chain.k_t_spheres, 0.0)
+    sp["wall_f"] = np.where(walled, 2.0 * chain.values("mu") * chain.values("normal_force"), 0.0)
+    sp["wall_km"] = sp["wall_k"] / m
+    sp["wall_fm"] = sp["wall_f"] / m
+    sp["s_max"] = chain.s_max_spheres
+    sp["walled"] = walled
+    return p, sp
 
 
 # ------------------------------------------------------------ contact (Hertz)
@@ -110,6 +152,27 @@ def contact_stiffness(d, k):
     """d(force)/d(overlap) of :func:`contact`: ``1.5 k d^0.5``."""
     if in_contact(d):
         return 1.5 * k * math.sqrt(d)
+    return 0.0
+
+
+@inline
+def damping_force(d, dd, k, a, fe):
+    """Dissipative part of a viscoelastic contact (Brilliantov et al. 1996): ``1.5 a k d^0.5 dd``.
+
+    ``dd`` is the overlap rate, ``a`` the dissipative constant (s), ``fe``
+    the elastic force ``k d^1.5``; the total ``fe + damping_force`` is never
+    tensile (the dissipative part is clipped at ``-fe``).  0 when open.
+    """
+    if in_contact(d):
+        return max(1.5 * a * k * math.sqrt(d) * dd, -fe)
+    return 0.0
+
+
+@inline
+def end_overlap(x_last, par):
+    """Overlap of the last sphere with the far-end wall (<= 0: no contact or a free end)."""
+    if par.end_k > 0.0:
+        return x_last - par.end_x
     return 0.0
 
 
@@ -189,35 +252,78 @@ def relative_residual(total, e0):
     return (total - e0) / e0
 
 
-@kernel
-def ledger(x, v, s, par, work):
-    """Energy ledger of a state: (kinetic, Hertz, wall shear, friction work, residual).
+@inline
+def ledger_residual(total, load_work, par):
+    """The ledger's residual: ``(total - load work - E_ref) / E0`` (:data:`PARAMS`)."""
+    return relative_residual(total - load_work - (par.e_ref - par.e0), par.e0)
 
-    ``x``, ``v``, ``s``: displacements, velocities, shear displacements;
-    ``par``: a :data:`PARAMS` record; ``work``: friction work so far.
+
+@kernel
+def ledger(x, v, s, par, sp, work, damp_work):
+    """Energy ledger of a state.
+
+    Returns (kinetic, Hertz, far-end wall, wall shear, friction work, damping
+    work, load work, residual); ``x``, ``v``, ``s``: displacements,
+    velocities, shear displacements; ``par``, ``sp``: :data:`PARAMS` record
+    and :data:`SPHERE` array; ``work``, ``damp_work``: friction and damping
+    work so far.  The load work ``F_0 (x_2 - x_2(0))`` is the energy the
+    precompression puts in.
     """
     n = x.size
     ke = 0.0
     for i in range(n):
-        ke += kinetic_energy(v[i], par.mass)
+        ke += kinetic_energy(v[i], sp[i].mass)
     he = 0.0
     for i in range(n - 1):
-        he += contact_energy(x[i] - x[i + 1], par.kn)
+        he += contact_energy(x[i] - x[i + 1], sp[i].kn)
+    ee = contact_energy(end_overlap(x[n - 1], par), par.end_k)
     se = 0.0
     for i in range(par.first_wall, n):
-        se += shear_energy(s[i], par.wall_k)
-    return ke, he, se, work, relative_residual(ke + he + se + work, par.e0)
+        se += shear_energy(s[i], sp[i].wall_k)
+    lw = par.load * (x[1] - par.load_x0)
+    res = ledger_residual(ke + he + ee + se + work + damp_work, lw, par)
+    return ke, he, ee, se, work, damp_work, lw, res
+
+
+@inline
+def external_force(x, v, mode, anchor, i, par, sp):
+    """Force on sphere ``i`` from outside the chain and its time derivative.
+
+    Both walls (stick spring or Coulomb force), the far-end wall on the last
+    sphere, the load F_0 on sphere 2: the momentum ledger's terms.
+    """
+    f = 0.0
+    df = 0.0
+    if i >= par.first_wall:
+        f = wall_force(x, mode, anchor, sp[i].wall_k, sp[i].wall_f)
+        df = -wall_stiffness(mode, sp[i].wall_k) * v
+    if i == par.n - 1 and par.end_k > 0.0:
+        d = end_overlap(x, par)
+        f -= contact_force(d, par.end_k)
+        df -= contact_stiffness(d, par.end_k) * v
+    if i == 1:
+        f += par.load
+    return f, df
 
 
 @kernel
-def friction_work(x, mode, slip_start, closed_work, wall_f, out):
+def momentum(v, sp):
+    """Total momentum ``sum m v`` of the spheres ``v`` covers."""
+    p = 0.0
+    for i in range(v.size):
+        p += sp[i].mass * v[i]
+    return p
+
+
+@kernel
+def friction_work(x, mode, slip_start, closed_work, sp, out):
     """Friction work per sphere into ``out``: the closed slips plus the slip under way."""
     for i in range(x.size):
-        out[i] = closed_work[i] + open_slip_work(x[i], mode[i], slip_start[i], wall_f)
+        out[i] = closed_work[i] + open_slip_work(x[i], mode[i], slip_start[i], sp[i].wall_f)
 
 
 @kernel
-def shears(x, mode, anchor, par, out):
+def shears(x, mode, anchor, sp, out):
     """Shear displacement of every sphere into ``out`` (0 where there is no wall)."""
     for i in range(x.size):
-        out[i] = shear(x[i], mode[i], anchor[i], par.s_max) if i >= par.first_wall else 0.0
+        out[i] = shear(x[i], mode[i], anchor[i], sp[i].s_max) if sp[i].walled else 0.0

@@ -82,10 +82,21 @@ class Result:
     mode : ndarray of int8, shape (k, n)
         Contact mode at ``t`` (0 stick, +1 slip+, -1 slip-; 0 for the striker).
     energy : dict of ndarray
-        The ledger at ``t``: ``kinetic``, ``hertz``, ``shear``, ``friction``
-        (friction work) and ``residual`` (``(sum - E0) / E0``).
+        The ledger at ``t``: ``kinetic``, ``hertz`` (neighbour contacts),
+        ``end_wall`` (the far-end wall's Hertz energy), ``shear`` (side walls'
+        stick springs), ``friction`` (friction work), ``damping`` (damping
+        work), ``load`` (work done by the precompression load on sphere 2)
+        and ``residual``, ``(sum - load - E_ref) / E0`` with ``E_ref`` the
+        total at the start (E0 plus the static elastic energy).
     energy_residual : float
-        Max over the run (every step, not only ``t``) of ``|sum - E0| / E0``.
+        Max over the run (every step, not only ``t``) of ``|residual|``.
+    momentum : dict of ndarray
+        The momentum ledger at ``t``: ``momentum`` (sum m v),
+        ``wall_impulse`` (side walls' friction impulse), ``end_impulse``
+        (far-end wall's), ``load_impulse`` (F_0 t) and ``residual``,
+        ``(momentum - p0 - impulses) / p0``.
+    momentum_residual : float
+        Max over the run of ``|residual|`` of the momentum ledger.
     friction_work : float
         Friction work at ``t_end`` (J).
     friction_work_sphere : ndarray, shape (n,)
@@ -121,6 +132,8 @@ class Result:
     events: np.ndarray
     stats: SolverStats
     notes: list = field(default_factory=list)
+    momentum: dict = field(default_factory=dict)
+    momentum_residual: float = float("nan")
 
     # ------------------------------------------------------------ metrics
     @property
@@ -130,9 +143,9 @@ class Result:
 
     @property
     def max_contact_force(self) -> np.ndarray:
-        """Maximum Hertz force of each contact, ``Kn max_overlap^1.5`` (N)."""
+        """Maximum Hertz force of each contact, ``Kn max_overlap^1.5`` (N; elastic part)."""
         d = np.clip(self.max_overlap, 0.0, None)
-        return self.chain.kn * d**1.5
+        return self.chain.kn_contacts * d**1.5
 
     @property
     def slipped(self) -> np.ndarray:
@@ -148,7 +161,8 @@ class Result:
     def wave_speed(self, first: int = 10, last: int = 70) -> float:
         """Wave speed between two spheres (paper numbering, striker = 1).
 
-        ``2 R (last - first)`` over the time between their velocity peaks;
+        The distance between their centres (``2 R (last - first)`` in a
+        uniform chain) over the time between their velocity peaks;
         NaN when the wave did not reach both (no positive velocity peak).
         """
         n = self.chain.n
@@ -159,7 +173,8 @@ class Result:
         dt = self.peak_time[last - 1] - self.peak_time[first - 1]
         if not dt > 0.0:
             return math.nan
-        return 2.0 * self.chain.radius * (last - first) / dt
+        c = self.chain.centres
+        return float(c[last - 1] - c[first - 1]) / dt
 
     def event_table(self) -> list[dict]:
         """The event log as a list of dicts with readable mode names."""
@@ -204,11 +219,16 @@ def event_log(t, index, from_mode, to_mode) -> np.ndarray:
     return ev
 
 
-def energy_series(rows: np.ndarray, e0: float) -> dict:
-    """The ledger dict of :class:`Result` from rows of (kinetic, Hertz, shear, friction)."""
-    energy = {k: rows[:, i].copy() for i, k in enumerate(("kinetic", "hertz", "shear",
-                                                           "friction"))}
-    energy["residual"] = (rows.sum(axis=1) - e0) / e0
+#: the energy ledger's terms, in the order of :func:`chainode.physics.ledger`
+ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "damping", "load")
+#: the momentum ledger's terms
+MOMENTUM_TERMS = ("momentum", "wall_impulse", "end_impulse", "load_impulse")
+
+
+def energy_series(rows: np.ndarray) -> dict:
+    """The ledger dict of :class:`Result` from rows of :func:`chainode.physics.ledger`."""
+    energy = {k: rows[:, i].copy() for i, k in enumerate(ENERGY_TERMS)}
+    energy["residual"] = rows[:, len(ENERGY_TERMS)].copy()
     return energy
 
 
@@ -221,7 +241,10 @@ def result_to_arrays(r: Result) -> tuple[dict, dict]:
     arrays = {k: getattr(r, k) for k in _ARRAYS}
     for k, v in r.energy.items():
         arrays[f"energy_{k}"] = v
+    for k, v in r.momentum.items():
+        arrays[f"momentum_{k}"] = v
     meta = {"chain": r.chain.as_dict(), "t_end": r.t_end, "energy_residual": r.energy_residual,
+            "momentum_residual": r.momentum_residual,
             "friction_work": r.friction_work, "stats": r.stats.as_dict(), "notes": r.notes}
     return arrays, meta
 
@@ -230,8 +253,11 @@ def result_from_arrays(arrays: dict, meta: dict) -> Result:
     """Inverse of :func:`result_to_arrays`."""
     energy = {k[len("energy_"):]: np.asarray(v) for k, v in arrays.items()
               if k.startswith("energy_")}
+    mom = {k[len("momentum_"):]: np.asarray(v) for k, v in arrays.items()
+           if k.startswith("momentum_")}
     return Result(
-        chain=Chain(**meta["chain"]), t_end=meta["t_end"], energy=energy,
+        chain=Chain(**meta["chain"]), t_end=meta["t_end"], energy=energy, momentum=mom,
+        momentum_residual=meta["momentum_residual"],
         energy_residual=meta["energy_residual"], friction_work=meta["friction_work"],
         stats=SolverStats(**meta["stats"]), notes=list(meta.get("notes", [])),
         **{k: np.asarray(arrays[k]) for k in _ARRAYS},

@@ -9,7 +9,7 @@ import pytest
 
 import chainode as cn
 from chainode import _hybrid
-from chainode.physics import pack_params
+from chainode.physics import pack_model
 
 SHORT = cn.Chain(n=12, mu=0.3, normal_force=4.0)
 
@@ -66,18 +66,22 @@ def test_options_record_and_keywords_combine():
 
 
 # ----------------------------------------------------------------- Jacobian
-def test_band_jacobian_matches_finite_differences():
+@pytest.mark.parametrize("chain", [
+    cn.Chain(n=8, mu=0.3, normal_force=4.0),
+    cn.Chain.dimer(8, radius=(9e-3, 5e-3), density=(2200.0, 7800.0), mu=0.3, far_end="wall"),
+], ids=["uniform", "dimer_end_wall"])
+def test_band_jacobian_matches_finite_differences(chain):
     rng = np.random.default_rng(3)
-    chain = cn.Chain(n=8, mu=0.3, normal_force=4.0)
-    par = pack_params(chain)[0]
-    hs = _hybrid.new_hybrid_state(8, chain.s_max, 4)
+    params, sp = pack_model(chain)
+    par = params[0]
+    hs = _hybrid.new_hybrid_state(np.zeros(8), chain.s_max_spheres, 4)
     hs.mode[:] = [0, 0, 1, 0, -1, 0, 0, 1]
     hs.anchor[:] = rng.normal(0, 1e-7, 8)
     y = np.zeros(16)
     y[0::2] = np.cumsum(rng.uniform(-2e-6, 3e-6, 8))[::-1]  # some contacts closed, some open
     y[1::2] = rng.normal(0, 0.1, 8)
     jj = np.zeros((16, 16))
-    _hybrid.jacobian(y, par, hs, jj)
+    _hybrid.jacobian(y, par, sp, hs, jj)
     fd = np.zeros((16, 16))
     f0, f1 = np.zeros(16), np.zeros(16)
     for k in range(16):
@@ -85,8 +89,8 @@ def test_band_jacobian_matches_finite_differences():
         yp, ym = y.copy(), y.copy()
         yp[k] += h
         ym[k] -= h
-        _hybrid.rhs(yp, par, hs, f1)
-        _hybrid.rhs(ym, par, hs, f0)
+        _hybrid.rhs(yp, par, sp, hs, f1)
+        _hybrid.rhs(ym, par, sp, hs, f0)
         fd[:, k] = (f1 - f0) / (2 * h)
     # central differences: truncation ~h^2 f''' / 6 relative to the entries
     # (the Hertz stiffness at overlaps of ~1e-6 m varies on that scale):

@@ -45,7 +45,7 @@ def test_a_hang_like_run_stops_with_its_partial_result():
 @pytest.mark.parametrize("flag", sorted(CVODE_FLAGS))
 def test_every_cvode_flag_has_a_message(flag):
     integ = CvodeIntegrator(CHAIN, 1e-4, np.array([0.0, 1e-4]), cn.CvodeOptions())
-    integ.hs = cn.cvode.new_hybrid_state(CHAIN.n, CHAIN.s_max, 16)
+    integ.hs = cn.cvode.new_hybrid_state(np.zeros(CHAIN.n), CHAIN.s_max_spheres, 16)
     d = np.zeros(1, loop.DRIVER)[0]
     d["t"], d["flag"], d["window"] = 3.5e-5, flag, 14
     e = integ._failure(loop.EXIT_CVODE_FAILED, d, integ.hs, np.zeros(28))

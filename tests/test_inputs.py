@@ -48,7 +48,10 @@ def test_result_shapes_are_the_same_for_both_methods():
         assert r.x.shape == r.v.shape == r.s.shape == r.mode.shape == (5, 10)
         assert r.peak_velocity.shape == r.peak_time.shape == (10,)
         assert r.max_contact_force.shape == (9,)
-        assert set(r.energy) == {"kinetic", "hertz", "shear", "friction", "residual"}
+        assert set(r.energy) == {"kinetic", "hertz", "end_wall", "shear", "friction", "damping",
+                                 "load", "residual"}
+        assert set(r.momentum) == {"momentum", "wall_impulse", "end_impulse", "load_impulse",
+                                   "residual"}
         assert r.stats.method == method and r.stats.steps > 0 and r.stats.wall_time > 0
         np.testing.assert_allclose(r.t, t_eval, rtol=0, atol=1e-15)
         # the initial state: striker at v0, all else at rest, ledger = E0

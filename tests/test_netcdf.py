@@ -32,8 +32,11 @@ def _same(a, b):
         assert getattr(a, k).dtype == getattr(b, k).dtype, k
     for k in a.energy:
         np.testing.assert_array_equal(a.energy[k], b.energy[k], err_msg=k)
-    assert (a.t_end, a.energy_residual, a.friction_work) == \
-        (b.t_end, b.energy_residual, b.friction_work)
+    assert set(a.momentum) == set(b.momentum)
+    for k in a.momentum:
+        np.testing.assert_array_equal(a.momentum[k], b.momentum[k], err_msg=k)
+    assert (a.t_end, a.energy_residual, a.friction_work, a.momentum_residual) == \
+        (b.t_end, b.energy_residual, b.friction_work, b.momentum_residual)
     assert a.chain == b.chain and a.stats.as_dict() == b.stats.as_dict() and a.notes == b.notes
 
 
@@ -50,6 +53,7 @@ def test_round_trip_in_another_process(saved, tmp_path):
             "r = cn.load(sys.argv[1])\n"
             "np.savez(sys.argv[2], **{k: getattr(r, k) for k in %r},\n"
             "         **{'energy_' + k: v for k, v in r.energy.items()},\n"
+            "         **{'momentum_' + k: v for k, v in r.momentum.items()},\n"
             "         meta=np.array(repr((r.t_end, r.energy_residual, r.chain,\n"
             "                             r.stats.settings))))\n"
             % (ARRAYS,))
@@ -61,6 +65,8 @@ def test_round_trip_in_another_process(saved, tmp_path):
             np.testing.assert_array_equal(z[k], getattr(r, k), err_msg=k)
         for k in r.energy:
             np.testing.assert_array_equal(z["energy_" + k], r.energy[k], err_msg=k)
+        for k in r.momentum:
+            np.testing.assert_array_equal(z["momentum_" + k], r.momentum[k], err_msg=k)
         assert str(z["meta"]) == repr((r.t_end, r.energy_residual, r.chain, r.stats.settings))
 
 
