@@ -60,6 +60,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="d5ca8b1", help="git revision to compare against")
     ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--only", default="", help="run only the configurations containing this")
     a = ap.parse_args()
     sys.path.insert(0, extract(a.base))
     sys.path.insert(0, ROOT)
@@ -68,7 +69,7 @@ def main():
     te = np.linspace(0.0, 3e-3, 31)
     print(f"this checkout vs {a.base}: medians of {a.repeats} interleaved repeats")
     print(f"{'run':32s} {'this (ms)':>10s} {'base (ms)':>10s} {'ratio':>7s}")
-    for name, opts in CONFIGS.items():
+    for name, opts in ((k, v) for k, v in CONFIGS.items() if a.only in k):
         timed(new, opts, te), timed(base, opts, te)  # compile / warm up
         ta, tb = [], []
         for _ in range(a.repeats):

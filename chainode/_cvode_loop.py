@@ -259,9 +259,10 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
     """Integrate until every target is passed (or an exit); see the module docstring.
 
     The records (``stepper``, ``loop``, ``driver``, ``params``) come as
-    arrays of one; ``sp`` is the :data:`chainode.physics.SPHERE` array.  ``ya``: the active interleaved state ``y[:2 K]`` (for the
-    capi backend CVODE's output vector itself: see ``state_view`` of the
-    steppers, no copy per step); ``targets`` / ``outputs``: times
+    arrays of one; ``sp`` is the :data:`chainode.physics.SPHERE` array.
+    ``ya``: the active interleaved state ``y[:2 K]`` (for the capi backend
+    CVODE's output vector itself: see ``state_view`` of the steppers, no
+    copy per step); ``targets`` / ``outputs``: times
     to reach and whether each is an output frame.
     """
     s = stepper[0]

@@ -18,6 +18,7 @@ import numpy as np
 
 from ._compile import inline, kernel
 from .physics import (
+    at,
     contact,
     contact_force,
     damping_force,
@@ -43,6 +44,10 @@ Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work", "wa
                                      "damp"])
 #: Running maxima: velocity and overlap, with their times.
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
+#: the momentum ledger's residual is checked every this many ledger steps (a
+#: pass of its own over the spheres: in the kick loop its sum measured 2-3 %
+#: of the step's time)
+MOMENTUM_EVERY = 8
 #: How far a run in chunks has come (one record).
 PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work", "f8"),
                      ("max_residual", "f8"), ("active", "i8"),
@@ -118,12 +123,12 @@ def _forces(st, par, sp):
     for i in range(n):
         st.acc[i] = 0.0
     for i in range(n - 1):
-        f = contact_force(st.x[i] - st.x[i + 1], sp[i].kn)
+        f = contact_force(st.x[i] - st.x[i + 1], at(sp.kn, i))
         st.acc[i] -= f
         st.acc[i + 1] += f
     fw = 0.0
     for i in range(par.first_wall, n):
-        f = shear_spring_force(st.s[i], sp[i].wall_k)
+        f = shear_spring_force(st.s[i], at(sp.wall_k, i))
         st.acc[i] += f
         fw += f
     fe = -contact_force(end_overlap(st.x[n - 1], par), par.end_k)
@@ -157,15 +162,18 @@ def _record(k, st, rec):
 
 
 @kernel
-def _record_integrals(k, pg, rec):
-    rec.wall_j[k] = pg.wall_j
-    rec.end_j[k] = pg.end_j
-    rec.damp[k] = pg.damp
+def _record_integrals(k, wall_j, end_j, damp, rec):
+    rec.wall_j[k] = wall_j
+    rec.end_j[k] = end_j
+    rec.damp[k] = damp
 
 
 @kernel
 def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chunk):
     """Advance in place towards step ``nsteps``, at most ``chunk`` steps per call.
+
+    ``par``: a :data:`~chainode.physics.PARAMS` record; ``sp``: the spheres as
+    :class:`~chainode.physics.SphereColumns`.
 
     ``progress`` (a :data:`PROGRESS` record) carries the step, the frames
     recorded, the switches, the friction work and the residual maximum
@@ -195,6 +203,9 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     d_back, d_now, v_back, v_now, work_sphere = st.d_back, st.d_now, st.v_back, st.v_now, \
         st.work_sphere
     f_damp = st.f_damp
+    kn, inv_m, mass, wall_k, wall_f, s_max, walled = sp.kn, sp.inv_m, sp.mass, sp.wall_k, \
+        sp.wall_f, sp.s_max, sp.walled
+
     vmax, tvmax, dmax, tdmax = pk
     w0, damp, end_k, load = par.first_wall, par.damping, par.end_k, par.load
     p0 = par.p0
@@ -206,10 +217,10 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     if first == 0:
         f_wall, f_end = _forces(st, par, sp)
         for i in range(n):
-            acc[i] *= sp[i].inv_m
+            acc[i] *= at(inv_m, i)
         while krec < rec.steps.size and rec.steps[krec] == 0:
             _record(krec, st, rec)
-            _record_integrals(krec, pg, rec)
+            _record_integrals(krec, wall_j, end_j, dwork, rec)
             krec += 1
     step = first
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
@@ -218,11 +229,11 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             vh[i] = v[i] + 0.5 * dt * acc[i]
             dx = vh[i] * dt
             x[i] += dx
-            if i >= w0 and sp[i].walled:
-                smax = sp[i].s_max
+            if i >= w0 and at(walled, i):
+                smax = at(s_max, i)
                 s_new, new, slid = _clip(s[i], dx, smax)
                 if slid > 0.0:
-                    wf = sp[i].wall_f * slid
+                    wf = at(wall_f, i) * slid
                     work_sphere[i] += wf
                     work += wf
                 if new != mode[i]:
@@ -237,28 +248,31 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
         for i in range(min(na, n - 1)):  # contact forces and energy, overlap maxima
             d = x[i] - x[i + 1]
             if in_contact(d):  # most contacts are open: skip their zero force
-                f, e = contact(d, sp[i].kn)
-                if damp > 0.0:
-                    fd = damping_force(d, vh[i] - vh[i + 1], sp[i].kn, damp, f)
-                    f += fd
-                    f_damp[i] = fd
+                f, e = contact(d, at(kn, i))
                 acc[i] -= f
                 acc[i + 1] += f
                 he += e
-            elif damp > 0.0:
-                f_damp[i] = 0.0
             dm = d_now[i]
             if dm > dmax[i] and dm >= d_back[i] and dm >= d:
                 dmax[i], tdmax[i] = _peak(d_back[i], dm, d, t, dt)
             d_back[i] = dm
             d_now[i] = d
+        if damp > 0.0:  # (a loop of its own: the elastic loop stays as tight as without)
+            for i in range(min(na, n - 1)):
+                d = x[i] - x[i + 1]
+                k = at(kn, i)
+                fd = damping_force(d, vh[i] - vh[i + 1], k, damp, contact_force(d, k))
+                f_damp[i] = fd
+                acc[i] -= fd
+                acc[i + 1] += fd
         se = 0.0
         fw = 0.0
         for i in range(w0, na):
-            fs = shear_spring_force(s[i], sp[i].wall_k)
+            wk = at(wall_k, i)
+            fs = shear_spring_force(s[i], wk)
             acc[i] += fs
             fw += fs
-            se += shear_energy(s[i], sp[i].wall_k)
+            se += shear_energy(s[i], wk)
         fe = 0.0
         ee = 0.0
         if na == n and end_k > 0.0:
@@ -268,12 +282,11 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
         if load != 0.0:
             acc[1] += load
         ke = 0.0
-        p = 0.0
         for i in range(na):  # second half kick, velocity maxima
-            acc[i] *= sp[i].inv_m
+            acc[i] *= at(inv_m, i)
             v[i] = vh[i] + 0.5 * dt * acc[i]
-            ke += kinetic_energy(v[i], sp[i].mass)
-            p += sp[i].mass * v[i]
+            mi = at(mass, i)
+            ke += kinetic_energy(v[i], mi)
             vm = v_now[i]
             if vm > vmax[i] and vm >= v_back[i] and vm >= v[i]:
                 vmax[i], tvmax[i] = _peak(v_back[i], vm, v[i], t, dt)
@@ -287,13 +300,15 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
         f_wall, f_end = fw, fe
         if step % ledger_every == 0 or step == nsteps:
             lw = load * (x[1] - par.load_x0)
+            if step % MOMENTUM_EVERY == 0 or step == nsteps:
+                p = 0.0
+                for i in range(na):
+                    p += at(mass, i) * v[i]
+                max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
             max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
-            max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
         while krec < rec.steps.size and rec.steps[krec] == step:
             _record(krec, st, rec)
-            rec.wall_j[krec] = wall_j
-            rec.end_j[krec] = end_j
-            rec.damp[krec] = dwork
+            _record_integrals(krec, wall_j, end_j, dwork, rec)
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
             break  # caller grows the log (or stops: more than max_events)

@@ -28,7 +28,6 @@ from .physics import (
     contact_stiffness,
     damping_force,
     end_overlap,
-    external_force,
     in_contact,
     kinetic_energy,
     ledger_residual,

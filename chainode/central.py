@@ -10,7 +10,7 @@ from ._hybrid import grow_event_log, new_event_log
 from ._leapfrog import PROGRESS, Peaks, Recording, final_samples, leapfrog, new_state
 from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
-from .physics import MODE_NAMES
+from .physics import MODE_NAMES, columns
 
 __all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUNK"]
 
@@ -30,9 +30,9 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     sphere between two compressed contacts, ``omega_max^2 = 4 k_c / m``, with
     the linearised Hertz stiffness ``k_c = 1.5 Kn delta^0.5`` at an overlap
     ``force_scale`` times the head-on collision overlap (the contact force in
-    the chain stays below that).  In a heterogeneous chain the stiffest contact, the stiffest wall and the
-    lightest sphere are combined (a bound); a precompressed chain adds its
-    static overlap.
+    the chain stays below that).  In a heterogeneous chain the stiffest
+    contact, the stiffest wall and the lightest sphere are combined (a
+    bound); a precompressed chain adds its static overlap.
     """
     delta = force_scale * chain.overlap_scale + float(chain.static_overlaps.max())
     wall = float(np.max(2.0 * chain.k_t_spheres)) if chain.frictional else 0.0
@@ -84,12 +84,13 @@ class CentralDifferenceIntegrator(Integrator):
         pg = progress[0]
         # the striker moves; the rest join as reached (all at once when precompressed)
         pg["active"] = 1 if opt.window and chain.precompression == 0.0 else n
+        cols = columns(self.spheres, bool(self.params[0]["uniform"]))
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
                 if log.t.size - pg["events"] < n:
                     log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
-                leapfrog(st, self.params[0], self.spheres, float(dt), nsteps, rec, pk, log,
+                leapfrog(st, self.params[0], cols, float(dt), nsteps, rec, pk, log,
                          opt.ledger_every,
                          progress, CHUNK or max(1, CHUNK_WORK // n))
                 self.report(pg["step"] * dt)

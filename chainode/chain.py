@@ -148,6 +148,8 @@ class Chain:
     far_end : {"free", "wall"}
         Free far end (the paper), or a fixed rigid wall touching sphere n
         (Hertz sphere-on-plane contact with the wall's material).
+    end_gap : float
+        Distance between sphere n and the far-end wall at the start (m).
     side_walls : {"shared_kn", "hertz"}
         Stiffness of the side-wall contacts: the neighbour-contact Kn of two
         copies of the sphere (the paper's shared Kn), or Hertz sphere-on-plane
@@ -182,6 +184,7 @@ class Chain:
     kt_ratio: float = 2.0 / 7.0
     precompression: float = 0.0
     far_end: str = "free"
+    end_gap: float = 0.0
     side_walls: str = "shared_kn"
     wall_youngs_modulus: float = 210e9
     wall_poisson_ratio: float = 0.3
@@ -209,6 +212,7 @@ class Chain:
             "kt_ratio": _check_real("kt_ratio", self.kt_ratio, positive=True),
             "precompression": _check_real("precompression", self.precompression, nonneg=True),
             "far_end": _choice("far_end", self.far_end, FAR_ENDS),
+            "end_gap": _check_real("end_gap", self.end_gap, nonneg=True),
             "side_walls": _choice("side_walls", self.side_walls, SIDE_WALLS),
             "wall_youngs_modulus": _check_real("wall_youngs_modulus", self.wall_youngs_modulus,
                                                positive=True),
@@ -225,6 +229,9 @@ class Chain:
         if vals["precompression"] > 0.0 and vals["far_end"] != "wall":
             raise ValueError(f"precompression={vals['precompression']} needs far_end='wall' "
                              "(something must hold the far end of a precompressed chain)")
+        if vals["end_gap"] > 0.0 and (vals["far_end"] != "wall" or vals["precompression"] > 0.0):
+            raise ValueError(f"end_gap={vals['end_gap']} needs far_end='wall' and no "
+                             "precompression")
         spec = self.kn
         if isinstance(spec, str):
             if spec != "hertz":
@@ -339,7 +346,7 @@ class Chain:
 
     @property
     def wall_theta(self) -> float:
-        """theta of the walls' material (1/Pa)."""
+        """Theta of the walls' material (1/Pa)."""
         return float(_theta(self.wall_youngs_modulus, self.wall_poisson_ratio))
 
     @property

@@ -19,12 +19,16 @@ acceleration), so that callers keep one multiplication per contact.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from ._compile import inline, kernel
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "SPHERE", "pack_model",
+           "SphereColumns", "columns", "at",
            "damping_force", "end_overlap", "ledger_residual", "momentum", "external_force",
            "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
            "contact_stiffness", "contact_energy", "wall_force", "wall_stiffness", "shear",
@@ -46,6 +50,7 @@ PARAMS = np.dtype([
     ("load", "f8"),        # the precompression F_0 (N), a constant force on sphere 2
     ("load_x0", "f8"),     # sphere 2's displacement at the start (load work from there)
     ("damping", "f8"),     # dissipative constant A of the contacts (s); 0: elastic
+    ("uniform", "i8"),     # 1: all spheres alike, all walled but the striker (a fast path)
 ])
 
 #: The per-sphere constants, one record per sphere (``pack_model(chain)[1]``).
@@ -83,8 +88,49 @@ GUARD_BAND = 1e-12
 GUARD_ULPS = 2.0
 
 
+#: The :data:`SPHERE` array as columns, for the central-difference loop: each
+#: field an array, or (:func:`columns` of a uniform chain) one number, read by
+#: :func:`at`.  numba compiles the loop once for each kind, so a uniform chain
+#: keeps its constants in registers: loads from the columns inside the loop
+#: measured 1.3x the time of the whole step (N = 80, mu = 0.3).
+SphereColumns = namedtuple("SphereColumns", SPHERE.names)
+
+
+def columns(sp, uniform: bool) -> SphereColumns:
+    """The fields of a :data:`SPHERE` array: contiguous arrays, or (``uniform``) numbers.
+
+    Uniform: every sphere but the striker alike; the striker's own mass
+    must then equal the others' (its wall fields are never read).
+    """
+    if uniform:
+        last = sp[-1]
+        return SphereColumns(*(float(last[f]) if SPHERE[f].kind == "f" else int(last[f])
+                               for f in SPHERE.names[:2]),
+                             float(sp[0]["kn"]), float(sp[0]["kf"]), float(sp[1]["kb"]),
+                             *(float(last[f]) if SPHERE[f].kind == "f" else int(last[f])
+                               for f in SPHERE.names[5:]))
+    return SphereColumns(*(np.ascontiguousarray(sp[f]) for f in SPHERE.names))
+
+
+def at(column, i):
+    """Entry ``i`` of a :class:`SphereColumns` field (the number itself if uniform)."""
+    if isinstance(column, np.ndarray):
+        return column[i]
+    return column
+
+
+@overload(at, inline="always")
+def _at(column, i):
+    if isinstance(column, types.Array):
+        return lambda column, i: column[i]
+    return lambda column, i: column
+
+
 def pack_model(chain):
-    """The constants of a :class:`~chainode.Chain`: (:data:`PARAMS` array of one, :data:`SPHERE` array)."""
+    """The constants of a :class:`~chainode.Chain`.
+
+    Returns (a :data:`PARAMS` array of one, a :data:`SPHERE` array of n).
+    """
     n = chain.n
     p = np.zeros(1, PARAMS)
     r = p[0]
@@ -95,10 +141,11 @@ def pack_model(chain):
     r["p0"] = chain.momentum_in
     r["first_wall"] = int(np.argmax(walled)) if walled.any() else n
     r["end_k"] = chain.end_kn
-    r["end_x"] = 0.0
+    r["end_x"] = chain.end_gap
     r["load"] = chain.precompression
     r["load_x0"] = chain.initial_positions[1]
     r["damping"] = chain.damping or 0.0
+    r["uniform"] = chain.uniform and (walled[1:].all() or not walled.any())
     sp = np.zeros(n, SPHERE)
     m = chain.masses
     kn = chain.kn_contacts
