@@ -268,7 +268,7 @@ def _damping_power(y, par, sp, hs, tr, h):
                 w += h * h / 12.0 * (tr.power_rate[i] - dp)
         tr.power[i] = p
         tr.power_rate[i] = dp
-    return -w  # the power f_d d' is what the contact takes out: the work is its integral
+    return w  # the power f_d d' is what the contacts take out: the work is its integral
 
 
 @kernel
