@@ -201,6 +201,7 @@ class Result:
             "t_end": self.t_end,
             "dissipated_fraction": self.dissipated_fraction,
             "energy_residual": self.energy_residual,
+            "momentum_residual": self.momentum_residual,
             "depth": self.depth,
             "events": int(self.events.size),
             "max_contact_force": float(np.max(self.max_contact_force)),

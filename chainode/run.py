@@ -44,7 +44,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _value(text: str):
-    """A flag's value as TOML would read it: int, float, true/false, none, or a string."""
+    """A flag's value as TOML would read it: int, float, true/false, none, a string, or
+    a list (``[0.009, 0.006]`` or ``0.009,0.006``: one value per sphere)."""
+    if "," in text or text.strip().startswith("["):
+        items = text.strip().strip("[]").split(",")
+        return [_value(item) for item in items if item.strip()]
     low = text.strip().lower()
     if low in ("true", "false"):
         return low == "true"
@@ -117,6 +121,7 @@ def summary(r) -> dict:
     speed = r.wave_speed(first, last)
     return {"method": r.stats.method, "t_end": r.t_end, "depth": r.depth,
             "dissipated_fraction": r.dissipated_fraction, "energy_residual": r.energy_residual,
+            "momentum_residual": r.momentum_residual,
             "wave_speed": None if speed != speed else speed, "wave_speed_spheres": [first, last],
             "events": int(r.events.size), "steps": r.stats.steps,
             "wall_time": r.stats.wall_time, "notes": list(r.notes)}
@@ -129,6 +134,7 @@ def _print(s, as_json):
     ws = "-" if s["wave_speed"] is None else f"{s['wave_speed']:.1f} m/s"
     print(f"{s['method']} to t = {s['t_end']:.4g} s: depth {s['depth']}, dissipated fraction "
           f"{s['dissipated_fraction']:.6f}, energy residual {s['energy_residual']:.2e}, "
+          f"momentum residual {s['momentum_residual']:.2e}, "
           f"wave speed {ws} (spheres {s['wave_speed_spheres'][0]}-{s['wave_speed_spheres'][1]}),"
           f" {s['events']} switches, {s['steps']} steps, {s['wall_time']:.2f} s")
 
