@@ -44,8 +44,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _value(text: str):
-    """A flag's value as TOML would read it: int, float, true/false, none, a string, or
-    a list (``[0.009, 0.006]`` or ``0.009,0.006``: one value per sphere)."""
+    """A flag's value as TOML would read it: int, float, true/false, none, string or list.
+
+    A list is ``[0.009, 0.006]`` or ``0.009,0.006`` (one value per sphere).
+    """
     if "," in text or text.strip().startswith("["):
         items = text.strip().strip("[]").split(",")
         return [_value(item) for item in items if item.strip()]

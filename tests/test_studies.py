@@ -20,6 +20,7 @@ KEYS = {
     "wave_law": ["cases"],
     "energy_balance": ["dissipated_fraction", "energy_residual", "cutoff_sphere"],
     "accuracy": ["orders", "crossover", "references"],
+    "extensions": ["variants"],
 }
 
 
