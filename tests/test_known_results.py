@@ -227,3 +227,37 @@ def test_damped_chain_agrees_between_integrators():
     assert da > 0 and da == pytest.approx(db, rel=1e-4)
     assert a.dissipated_fraction == pytest.approx(b.dissipated_fraction, abs=1e-5)
     assert a.energy_residual < 1e-6 and b.energy_residual < 1e-5
+
+
+# --------------------------------------- the stick-regime band (paper Fig. 9)
+def _band_fractions(mu):
+    """Power of sphere 20's and 40's velocity below and above the linear band."""
+    f0 = 10.0
+    ch = cn.Chain(n=120, mu=mu, normal_force=4.0, v0=1e-3, precompression=f0,
+                  far_end="wall")
+    m, k_t = ch.mass, ch.kt_ratio * ch.kn * math.sqrt((4.0 / ch.kn) ** (2 / 3))
+    k = 1.5 * ch.kn ** (2 / 3) * f0 ** (1 / 3)
+    # omega^2 = 2 k_t / m + (4 k / m) sin^2(q R): from omega_min at q = 0 to omega_max
+    w_min, w_max = math.sqrt(2 * k_t / m), math.sqrt(2 * k_t / m + 4 * k / m)
+    t_end, frames = 2e-3, 8001
+    r = cn.simulate(ch, t_end, "cvode", rtol=1e-10, t_eval=np.linspace(0, t_end, frames))
+    w = 2 * math.pi * np.fft.rfftfreq(frames, t_end / (frames - 1))
+    out = []
+    for j in (20, 40):
+        p = np.abs(np.fft.rfft(r.v[:, j - 1] * np.hanning(frames))) ** 2
+        out.append((p[w < 0.97 * w_min].sum() / p.sum(), p[w > 1.03 * w_max].sum() / p.sum()))
+    return r, out
+
+
+def test_stick_regime_waves_stay_in_the_linear_band():
+    r, ((below20, above20), (below40, above40)) = _band_fractions(mu=5.0)
+    assert r.events.size == 0  # walls in stick throughout: the linearised chain applies
+    # nothing propagates above omega_max (measured 4e-8 and 3e-7 of the power) ...
+    assert above20 < 1e-5 and above40 < 1e-5
+    # ... and below omega_min only an evanescent part, fading with distance
+    # (measured 5.3 % at sphere 20, 0.8 % at sphere 40)
+    assert below40 < 0.02 and below40 < below20 / 3
+    # without the walls' springs (mu = 0) most of the power lies below omega_min
+    # (measured 84 % and 87 %): the check can fail
+    _, ((free20, _), (free40, _)) = _band_fractions(mu=0.0)
+    assert free20 > 0.5 and free40 > 0.5
