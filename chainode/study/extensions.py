@@ -149,9 +149,9 @@ def run(ctx):
 
 The paper's friction case (N = {n}, mu = 0.3, F_y = 4 N, V0 = 0.88 m/s, Table 1
 quartz) run to {t_end * 1e3:g} ms with {ctx.method} ({', '.join(f'{a}={b}' for a, b in opts)}),
-and five variants of it.  Depth: the farthest sphere that slipped; decay
-length: spheres over which the peak velocity falls by a factor e (a fit of
-log peak momentum m_i v_i over spheres 5 to the depth: in a tapered chain the
+and five variants of it.  Depth: the farthest sphere that slipped (at N = 80
+the paper's chain slips out to its end within 3 ms); decay length: spheres
+over which the peak momentum falls by a factor e (a fit of log peak momentum m_i v_i over spheres 5 to the depth: in a tapered chain the
 shrinking spheres speed up while what they carry falls); the far-end wall's
 impulse beyond holding the static load (F_0 t) over the striker's momentum p0.
 
@@ -164,7 +164,11 @@ impulse beyond holding the static load (F_0 t) over the striker's momentum p0.
 How to read it.  Every variant closes both ledgers (energy: kinetic, Hertz,
 far-end wall, wall shear, friction, damping, load work; momentum: side walls'
 friction impulse, far-end wall's impulse, load impulse: the last two columns),
-so the differences between the rows are physics, not integration error.
+so the differences between the rows are physics, not integration error (the
+momentum residual of CVODE is larger than its energy residual because a
+slip -> stick switch does not restart CVODE: the rest of that step is
+integrated with the slip force, an error the energy ledger hardly sees since
+the velocity is zero there; `restart="always"` brings it to ~1e-10).
 Against the paper's chain ({p['dissipated_fraction']:.4f} of E0 taken by
 friction, decay length {p['decay_length_spheres']:.1f} spheres):
 {_comparison(rows)}
