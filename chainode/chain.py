@@ -309,6 +309,30 @@ class Chain:
             raise TypeError(f"n must be an int, got {type(n).__name__}")
         return cls(n=n, radius=tuple(radius * q ** np.arange(int(n))), **params)
 
+    def with_striker(self, *, mass=None, radius=None, density=None, youngs_modulus=None,
+                     poisson_ratio=None, v0=None) -> "Chain":
+        """The same chain struck by another striker (array index 0).
+
+        ``mass`` sets the striker's density for its radius (the given one or
+        the current); the other parameters replace the striker's own.
+        """
+        kw = self.as_dict()
+        if v0 is not None:
+            kw["v0"] = v0
+        new = {"radius": radius, "density": density, "youngs_modulus": youngs_modulus,
+               "poisson_ratio": poisson_ratio}
+        if mass is not None:
+            mass = _check_real("mass", mass, positive=True)
+            r = radius if radius is not None else float(self.values("radius")[0])
+            r = _check_real("radius", r, positive=True)
+            new["density"] = mass / (4.0 / 3.0 * math.pi * r**3)
+        for name, value in new.items():
+            if value is not None:
+                arr = list(self.values(name))
+                arr[0] = value
+                kw[name] = arr
+        return Chain(**kw)
+
     # ----------------------------------------------------- per sphere
     def values(self, name: str) -> np.ndarray:
         """A per-sphere parameter (:data:`PER_SPHERE`) as an array of n."""

@@ -261,3 +261,21 @@ def test_stick_regime_waves_stay_in_the_linear_band():
     # (measured 84 % and 87 %): the check can fail
     _, ((free20, _), (free40, _)) = _band_fractions(mu=0.0)
     assert free20 > 0.5 and free40 > 0.5
+
+
+def test_heavy_striker_and_hertz_side_walls():
+    ch = cn.Chain(n=30).with_striker(mass=4 * cn.Chain().mass)
+    assert ch.masses[0] == pytest.approx(4 * ch.masses[1], rel=1e-14)
+    assert ch.energy_in == pytest.approx(2 * cn.Chain().energy_in, rel=1e-14)
+    # sphere-on-plane side walls (steel) against the paper's shared Kn
+    hz = ch.replace(side_walls="hertz")
+    kw = math.sqrt(9e-3) / (ch.thetas[1] + hz.wall_theta)
+    assert hz.wall_kn[1] == pytest.approx(kw, rel=1e-14)
+    assert hz.k_t_spheres[1] == pytest.approx(
+        (2 / 7) * kw * math.sqrt((4.0 / kw) ** (2 / 3)), rel=1e-14)
+    for c in (ch, hz):
+        a = cn.simulate(c, 1e-3, "cvode", rtol=1e-10, n_out=11)
+        b = cn.simulate(c, 1e-3, "central_difference", n_out=11)
+        assert a.depth == b.depth
+        assert a.dissipated_fraction == pytest.approx(b.dissipated_fraction, abs=1e-6)
+        assert a.energy_residual < 1e-7 and b.momentum_residual < 1e-12
