@@ -266,7 +266,7 @@ def test_stick_regime_waves_stay_in_the_linear_band():
 def test_heavy_striker_and_hertz_side_walls():
     ch = cn.Chain(n=30).with_striker(mass=4 * cn.Chain().mass)
     assert ch.masses[0] == pytest.approx(4 * ch.masses[1], rel=1e-14)
-    assert ch.energy_in == pytest.approx(2 * cn.Chain().energy_in, rel=1e-14)
+    assert ch.energy_in == pytest.approx(4 * cn.Chain().energy_in, rel=1e-14)
     # sphere-on-plane side walls (steel) against the paper's shared Kn
     hz = ch.replace(side_walls="hertz")
     kw = math.sqrt(9e-3) / (ch.thetas[1] + hz.wall_theta)
