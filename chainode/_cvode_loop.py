@@ -38,6 +38,7 @@ from ._compile import kernel
 from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
 from ._observer import (
     close_segment,
+    damping_work_at,
     integrals_at,
     observe_step_end,
     open_segment,
@@ -193,7 +194,7 @@ def add_counters(s):
 
 # ------------------------------------------------------------------- the loop
 @kernel
-def _emit_frames(s, t, y_now, targets, outputs, frames, hs, tr, d):
+def _emit_frames(s, t, y_now, targets, outputs, frames, par, sp, hs, tr, d):
     """Write the output frames at every target up to ``t``; False on a failure."""
     while d.target < targets.size and targets[d.target] <= t:
         if outputs[d.target]:
@@ -211,6 +212,9 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, tr, d):
                 frames.closed_work[j, i] = hs.closed_work[i]
             frames.wall_impulse[j], frames.end_impulse[j], frames.damp_work[j] = integrals_at(
                 targets[d.target], tr)
+            if par.damping > 0.0:
+                frames.damp_work[j] = damping_work_at(targets[d.target], frames.y[j, :m], par,
+                                                      sp, hs, tr)
             d.frame += 1
         d.target += 1
     return True
@@ -282,7 +286,7 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
         d.t = t
         quadrature_step(t, ya, par, sp, hs, tr)
         if targets[d.target] <= t and not _emit_frames(s, t, ya, targets, outputs, frames,
-                                                       hs, tr, d):
+                                                       par, sp, hs, tr, d):
             break
         if flag == CV_ROOT_RETURN:
             if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log):

@@ -37,7 +37,7 @@ __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leap
 #: accelerations, and what the peak parabolas need (the last two samples).
 LeapfrogState = namedtuple("LeapfrogState", [
     "x", "v", "s", "mode", "acc", "v_half", "v_back", "v_now", "d_back", "d_now",
-    "work_sphere", "first_slip", "f_damp"])
+    "work_sphere", "first_slip", "f_damp", "v_pred"])
 #: Recorded steps and the frames at them (``work``: friction work per frame; the
 #: time integrals ``wall_j``, ``end_j`` (impulses) and ``damp`` (damping work)).
 Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work", "wall_j", "end_j",
@@ -54,6 +54,7 @@ PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work"
                      ("wall_j", "f8"), ("end_j", "f8"),    # impulses of side and far-end wall
                      ("f_wall", "f8"), ("f_end", "f8"),    # their forces at the last step
                      ("damp", "f8"),                       # damping work
+                     ("p_damp", "f8"),                     # damping power at the last step
                      ("max_p_residual", "f8")])            # of the momentum ledger
 
 
@@ -66,7 +67,7 @@ def new_state(x0, v0: float) -> LeapfrogState:
     d[:-1] = x0[:-1] - x0[1:]
     return LeapfrogState(np.array(x0, float), v, np.zeros(n), np.zeros(n, np.int8), np.zeros(n),
                          np.zeros(n), v.copy(), v.copy(), d.copy(), d, np.zeros(n),
-                         np.full(n, np.nan), np.zeros(n))
+                         np.full(n, np.nan), np.zeros(n), np.zeros(n))
 
 
 @inline
@@ -161,6 +162,42 @@ def _record(k, st, rec):
     rec.work[k] = st.work_sphere.sum()
 
 
+#: fixed-point passes for the damping force at the new step: the velocity it
+#: needs is the one the kick is about to produce.  One pass (the half-step
+#: velocity) makes the scheme first order in the damping work (measured:
+#: the ledger residual fell 3x per 3x smaller dt); each further pass gains
+#: an order in dt of the force, so two give the scheme's second order.
+DAMP_PASSES = 2
+
+
+@kernel
+def _damping(x, vh, acc, f_damp, vp, sp, damp, na, dt):
+    """Contact damping at the new positions into ``f_damp`` and ``acc`` (forces).
+
+    The relative velocity is the end-of-step one, found by
+    :data:`DAMP_PASSES` fixed-point passes from the half-step velocity.
+    """
+    nc = min(na, x.size - 1)
+    for i in range(na):
+        vp[i] = vh[i]
+    for it in range(DAMP_PASSES):
+        for i in range(nc):
+            d = x[i] - x[i + 1]
+            k = at(sp.kn, i)
+            f_damp[i] = damping_force(d, vp[i] - vp[i + 1], k, damp, contact_force(d, k))
+        if it < DAMP_PASSES - 1:
+            for i in range(na):
+                fi = acc[i]
+                if i > 0:
+                    fi += f_damp[i - 1]
+                if i < nc:
+                    fi -= f_damp[i]
+                vp[i] = vh[i] + 0.5 * dt * fi * at(sp.inv_m, i)
+    for i in range(nc):
+        acc[i] -= f_damp[i]
+        acc[i + 1] += f_damp[i]
+
+
 @kernel
 def _record_integrals(k, wall_j, end_j, damp, rec):
     rec.wall_j[k] = wall_j
@@ -186,9 +223,9 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     no force, so leaving it out changes no bit of the result; a sphere joins
     when the contact behind it closes (checked after every drift).
 
-    Contact damping acts with the half-step relative velocity (the scheme
-    stays explicit); its work is summed as ``dt f_d d'`` with whole-step
-    velocities.  The impulses of the walls are summed by the trapezoid rule
+    Contact damping acts with the end-of-step relative velocity (a few
+    fixed-point passes, :func:`_damping`); its work is the trapezoid rule on
+    the power at whole steps.  The impulses of the walls are summed by the trapezoid rule
     on whole steps, which is what the scheme's whole-step velocities obey:
     the momentum ledger closes to rounding.
 
@@ -213,6 +250,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     max_res, work, nev, krec, first = pg.max_residual, pg.work, pg.events, pg.frames, pg.step
     max_pres, wall_j, end_j, f_wall, f_end, dwork = pg.max_p_residual, pg.wall_j, pg.end_j, \
         pg.f_wall, pg.f_end, pg.damp
+    p_damp = pg.p_damp
     na = pg.active  # spheres [0, na) are integrated; the rest are exactly at rest
     if first == 0:
         f_wall, f_end = _forces(st, par, sp)
@@ -257,14 +295,6 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 dmax[i], tdmax[i] = _peak(d_back[i], dm, d, t, dt)
             d_back[i] = dm
             d_now[i] = d
-        if damp > 0.0:  # (a loop of its own: the elastic loop stays as tight as without)
-            for i in range(min(na, n - 1)):
-                d = x[i] - x[i + 1]
-                k = at(kn, i)
-                fd = damping_force(d, vh[i] - vh[i + 1], k, damp, contact_force(d, k))
-                f_damp[i] = fd
-                acc[i] -= fd
-                acc[i + 1] += fd
         se = 0.0
         fw = 0.0
         for i in range(w0, na):
@@ -281,6 +311,8 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             acc[n - 1] += fe
         if load != 0.0:
             acc[1] += load
+        if damp > 0.0:
+            _damping(x, vh, acc, f_damp, st.v_pred, sp, damp, na, dt)
         ke = 0.0
         for i in range(na):  # second half kick, velocity maxima
             acc[i] *= at(inv_m, i)
@@ -293,8 +325,11 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             v_back[i] = vm
             v_now[i] = v[i]
         if damp > 0.0:
+            pd = 0.0
             for i in range(min(na, n - 1)):
-                dwork += dt * f_damp[i] * (v[i] - v[i + 1])
+                pd += f_damp[i] * (v[i] - v[i + 1])
+            dwork += 0.5 * dt * (p_damp + pd)
+            p_damp = pd
         wall_j += 0.5 * dt * (f_wall + fw)
         end_j += 0.5 * dt * (f_end + fe)
         f_wall, f_end = fw, fe
@@ -316,6 +351,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     pg.active = na
     pg.max_p_residual, pg.wall_j, pg.end_j, pg.f_wall, pg.f_end, pg.damp = max_pres, wall_j, \
         end_j, f_wall, f_end, dwork
+    pg.p_damp = p_damp
 
 
 @kernel

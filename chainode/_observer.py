@@ -40,7 +40,7 @@ from .physics import (
 
 __all__ = ["PeakTracker", "Sample", "CLOCK", "SAMPLE_FRACTION", "new_tracker",
            "observe_step_end", "close_segment", "open_segment", "hermite_max",
-           "quadrature_step", "integrals_at"]
+           "quadrature_step", "integrals_at", "damping_work_at"]
 
 #: default interval of the peak-tracking samples, as a fraction of the contact
 #: time.  The quintic Hermite through two samples ``h`` apart misses a pulse
@@ -72,10 +72,14 @@ CLOCK = np.dtype([
 ])
 
 #: The peak tracker: its clock, two sample buffers, the running maxima, and
-#: per contact the damping power and its rate at the last quadrature point
-#: (``acc``: scratch accelerations).
+#: per contact what the damping-work rule needs at the last two quadrature
+#: points (``damp[e, f, i]``: end ``e`` (:data:`END_A`, :data:`END_B`, or a
+#: frame's time inside, :data:`END_F`), field
+#: ``f`` (:data:`D_OVERLAP` ...), contact ``i``; ``acc``: scratch accelerations).
+END_A, END_B, END_F = 0, 1, 2
+D_OVERLAP, D_MARGIN, D_POWER, D_RATE, D_SPEED = range(5)
 PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dmax", "tdmax",
-                                         "power", "power_rate", "acc"])
+                                         "acc", "damp"])
 
 
 def new_tracker(n: int, sample_dt: float) -> PeakTracker:
@@ -84,7 +88,7 @@ def new_tracker(n: int, sample_dt: float) -> PeakTracker:
     clock[0]["sample_dt"] = sample_dt
     return PeakTracker(clock, Sample(*np.zeros((6, n))), Sample(*np.zeros((6, n))),
                        np.full(n, -np.inf), np.zeros(n), np.full(n, -np.inf), np.zeros(n),
-                       np.zeros(n), np.zeros(n), np.zeros(n))
+                       np.zeros(n), np.zeros((3, 5, n)))
 
 
 @kernel
@@ -215,17 +219,64 @@ def _hermite_area(fa, dfa, fb, dfb, h, s):
                 + fb * (s3 - 0.5 * s4) + h * dfb * (-s3 / 3.0 + 0.25 * s4))
 
 
-@kernel
-def _damping_power(y, par, sp, hs, tr, h):
-    """Damping work over the last ``h`` (per-contact trapezoid, Hermite-corrected).
+@inline
+def _sqrt_product(da, db, qa, qb, h):
+    """``int_0^h sqrt(d) q dt`` for ``d`` and ``q`` linear in t between the ends.
 
-    The power ``P = f_d d'`` of each contact and its rate (from the
-    accelerations) are kept in ``tr``; where a contact is closed and its
-    damping force unclipped at both ends, the trapezoid gets the end
-    correction ``h^2 / 12 (P'_a - P'_b)`` (exact for cubics); elsewhere (a
-    contact that opens or closes, where ``P ~ sqrt(t)``) the plain trapezoid.
-    Returns the work; ``h = 0`` only sets the powers.
+    Where ``da <= 0`` the contact closes inside the step (at ``d = 0``) and
+    the integral starts there: exact for the ``sqrt(t - t0)`` onset of the
+    damping power, which a trapezoid misses by a quarter of its first step.
     """
+    if abs(db - da) <= 1e-9 * max(abs(da), abs(db)):
+        return 0.5 * h * (np.sqrt(max(da, 0.0)) * qa + np.sqrt(max(db, 0.0)) * qb)
+    slope = (qb - qa) / (db - da)
+    u0 = max(da, 0.0)
+    i1 = (2.0 / 3.0) * (db * np.sqrt(db) - u0 * np.sqrt(u0))
+    i2 = 0.4 * (db * db * np.sqrt(db) - u0 * u0 * np.sqrt(u0))
+    return h / (db - da) * ((qa - slope * da) * i1 + slope * i2)
+
+
+#: the end-corrected trapezoid is used where the overlap changes by less than
+#: this fraction of itself within the step at both ends (sqrt(d) is then
+#: smooth over the step); elsewhere the product rule
+SMOOTH_OVERLAP = 0.1
+
+
+@inline
+def _step_work(da, ga, pa, dpa, va, d, g, p, dp, v, c, k, h):
+    """Damping work of one contact over a step of length ``h`` (see :func:`_damping_power`).
+
+    Per end: overlap ``d``, margin ``g`` (> 0: the damping is not clipped),
+    power ``p``, its rate ``dp``, overlap rate ``v``; ``c = 1.5 A Kn``.
+    """
+    if da <= 0.0 and d <= 0.0:
+        return 0.0  # open throughout
+    clip_a = da > 0.0 and ga <= 0.0
+    clip_b = d > 0.0 and g <= 0.0
+    if (clip_a or da <= 0.0) and (clip_b or d <= 0.0):
+        # clipped (the total force is zero): P = -fe d' = -dE/dt, exactly
+        return contact_energy(da, k) - contact_energy(d, k)
+    qa = c * va * va
+    q = c * v * v
+    if clip_a != clip_b:  # the clipping begins or ends inside: split where g = 0
+        s = ga / (ga - g)
+        dm = da + s * (d - da)
+        qm = qa + s * (q - qa)
+        if clip_b:  # unclipped, then clipped
+            return _sqrt_product(da, dm, qa, qm, s * h) + contact_energy(dm, k) \
+                - contact_energy(d, k)
+        return contact_energy(da, k) - contact_energy(dm, k) + \
+            _sqrt_product(dm, d, qm, q, (1.0 - s) * h)
+    if d <= 0.0:
+        return 0.5 * h * (pa + p)  # opened unclipped (a damping too weak to clip)
+    if da > 0.0 and h * abs(va) <= SMOOTH_OVERLAP * da and h * abs(v) <= SMOOTH_OVERLAP * d:
+        return 0.5 * h * (pa + p) + h * h / 12.0 * (dpa - dp)  # the end-corrected trapezoid
+    return _sqrt_product(da, d, qa, q, h)  # near the closing, P ~ sqrt(t - t0)
+
+
+@kernel
+def _damping_ends(y, par, sp, hs, tr, e):
+    """What the damping-work rule needs at the state ``y``, per contact, into ``tr.damp[e]``."""
     n = y.size // 2
     a = tr.acc
     carry = 0.0
@@ -246,29 +297,81 @@ def _damping_power(y, par, sp, hs, tr, h):
         if par.end_k > 0.0:
             a[n - 1] -= contact_force(end_overlap(y[2 * n - 2], par), par.end_k) * sp[n - 1].inv_m
         a[1] += par.load * sp[1].inv_m
-    w = 0.0
+    out = tr.damp[e]
     for i in range(n - 1):
         d = y[2 * i] - y[2 * i + 2]
         dd = y[2 * i + 1] - y[2 * i + 3]
+        k = sp[i].kn
+        c = 1.5 * par.damping * k
         p = 0.0
-        dp = np.nan  # no derivative: open, clipped
+        dp = 0.0
+        g = 1.0
         if in_contact(d):
-            k = sp[i].kn
             sq = np.sqrt(d)
             fe = k * d * sq
-            fd = damping_force(d, dd, k, par.damping, fe)
-            p = fd * dd
-            if fd > -fe:  # unclipped: fd = 1.5 A k d^0.5 d'
-                ddd = a[i] - a[i + 1]
-                c = 1.5 * par.damping * k
-                dp = c * (0.5 * dd * dd * dd / sq + 2.0 * sq * dd * ddd)
-        if h > 0.0:
-            w += 0.5 * h * (tr.power[i] + p)
-            if not (np.isnan(dp) or np.isnan(tr.power_rate[i])):
-                w += h * h / 12.0 * (tr.power_rate[i] - dp)
-        tr.power[i] = p
-        tr.power_rate[i] = dp
-    return w  # the power f_d d' is what the contacts take out: the work is its integral
+            g = fe + c * sq * dd  # the unclipped total force: the margin
+            p = damping_force(d, dd, k, par.damping, fe) * dd
+            if g > 0.0:
+                dp = c * (0.5 * dd * dd * dd / sq + 2.0 * sq * dd * (a[i] - a[i + 1]))
+        out[D_OVERLAP, i] = d
+        out[D_MARGIN, i] = g
+        out[D_POWER, i] = p
+        out[D_RATE, i] = dp
+        out[D_SPEED, i] = dd
+
+
+@kernel
+def _damping_power(y, par, sp, hs, tr, h):
+    """Damping work over the last ``h``; the new end's values kept in ``tr.damp``.
+
+    Unclipped, the power is ``P = f_d d' = sqrt(d) q`` (``q = 1.5 A Kn
+    d'^2``): where it is smooth over the step the trapezoid with its end
+    correction ``h^2 / 12 (P'_a - P'_b)`` (exact for cubics; the rate from
+    the accelerations), elsewhere (near the contact's closing ``P ~ sqrt(t -
+    t0)``, ``P'`` unbounded) the product rule :func:`_sqrt_product`, exact
+    for the onset.  Smooth: the overlap changes by less than
+    :data:`SMOOTH_OVERLAP` of itself within the step.  Clipped (the
+    total force zero, the contact about to open) ``P = -fe d'`` is the
+    elastic energy's decrease, taken exactly; a step where the clipping
+    begins is split where the margin ``g = f_e + f_d`` crosses zero (linear
+    interpolation).  ``h = 0`` only sets the values.
+    """
+    m = y.size // 2 - 1
+    for f in range(5):  # element loops: kernels allocate nothing
+        for i in range(m):
+            tr.damp[END_A, f, i] = tr.damp[END_B, f, i]
+    _damping_ends(y, par, sp, hs, tr, END_B)
+    if h <= 0.0:
+        return 0.0
+    return _damping_work_k(tr, par, sp, END_B, m, h)
+
+
+@kernel
+def damping_work_at(t, y, par, sp, hs, tr):
+    """The damping work at ``t`` inside the last quadrature interval (state ``y`` there).
+
+    The rule of :func:`_damping_power` from the interval's start to ``t``:
+    the frames' ledger closes like the step ends'.
+    """
+    c = tr.clock[0]
+    if t >= c.t_qb or c.t_qb <= c.t_qa:
+        return c.w_qb
+    _damping_ends(y, par, sp, hs, tr, END_F)
+    return c.w_qa + _damping_work_k(tr, par, sp, END_F, y.size // 2 - 1, t - c.t_qa)
+
+
+@kernel
+def _damping_work_k(tr, par, sp, e, m, h):
+    """Damping work of the first ``m`` contacts from END_A to end ``e``, ``h`` later."""
+    a = tr.damp[END_A]
+    b = tr.damp[e]
+    w = 0.0
+    for i in range(m):
+        k = sp[i].kn
+        w += _step_work(a[D_OVERLAP, i], a[D_MARGIN, i], a[D_POWER, i], a[D_RATE, i],
+                        a[D_SPEED, i], b[D_OVERLAP, i], b[D_MARGIN, i], b[D_POWER, i],
+                        b[D_RATE, i], b[D_SPEED, i], 1.5 * par.damping * k, k, h)
+    return w
 
 
 @kernel
