@@ -263,10 +263,13 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     step = first
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
         t = step * dt
-        for i in range(na):  # half kick, drift, shear increment clipped (rule 4)
+        se = 0.0
+        fw = 0.0
+        for i in range(na):  # half kick, drift, shear increment clipped (rule 4), wall force
             vh[i] = v[i] + 0.5 * dt * acc[i]
             dx = vh[i] * dt
             x[i] += dx
+            acc[i] = 0.0  # (the new forces accumulate from here)
             if i >= w0 and at(walled, i):
                 smax = at(s_max, i)
                 s_new, new, slid = _clip(s[i], dx, smax)
@@ -278,10 +281,14 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                     nev = _log_switch(st, log, nev, i, mode[i], new, _switch_time(
                         mode[i], new, s[i], smax, dx, v[i], vh[i], t, dt))
                 s[i] = s_new
+                wk = at(wall_k, i)
+                fs = shear_spring_force(s_new, wk)
+                acc[i] = fs
+                fw += fs
+                se += shear_energy(s_new, wk)
         while na < n and x[na - 1] > 0.0:  # the wave closes the contact to a sphere at rest
+            acc[na] = 0.0
             na += 1
-        for i in range(na):
-            acc[i] = 0.0
         he = 0.0
         for i in range(min(na, n - 1)):  # contact forces and energy, overlap maxima
             d = x[i] - x[i + 1]
@@ -295,14 +302,6 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 dmax[i], tdmax[i] = _peak(d_back[i], dm, d, t, dt)
             d_back[i] = dm
             d_now[i] = d
-        se = 0.0
-        fw = 0.0
-        for i in range(w0, na):
-            wk = at(wall_k, i)
-            fs = shear_spring_force(s[i], wk)
-            acc[i] += fs
-            fw += fs
-            se += shear_energy(s[i], wk)
         fe = 0.0
         ee = 0.0
         if na == n and end_k > 0.0:
