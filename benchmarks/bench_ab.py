@@ -1,11 +1,18 @@
 """A/B benchmark: this checkout against another git revision, interleaved in one process.
 
 The other revision's ``chainode/`` is extracted (``git archive``) into a
-temporary directory as the package ``chainode_base``, so both are imported
-side by side and every configuration is timed alternately (A, B, A, B, ...):
-machine noise hits both alike.  Prints medians and the ratio this / base.
+temporary directory as the package ``chainode_base``; each side runs in a
+worker process of its own, and every configuration is timed alternately
+(A, B, A, B, ...): machine noise hits both alike.  Prints medians and the
+ratio this / base.
 
-    python benchmarks/bench_ab.py [--base d5ca8b1] [--repeats 9]
+    python benchmarks/bench_ab.py [--base d5ca8b1] [--repeats 9] [--only TEXT]
+
+One worker per side, not both packages in one process: the two copies then
+share the SUNDIALS library of the wheel, and the second to install its
+compiled vector operations measured up to 1.5x slower in CVODE runs (a
+comparison of one revision with itself gave ratios of 0.66..0.94).
+``--same-process`` keeps the old way, for comparison.
 
 The configurations are those of ``bench_core.py`` (N = 80, mu = 0.3,
 F_y = 4 N, 3 ms, 31 output frames).
@@ -56,27 +63,70 @@ def timed(mod, opts, t_eval):
     return time.perf_counter() - t0
 
 
+WORKER = """
+import importlib, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+mod = importlib.import_module(sys.argv[2])
+sys.path.insert(0, sys.argv[3])
+from bench_ab import CONFIGS, timed
+te = np.linspace(0.0, 3e-3, 31)
+for line in sys.stdin:
+    print(repr(timed(mod, CONFIGS[line.strip()], te)), flush=True)
+"""
+
+
+class Worker:
+    """A process that times configurations of one package on request."""
+
+    def __init__(self, path, package):
+        self.p = subprocess.Popen([sys.executable, "-c", WORKER, path, package, HERE],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+
+    def time(self, name):
+        self.p.stdin.write(name + "\n")
+        self.p.stdin.flush()
+        return float(self.p.stdout.readline())
+
+    def close(self):
+        self.p.stdin.close()
+        self.p.wait()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="d5ca8b1", help="git revision to compare against")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--only", default="", help="run only the configurations containing this")
+    ap.add_argument("--same-process", action="store_true",
+                    help="both packages in this process (see the module docstring)")
     a = ap.parse_args()
-    sys.path.insert(0, extract(a.base))
-    sys.path.insert(0, ROOT)
-    new = importlib.import_module("chainode")
-    base = importlib.import_module("chainode_base")
-    te = np.linspace(0.0, 3e-3, 31)
-    print(f"this checkout vs {a.base}: medians of {a.repeats} interleaved repeats")
+    base_dir = extract(a.base)
+    if a.same_process:
+        sys.path.insert(0, base_dir)
+        sys.path.insert(0, ROOT)
+        new = importlib.import_module("chainode")
+        base = importlib.import_module("chainode_base")
+        te = np.linspace(0.0, 3e-3, 31)
+        run_new = lambda name: timed(new, CONFIGS[name], te)  # noqa: E731
+        run_base = lambda name: timed(base, CONFIGS[name], te)  # noqa: E731
+        workers = []
+    else:
+        workers = [Worker(ROOT, "chainode"), Worker(base_dir, "chainode_base")]
+        run_new, run_base = workers[0].time, workers[1].time
+    where = "one process" if a.same_process else "one worker process each"
+    print(f"this checkout vs {a.base}: medians of {a.repeats} interleaved repeats ({where})")
     print(f"{'run':32s} {'this (ms)':>10s} {'base (ms)':>10s} {'ratio':>7s}")
-    for name, opts in ((k, v) for k, v in CONFIGS.items() if a.only in k):
-        timed(new, opts, te), timed(base, opts, te)  # compile / warm up
+    for name in (k for k in CONFIGS if a.only in k):
+        run_new(name), run_base(name)  # compile / warm up
         ta, tb = [], []
         for _ in range(a.repeats):
-            ta.append(timed(new, opts, te))
-            tb.append(timed(base, opts, te))
+            ta.append(run_new(name))
+            tb.append(run_base(name))
         ma, mb = statistics.median(ta), statistics.median(tb)
         print(f"{name:32s} {1e3 * ma:10.1f} {1e3 * mb:10.1f} {ma / mb:7.3f}", flush=True)
+    for w in workers:
+        w.close()
 
 
 if __name__ == "__main__":

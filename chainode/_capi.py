@@ -26,9 +26,9 @@ from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
-from .physics import PARAMS, SPHERE
+from .physics import PARAMS, SPHERE, SphereColumns
 
-__all__ = ["available", "CApiStepper", "load_error", "CALLBACK_DATA"]
+__all__ = ["available", "CApiStepper", "load_error", "CALLBACK_DATA", "column_table"]
 
 _vp = C.c_void_p
 _LIB = None
@@ -159,23 +159,56 @@ CV_ADAMS, CV_BDF = 1, 2
 #: What the C callbacks receive as user data: where the model and the hybrid
 #: state live (addresses of their arrays) and the sizes.
 CALLBACK_DATA = np.dtype([
-    ("params", "i8"), ("spheres", "i8"), ("mode", "i8"), ("anchor", "i8"), ("limit", "i8"),
+    ("params", "i8"), ("columns", "i8"), ("uniform_record", "i8"), ("mode", "i8"),
+    ("anchor", "i8"), ("limit", "i8"),
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
 ])
 
 
+N_COLUMNS = len(SPHERE.names)
+
+
 @inline
-def _unpack(ud):
+def _columns(cb, m):
+    """The :class:`~chainode.physics.SphereColumns` of ``m`` entries each, from C memory."""
+    a = carray(as_pointer(cb.columns), (N_COLUMNS,), np.int64)
+    f = np.float64
+    return SphereColumns(carray(as_pointer(a[0]), (m,), f), carray(as_pointer(a[1]), (m,), f),
+                         carray(as_pointer(a[2]), (m,), f), carray(as_pointer(a[3]), (m,), f),
+                         carray(as_pointer(a[4]), (m,), f), carray(as_pointer(a[5]), (m,), f),
+                         carray(as_pointer(a[6]), (m,), f), carray(as_pointer(a[7]), (m,), f),
+                         carray(as_pointer(a[8]), (m,), f), carray(as_pointer(a[9]), (m,), f),
+                         carray(as_pointer(a[10]), (m,), np.int64))
+
+
+@inline
+def _numbers(cb):
+    """The columns of a uniform chain as numbers, from one :data:`SPHERE` record.
+
+    (One record, not eleven one-entry columns: building those at every call
+    measured ~5 % of a loose-tolerance run.)
+    """
+    r = carray(as_pointer(cb.uniform_record), (1,), SPHERE)[0]
+    return SphereColumns(r.mass, r.inv_m, r.kn, r.kf, r.kb, r.wall_k, r.wall_f, r.wall_km,
+                         r.wall_fm, r.s_max, r.walled)
+
+
+@inline
+def _unpack(ud, uniform):
     """(callback data, parameters, spheres, HybridState) from the callbacks' user data.
 
-    The two records come as arrays of one (numba cannot return a record).
+    The two records come as arrays of one (numba cannot return a record);
+    the spheres as numbers (``uniform``) or arrays.
     """
     cbs = carray(ud, (1,), CALLBACK_DATA)
     cb = cbs[0]
     pars = carray(as_pointer(cb.params), (1,), PARAMS)
     n = cb.n
-    sp = carray(as_pointer(cb.spheres), (n,), SPHERE)
+    if uniform:
+        sp = _numbers(cb)
+    else:
+        sp = _columns(cb, n)
     hs = HybridState(carray(as_pointer(cb.mode), (n,), np.int8),
                      carray(as_pointer(cb.anchor), (n,), np.float64),
                      carray(as_pointer(cb.limit), (n,), np.float64),
@@ -186,29 +219,76 @@ def _unpack(ud):
     return cbs, pars, sp, hs
 
 
-@callback(types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr))
-def _rhs_c(t, yv, ypv, ud):
-    cbs, pars, sp, hs = _unpack(ud)
+@inline
+def _rhs_body(yv, ypv, ud, uniform):
+    cbs, pars, sp, hs = _unpack(ud, uniform)
     cb = cbs[0]
     rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs,
         nvector_data(ypv, cb.nv_offset, cb.neq))
-    return 0
 
 
-@callback(types.int32(types.float64, types.voidptr, types.CPointer(types.float64),
-                      types.voidptr))
-def _root_c(t, yv, gout, ud):
-    cbs, pars, sp, hs = _unpack(ud)
+@inline
+def _root_body(yv, gout, ud, uniform):
+    cbs, pars, sp, hs = _unpack(ud, uniform)
     cb = cbs[0]
     guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs, carray(gout, (cb.ng,)))
+
+
+# Two sets of callbacks, one per kind of chain, each its own function: numba's
+# disk cache keys a function by its name and source, so closures made by one
+# factory would share one cache entry (the first kind compiled, for both).
+RHS = types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr)
+ROOT = types.int32(types.float64, types.voidptr, types.CPointer(types.float64), types.voidptr)
+
+
+@callback(RHS)
+def _rhs_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, False)
     return 0
+
+
+@callback(RHS)
+def _rhs_uniform_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, True)
+    return 0
+
+
+@callback(ROOT)
+def _root_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, False)
+    return 0
+
+
+@callback(ROOT)
+def _root_uniform_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, True)
+    return 0
+
+
+#: (rhs, root) callbacks by ``uniform``: numba compiles the model once for each kind
+CALLBACKS = {True: (_rhs_uniform_c, _root_uniform_c), False: (_rhs_c, _root_c)}
+
+
+def column_table(cols):
+    """What the callbacks read the spheres from: (the columns, their addresses, a record).
+
+    The record holds a uniform chain's values (columns of one entry); made
+    once per run (``ndarray.ctypes`` costs microseconds per access).
+    """
+    addresses = np.array([c.ctypes.data for c in cols], np.int64)
+    uniform = np.zeros(1, SPHERE)
+    if all(c.size == 1 for c in cols):
+        for name, c in zip(SPHERE.names, cols):
+            uniform[0][name] = c[0]
+    return cols, addresses, uniform
 
 
 class CApiStepper:
     """CVODE on compiled callbacks, as a :data:`chainode._cvode_loop.STEPPER` record.
 
-    ``params``, ``spheres``: the :data:`chainode.physics.PARAMS` and
-    :data:`~chainode.physics.SPHERE` arrays; ``hs``: the
+    ``params``: the :data:`chainode.physics.PARAMS` array; ``spheres``: the
+    :class:`~chainode.physics.SphereColumns` and :func:`column_table` of
+    the same as arrays; ``hs``: the
     :class:`~chainode._hybrid.HybridState` (both must outlive the stepper);
     ``neq``: state length; ``ng``: root functions; ``options``: the
     resolved settings of a :class:`chainode.CvodeOptions` (its ``resolved``).
@@ -222,11 +302,14 @@ class CApiStepper:
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
         self._lib = L = lib
-        self._keep = (params, spheres, hs)
+        _, (cols, addresses, uniform) = spheres  # (see column_table)
+        self._keep = (params, cols, addresses, uniform, hs)
         self._data = np.zeros(1, CALLBACK_DATA)  # the callbacks' user data
         d = self._data[0]
         d["params"] = params.ctypes.data
-        d["spheres"] = spheres.ctypes.data
+        d["columns"] = addresses.ctypes.data
+        d["uniform_record"] = uniform.ctypes.data
+        rhs_c, root_c = CALLBACKS[bool(params[0]["uniform"])]
         for name in HybridState._fields:
             d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
@@ -250,12 +333,12 @@ class CApiStepper:
         method = CV_ADAMS if options['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
         mem = self._mem
-        self._check(L["CVodeInit"](mem, _rhs_c.address, 0.0, self._yv), "CVodeInit")
+        self._check(L["CVodeInit"](mem, rhs_c.address, 0.0, self._yv), "CVodeInit")
         self._check(L["CVodeSVtolerances"](mem, options['rtol'], self._av), "CVodeSVtolerances")
         self._nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
         self._check(L["CVodeSetNonlinearSolver"](mem, self._nls), "SetNonlinearSolver")
         self._check(L["CVodeSetUserData"](mem, self._data.ctypes.data), "SetUserData")
-        self._check(L["CVodeRootInit"](mem, ng, _root_c.address), "CVodeRootInit")
+        self._check(L["CVodeRootInit"](mem, ng, root_c.address), "CVodeRootInit")
         self._rootdir = np.full(ng, -1, np.intc)  # every guard fires going + -> -
         self._check(L["CVodeSetRootDirection"](
             mem, self._rootdir.ctypes.data_as(C.POINTER(C.c_int))), "SetRootDirection")

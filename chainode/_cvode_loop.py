@@ -36,14 +36,8 @@ from ._cinterop import (
 )
 from ._compile import kernel
 from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
-from ._observer import (
-    close_segment,
-    damping_work_at,
-    integrals_at,
-    observe_step_end,
-    open_segment,
-    quadrature_step,
-)
+from ._integrals import damping_work_at, integrals_at
+from ._observer import close_segment, observe_step_end, open_segment
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
@@ -111,7 +105,7 @@ EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG
 
 #: Output frames: the state and what its ledgers need (ledgers computed after the run).
 Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work",
-                               "wall_impulse", "end_impulse", "damp_work"])
+                               "wall_impulse", "end_impulse", "damp_work", "t_frame"])
 
 #: Python steppers (``kind == PYTHON``) by key.
 PYTHON_STEPPERS: dict = {}
@@ -120,7 +114,8 @@ PYTHON_STEPPERS: dict = {}
 def new_frames(k: int, n: int) -> Frames:
     """Room for ``k`` frames of ``n`` spheres."""
     return Frames(np.zeros((k, 2 * n)), np.zeros((k, n), np.int8), np.zeros((k, n)),
-                  np.zeros((k, n)), np.zeros((k, n)), np.zeros(k), np.zeros(k), np.zeros(k))
+                  np.zeros((k, n)), np.zeros((k, n)), np.zeros(k), np.zeros(k), np.zeros(k),
+                  np.zeros(k))
 
 
 # ------------------------------------------------------------ stepper primitives
@@ -194,8 +189,11 @@ def add_counters(s):
 
 # ------------------------------------------------------------------- the loop
 @kernel
-def _emit_frames(s, t, y_now, targets, outputs, frames, par, sp, hs, tr, d):
-    """Write the output frames at every target up to ``t``; False on a failure."""
+def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
+    """Write the output frames at every target up to ``t``; False on a failure.
+
+    (Their time integrals come once the step's are known: :func:`_frame_integrals`.)
+    """
     while d.target < targets.size and targets[d.target] <= t:
         if outputs[d.target]:
             j = d.frame
@@ -210,24 +208,32 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, par, sp, hs, tr, d):
                 frames.anchor[j, i] = hs.anchor[i]
                 frames.slip_start[j, i] = hs.slip_start[i]
                 frames.closed_work[j, i] = hs.closed_work[i]
-            frames.wall_impulse[j], frames.end_impulse[j], frames.damp_work[j] = integrals_at(
-                targets[d.target], tr)
-            if par.damping > 0.0:
-                frames.damp_work[j] = damping_work_at(targets[d.target], frames.y[j, :m], par,
-                                                      sp, hs, tr)
+            frames.t_frame[j] = targets[d.target]
             d.frame += 1
         d.target += 1
     return True
 
 
 @kernel
-def _on_root(s, c, d, t, ya, par, sp, hs, tr, log):
+def _frame_integrals(first, par, sp, hs, tr, frames, d):
+    """The time integrals of the frames ``first ..`` written in the last step."""
+    for j in range(first, d.frame):
+        tf = frames.t_frame[j]
+        frames.wall_impulse[j], frames.end_impulse[j], frames.damp_work[j] = integrals_at(tf, tr)
+        if par.damping > 0.0:
+            m = 2 * d.window
+            frames.damp_work[j] = damping_work_at(tf, frames.y[j, :m], par, sp, hs, tr)
+
+
+@kernel
+def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
     """A root at ``t``: switch, decide on a restart or a longer window. False: leave.
 
     The next segment is opened only where this loop goes on (a longer window
     opens it in the caller, with the new window).
     """
     close_segment(t, ya, par, sp, hs, tr)
+    _frame_integrals(first, par, sp, hs, tr, frames, d)  # (before the modes change)
     new_slip = False
     if c.frictional:
         status, nev, new_slip, who = switch_modes(t, ya, sp, hs, log, d.events,
@@ -284,16 +290,18 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
             d.flag = flag
             break
         d.t = t
-        quadrature_step(t, ya, par, sp, hs, tr)
+        first = d.frame
         if targets[d.target] <= t and not _emit_frames(s, t, ya, targets, outputs, frames,
-                                                       par, sp, hs, tr, d):
+                                                       hs, d):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log):
+            if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
                 break
             continue
         d.steps += 1
         observe_step_end(t, ya, par, sp, hs, tr)
+        if d.frame > first:
+            _frame_integrals(first, par, sp, hs, tr, frames, d)
         if d.steps >= c.max_steps:
             d.exit = EXIT_TOO_MANY_STEPS
             break

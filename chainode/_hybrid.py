@@ -18,6 +18,9 @@ import numpy as np
 
 from ._compile import inline, kernel
 from .physics import (
+    GUARD_BAND,
+    GUARD_ULPS,
+    at,
     contact_force,
     contact_stiffness,
     damping_force,
@@ -60,8 +63,11 @@ EDGE_LAG = 4
 def new_hybrid_state(x0, s_max, zeno_switches: int) -> HybridState:
     """All spheres in stick at zero shear at ``x0``, no slip yet (``s_max`` per sphere)."""
     n = x0.size
-    return HybridState(mode=np.zeros(n, np.int8), anchor=np.array(x0, float),
-                       limit=np.array([stick_limit(x, s) for x, s in zip(x0, s_max)]),
+    x0 = np.asarray(x0, float)
+    s_max = np.asarray(s_max, float)
+    # physics.stick_limit, elementwise (one numpy expression, not n calls)
+    limit = np.maximum(s_max * (1.0 + GUARD_BAND), s_max + GUARD_ULPS * np.spacing(np.abs(x0)))
+    return HybridState(mode=np.zeros(n, np.int8), anchor=x0.copy(), limit=limit,
                        slip_start=np.zeros(n), closed_work=np.zeros(n),
                        first_slip=np.full(n, np.nan),
                        recent=np.full((n, zeno_switches), -np.inf))
@@ -92,7 +98,7 @@ def rhs(y, par, sp, hs, yp):
     carry = 0.0  # force of the contact behind sphere i, per unit stiffness
     for i in range(n):
         x = y[2 * i]
-        a = sp[i].kb * carry
+        a = at(sp.kb, i) * carry
         carry = 0.0
         if i < n - 1:
             d = x - y[2 * i + 2]
@@ -100,18 +106,18 @@ def rhs(y, par, sp, hs, yp):
                 f = contact_force(d, 1.0)
                 if damp > 0.0:
                     f += damping_force(d, y[2 * i + 1] - y[2 * i + 3], 1.0, damp, f)
-                a -= sp[i].kf * f
+                a -= at(sp.kf, i) * f
                 carry = f
         if i >= w0:
-            a += wall_force(x, mode[i], anchor[i], sp[i].wall_km, sp[i].wall_fm)
+            a += wall_force(x, mode[i], anchor[i], at(sp.wall_km, i), at(sp.wall_fm, i))
         yp[2 * i] = y[2 * i + 1]
         yp[2 * i + 1] = a
     if n == par.n:
         if par.end_k > 0.0:
             yp[2 * n - 1] -= contact_force(end_overlap(y[2 * n - 2], par), par.end_k) \
-                * sp[n - 1].inv_m
+                * at(sp.inv_m, n - 1)
         if par.load != 0.0:
-            yp[3] += par.load * sp[1].inv_m
+            yp[3] += par.load * at(sp.inv_m, 1)
 
 
 @kernel
@@ -135,23 +141,28 @@ def jacobian(y, par, sp, hs, jj):
         d = y[2 * i] - y[2 * i + 2]
         g = contact_stiffness(d, 1.0)
         a, b = 2 * i, 2 * i + 2
-        jj[a + 1, a] -= g * sp[i].kf
-        jj[a + 1, b] += g * sp[i].kf
-        jj[b + 1, a] += g * sp[i + 1].kb
-        jj[b + 1, b] -= g * sp[i + 1].kb
+        jj[a + 1, a] -= g * at(sp.kf, i)
+        jj[a + 1, b] += g * at(sp.kf, i)
+        jj[b + 1, a] += g * at(sp.kb, i + 1)
+        jj[b + 1, b] -= g * at(sp.kb, i + 1)
     for i in range(par.first_wall, n):
-        jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], sp[i].wall_km)
+        jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], at(sp.wall_km, i))
     if n == par.n and par.end_k > 0.0:
         jj[2 * n - 1, 2 * n - 2] -= contact_stiffness(end_overlap(y[2 * n - 2], par),
-                                                      par.end_k) * sp[n - 1].inv_m
+                                                      par.end_k) * at(sp.inv_m, n - 1)
 
 
 @inline
 def sphere_guard(i, y, sp, hs):
-    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state (1 if unwalled)."""
-    if sp[i].walled == 0:
-        return 1.0
-    return guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
+    """:func:`chainode.physics.guard` of sphere ``i`` of the interleaved state (1 if unwalled).
+
+    (One return: with an early one, inlined into the C root callback, the
+    edge guard after the loop of :func:`guards` was never written.)
+    """
+    g = 1.0
+    if at(sp.walled, i) != 0:
+        g = guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
+    return g
 
 
 @inline
@@ -170,15 +181,17 @@ def guards(y, par, sp, hs, g):
     sphere ``EDGE_LAG`` before the window's end.
     """
     n = y.size // 2
-    if par.first_wall >= hs.mode.size:
-        g[0] = 1.0
-        ns = 1
-    else:
-        ns = n - 1
-        for i in range(1, n):
-            g[i - 1] = sphere_guard(i, y, sp, hs)
+    frictionless = par.first_wall >= hs.mode.size
+    ns = 1 if frictionless else n - 1
+    # the edge guard first: written after the loop, numba's IR inlining into
+    # the C root callback dropped it (the callback then left gout[ns] unset)
     if g.size > ns:
         g[ns] = edge_guard(y)
+    if frictionless:
+        g[0] = 1.0
+    else:
+        for i in range(1, n):
+            g[i - 1] = sphere_guard(i, y, sp, hs)
 
 
 @kernel
@@ -196,17 +209,17 @@ def _switch_one(t, i, y, sp, hs, log, nev):
     if m == 0:
         new = 1 if x - hs.anchor[i] > 0.0 else -1
         if new * y[2 * i + 1] <= 0.0:
-            hs.anchor[i] = x - new * sp[i].s_max
-            hs.limit[i] = stick_limit(x, sp[i].s_max)
+            hs.anchor[i] = x - new * at(sp.s_max, i)
+            hs.limit[i] = stick_limit(x, at(sp.s_max, i))
             return 0, False
         hs.slip_start[i] = x
         if math.isnan(hs.first_slip[i]):
             hs.first_slip[i] = t
     else:
         new = 0
-        hs.closed_work[i] += sp[i].wall_f * m * (x - hs.slip_start[i])
-        hs.anchor[i] = x - m * sp[i].s_max  # s = +-s_max exactly where it re-sticks
-        hs.limit[i] = stick_limit(x, sp[i].s_max)
+        hs.closed_work[i] += at(sp.wall_f, i) * m * (x - hs.slip_start[i])
+        hs.anchor[i] = x - m * at(sp.s_max, i)  # s = +-s_max exactly where it re-sticks
+        hs.limit[i] = stick_limit(x, at(sp.s_max, i))
     log.t[nev] = t
     log.index[nev] = i
     log.from_mode[nev] = m

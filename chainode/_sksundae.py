@@ -36,6 +36,7 @@ class SksundaeStepper:
         import sksundae as sun
 
         par = params[0]
+        spheres = spheres[0]  # the kernels' columns (the arrays are for C callbacks)
 
         def rhs_fn(t, y, yp):
             rhs(y, par, spheres, hs, yp)

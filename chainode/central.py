@@ -10,7 +10,7 @@ from ._hybrid import grow_event_log, new_event_log
 from ._leapfrog import PROGRESS, Peaks, Recording, final_samples, leapfrog, new_state
 from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
-from .physics import MODE_NAMES, columns
+from .physics import MODE_NAMES
 
 __all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUNK"]
 
@@ -84,13 +84,12 @@ class CentralDifferenceIntegrator(Integrator):
         pg = progress[0]
         # the striker moves; the rest join as reached (all at once when precompressed)
         pg["active"] = 1 if opt.window and chain.precompression == 0.0 else n
-        cols = columns(self.spheres, bool(self.params[0]["uniform"]))
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
                 if log.t.size - pg["events"] < n:
                     log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
-                leapfrog(st, self.params[0], cols, float(dt), nsteps, rec, pk, log,
+                leapfrog(st, self.params[0], self.spheres, float(dt), nsteps, rec, pk, log,
                          opt.ledger_every,
                          progress, CHUNK or max(1, CHUNK_WORK // n))
                 self.report(pg["step"] * dt)

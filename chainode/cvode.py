@@ -133,6 +133,7 @@ class CvodeIntegrator(Integrator):
 
     name = "cvode"
     Options = CvodeOptions
+    _table = None  # the spheres for the C callbacks (made at the first stepper)
 
     def check(self):
         """The atol array, when given, must match the state's length."""
@@ -152,7 +153,10 @@ class CvodeIntegrator(Integrator):
         ng = ns + (1 if k < n else 0)  # plus the edge guard
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
         max_num_steps = int(10 * self.t_end / st["max_step"]) + 100_000
-        return cls(self.params, self.spheres, self.hs, 2 * k, ng, st, atol[:2 * k],
+        if self._table is None:
+            self._table = _capi.column_table(self.sphere_columns)
+        return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st,
+                   atol[:2 * k],
                    st["max_step"], max_num_steps, self.t_end)
 
     def _start(self, stepper, t, y, k):

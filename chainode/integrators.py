@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .physics import ledger, momentum, pack_model
+from .physics import column_arrays, columns, ledger, pack_model
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
@@ -125,7 +125,7 @@ class Integrator(ABC):
         self.t_eval = np.asarray(t_eval, float)
         self.options = options
         self.settings = options.resolved(chain)
-        self.params, self.spheres = pack_model(chain)
+        self.params, self.sphere_records, self.spheres, self.sphere_columns = _model(chain)
         self.check()
         self.warn_if_long()
 
@@ -169,7 +169,7 @@ class Integrator(ABC):
         for j in range(k):
             rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp, float(rec.work_frames[j]),
                              float(damp[j]))
-        p = np.array([momentum(rec.v[j], sp) for j in range(k)])
+        p = rec.v @ self.chain.masses  # (physics.momentum, for every frame at once)
         j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
         j_end = zero if rec.end_impulse is None else rec.end_impulse
         j_load = self.chain.precompression * rec.t
@@ -191,6 +191,20 @@ class Integrator(ABC):
             max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,
             first_slip_time=rec.first_slip_time, events=event_log(*rec.events),
             stats=stats, notes=list(self.chain.notes) + list(rec.notes))
+
+
+def _model(chain):
+    """The chain's constants for the kernels, made once per chain (a Chain is immutable).
+
+    (params, SPHERE records, the columns as the kernels read them (numbers
+    when uniform), the same as arrays (of one entry when uniform) for the C
+    callbacks); packing measured 2 % of a short run.
+    """
+    def make():
+        params, records = pack_model(chain)
+        uniform = bool(params[0]["uniform"])
+        return params, records, columns(records, uniform), column_arrays(records, uniform)
+    return chain._cached("model", make)
 
 
 def _plain(settings: dict) -> dict:

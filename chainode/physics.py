@@ -96,20 +96,25 @@ GUARD_ULPS = 2.0
 SphereColumns = namedtuple("SphereColumns", SPHERE.names)
 
 
-def columns(sp, uniform: bool) -> SphereColumns:
-    """The fields of a :data:`SPHERE` array: contiguous arrays, or (``uniform``) numbers.
+def column_arrays(sp, uniform: bool) -> list:
+    """The columns as arrays: of n entries, or (``uniform``) of one, the common value.
 
     Uniform: every sphere but the striker alike; the striker's own mass
-    must then equal the others' (its wall fields are never read).
+    must then equal the others' (its wall fields are never read).  The
+    contact fields come from the first contact (``kb``: the second sphere).
     """
+    if not uniform:
+        return [np.ascontiguousarray(sp[f]) for f in SPHERE.names]
+    src = {"kn": 0, "kf": 0, "kb": 1}
+    return [np.array([sp[src.get(f, -1)][f]], SPHERE[f]) for f in SPHERE.names]
+
+
+def columns(sp, uniform: bool) -> SphereColumns:
+    """The fields of a :data:`SPHERE` array: contiguous arrays, or (``uniform``) numbers."""
+    cols = column_arrays(sp, uniform)
     if uniform:
-        last = sp[-1]
-        return SphereColumns(*(float(last[f]) if SPHERE[f].kind == "f" else int(last[f])
-                               for f in SPHERE.names[:2]),
-                             float(sp[0]["kn"]), float(sp[0]["kf"]), float(sp[1]["kb"]),
-                             *(float(last[f]) if SPHERE[f].kind == "f" else int(last[f])
-                               for f in SPHERE.names[5:]))
-    return SphereColumns(*(np.ascontiguousarray(sp[f]) for f in SPHERE.names))
+        return SphereColumns(*(c[0].item() for c in cols))
+    return SphereColumns(*cols)
 
 
 def at(column, i):
@@ -307,7 +312,7 @@ def ledger_residual(total, load_work, par):
 
 @kernel
 def ledger(x, v, s, par, sp, work, damp_work):
-    """Energy ledger of a state.
+    """Energy ledger of a state (``sp``: :class:`SphereColumns`).
 
     Returns (kinetic, Hertz, far-end wall, wall shear, friction work, damping
     work, load work, residual); ``x``, ``v``, ``s``: displacements,
@@ -319,14 +324,14 @@ def ledger(x, v, s, par, sp, work, damp_work):
     n = x.size
     ke = 0.0
     for i in range(n):
-        ke += kinetic_energy(v[i], sp[i].mass)
+        ke += kinetic_energy(v[i], at(sp.mass, i))
     he = 0.0
     for i in range(n - 1):
-        he += contact_energy(x[i] - x[i + 1], sp[i].kn)
+        he += contact_energy(x[i] - x[i + 1], at(sp.kn, i))
     ee = contact_energy(end_overlap(x[n - 1], par), par.end_k)
     se = 0.0
     for i in range(par.first_wall, n):
-        se += shear_energy(s[i], sp[i].wall_k)
+        se += shear_energy(s[i], at(sp.wall_k, i))
     lw = par.load * (x[1] - par.load_x0)
     res = ledger_residual(ke + he + ee + se + work + damp_work, lw, par)
     return ke, he, ee, se, work, damp_work, lw, res
@@ -342,8 +347,8 @@ def external_force(x, v, mode, anchor, i, par, sp):
     f = 0.0
     df = 0.0
     if i >= par.first_wall:
-        f = wall_force(x, mode, anchor, sp[i].wall_k, sp[i].wall_f)
-        df = -wall_stiffness(mode, sp[i].wall_k) * v
+        f = wall_force(x, mode, anchor, at(sp.wall_k, i), at(sp.wall_f, i))
+        df = -wall_stiffness(mode, at(sp.wall_k, i)) * v
     if i == par.n - 1 and par.end_k > 0.0:
         d = end_overlap(x, par)
         f -= contact_force(d, par.end_k)
@@ -358,7 +363,7 @@ def momentum(v, sp):
     """Total momentum ``sum m v`` of the spheres ``v`` covers."""
     p = 0.0
     for i in range(v.size):
-        p += sp[i].mass * v[i]
+        p += at(sp.mass, i) * v[i]
     return p
 
 
@@ -366,11 +371,12 @@ def momentum(v, sp):
 def friction_work(x, mode, slip_start, closed_work, sp, out):
     """Friction work per sphere into ``out``: the closed slips plus the slip under way."""
     for i in range(x.size):
-        out[i] = closed_work[i] + open_slip_work(x[i], mode[i], slip_start[i], sp[i].wall_f)
+        out[i] = closed_work[i] + open_slip_work(x[i], mode[i], slip_start[i], at(sp.wall_f, i))
 
 
 @kernel
 def shears(x, mode, anchor, sp, out):
     """Shear displacement of every sphere into ``out`` (0 where there is no wall)."""
     for i in range(x.size):
-        out[i] = shear(x[i], mode[i], anchor[i], sp[i].s_max) if sp[i].walled else 0.0
+        out[i] = shear(x[i], mode[i], anchor[i], at(sp.s_max, i)) \
+            if i > 0 and at(sp.walled, i) else 0.0  # (the striker has no walls)
