@@ -97,15 +97,14 @@ def new_tracker(n: int, sample_dt: float) -> PeakTracker:
 def fill_sample(y, par, sp, hs, smp, sums):
     """Fill ``smp`` (:data:`Sample`) from the interleaved state.
 
-    Into ``sums`` (:data:`SUM_TOTAL` ...): the ledger's total but the
-    damping work, the load work, the momentum, the side walls' force and its
-    rate.  (One array, not a returned tuple: that measured 20 % of the
-    call.  With damping, the jerk holds the elastic part only: peaks are
-    then interpolated with a less accurate third derivative.)
+    Into ``sums[SUM_TOTAL]``: the ledger's total but the damping work (the
+    rest of ``sums`` and the rarer models: :func:`_fill`).  (An array, not a
+    returned value: a returned tuple measured 20 % of the call.  With
+    damping, the jerk holds the elastic part only: peaks are then
+    interpolated with a less accurate third derivative.)
     """
     n = y.size // 2
     w0 = par.first_wall
-    damp = par.damping
     mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
     ke = he = se = work = 0.0
     carry_a = 0.0  # acceleration from the contact behind sphere i
@@ -145,20 +144,7 @@ def fill_sample(y, par, sp, hs, smp, sums):
             smp.d_accel[i - 1] = a_prev - a
         a_prev = a
         ke += kinetic_energy(v, at(sp.mass, i))
-    lw = 0.0
-    if damp > 0.0 or (n == par.n and (par.end_k > 0.0 or par.load != 0.0)):
-        he, lw = _fill_extras(y, par, sp, smp, he)
-    # momentum, and the total external force and its rate as sum m a and sum m
-    # jerk: the contact forces cancel (to rounding: 1e-13 of the walls' force);
-    # a pass of its own over contiguous arrays (in the loop above these sums
-    # measured +90 % of the call)
-    p, fw, dfw = _mass_sums(smp, sp, n)
-    fe, dfe = _end_force(y, par)
     sums[SUM_TOTAL] = ke + he + se + work
-    sums[SUM_LOAD] = lw
-    sums[SUM_MOMENTUM] = p
-    sums[SUM_WALL] = fw - fe - (par.load if n == par.n else 0.0)
-    sums[SUM_WALL_RATE] = dfw - dfe
 
 
 @kernel(fastmath={"reassoc", "nsz"})
@@ -259,8 +245,25 @@ def _wall_energy(y, par, sp, hs):
 
 @inline
 def _fill(y, par, sp, hs, tr, smp):
-    """:func:`fill_sample` into ``smp``, its sums into ``tr.sums``."""
-    fill_sample(y, par, sp, hs, smp, tr.sums)
+    """:func:`fill_sample` into ``smp``, its sums into ``tr.sums``.
+
+    What the rarer models add (damping, far-end wall, load) and the sums of
+    the momentum ledger in kernels of their own: in the loop of
+    :func:`fill_sample`, or even after it, they measured +80 % of its time.
+    """
+    n = y.size // 2
+    sums = tr.sums
+    fill_sample(y, par, sp, hs, smp, sums)
+    lw = 0.0
+    if par.damping > 0.0 or (n == par.n and (par.end_k > 0.0 or par.load != 0.0)):
+        he, lw = _fill_extras(y, par, sp, smp, 0.0)
+        sums[SUM_TOTAL] += he
+    p, fw, dfw = _mass_sums(smp, sp, n)
+    fe, dfe = _end_force(y, par)
+    sums[SUM_LOAD] = lw
+    sums[SUM_MOMENTUM] = p
+    sums[SUM_WALL] = fw - fe - (par.load if n == par.n else 0.0)
+    sums[SUM_WALL_RATE] = dfw - dfe
 
 
 @inline

@@ -60,9 +60,17 @@ method = {method!r}
 chain = cn.Chain(n=600, mu=0.3, normal_force=4.0)
 opts = dict(dt=2e-9) if method == "central_difference" else dict(rtol=1e-12, window=False)
 cn.simulate(chain.replace(n=20), 1e-4, method, **opts)  # compiled before the clock starts
-threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+timer = []
+
+
+def progress(t):  # the first report: the run is under way (compiled, caches loaded), and
+    if not timer:  # the interrupt arrives 0.2 s later, inside the compiled loop
+        timer.append(threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)))
+        timer[0].start()
+
+
 try:  # about 2.7 s (CVODE) and 13 s (central difference) uninterrupted
-    cn.simulate(chain, 10e-3, method, n_out=3001, **opts)
+    cn.simulate(chain, 10e-3, method, n_out=3001, progress=progress, **opts)
     print(json.dumps({{"finished": True}}))
 except cn.SimulationInterrupted as e:
     p = e.partial

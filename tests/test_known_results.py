@@ -165,13 +165,20 @@ def test_tapered_chain_mitigates_the_far_end_force(mu):
     # Sen, Phys Rev Lett 97, 155502 (2006): a forward-tapered chain lowers the
     # force the pulse puts on the far-end wall.  Measured (30 spheres, q =
     # 0.95): 213 N against 375 N frictionless, 114 N against 227 N at mu = 0.3.
-    peaks = {}
+    peaks, impulse = {}, {}
     for name, ch in (("uniform", cn.Chain(n=30, mu=mu, far_end="wall")),
                      ("tapered", cn.Chain.tapered(30, 0.95, mu=mu, far_end="wall"))):
         r = cn.simulate(ch, 1.5e-3, "cvode", rtol=1e-10, n_out=3001)
         d = (r.energy["end_wall"] / (0.4 * ch.end_kn)) ** 0.4
         peaks[name] = (ch.end_kn * d**1.5).max()
+        impulse[name] = -r.momentum["end_impulse"][-1] / ch.momentum_in
     assert peaks["tapered"] < 0.7 * peaks["uniform"]
+    if mu > 0.0:
+        # with friction it also takes less momentum from the wall within 1.5 ms
+        # (measured 1.29 p0 against 1.67 p0).  Frictionless it takes more
+        # (3.04 against 2.37 p0): the shorter tapered chain sends its pulses
+        # back and forth more often in the same time, none is lost
+        assert impulse["tapered"] < 0.85 * impulse["uniform"]
 
 
 # ----------------------------------------------------------------- damping
