@@ -55,23 +55,24 @@ def test_every_cvode_flag_has_a_message(flag):
 
 
 INTERRUPT = """
-import json, os, signal, threading, chainode as cn
+import json, signal, chainode as cn
 method = {method!r}
 chain = cn.Chain(n=600, mu=0.3, normal_force=4.0)
 opts = dict(dt=2e-9) if method == "central_difference" else dict(rtol=1e-12, window=False)
 cn.simulate(chain.replace(n=20), 1e-4, method, **opts)  # compiled before the clock starts
-timer = []
+armed = []
 
 
 def progress(t):  # the first report: the run is under way (compiled, caches loaded), and
-    if not timer:  # the interrupt arrives 0.2 s later, inside the compiled loop
-        timer.append(threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)))
-        timer[0].start()
+    if not armed:  # a Ctrl-C arrives 0.2 s later, inside the compiled loop: SIGALRM from
+        armed.append(t)  # the kernel, handled as SIGINT is (no thread: a timer thread needs
+        signal.signal(signal.SIGALRM, signal.default_int_handler)  # the GIL to fire, and
+        signal.setitimer(signal.ITIMER_REAL, 0.2)  # in a loaded full suite it came too late)
 
 
 try:  # about 2.7 s (CVODE) and 13 s (central difference) uninterrupted
     cn.simulate(chain, 10e-3, method, n_out=3001, progress=progress, **opts)
-    print(json.dumps({{"finished": True}}))
+    print(json.dumps({{"finished": True, "armed_at": armed}}))
 except cn.SimulationInterrupted as e:
     p = e.partial
     print(json.dumps({{"t": e.t, "t_end": p.t_end, "frames": int(p.t.size),
@@ -85,7 +86,7 @@ def test_keyboard_interrupt_stops_cleanly_with_the_partial_result(method):
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
-    assert "finished" not in r, "the run ended before the interrupt: make it longer"
+    assert "finished" not in r, f"the run ended before the interrupt: {r}"
     assert 0.0 < r["t"] == r["t_end"] < 10e-3 and r["frames"] >= 1
     assert r["last_frame"] <= r["t_end"] and r["steps"] > 0
 
