@@ -9,7 +9,7 @@ central-difference scheme as a reference.
 
 from .analysis import nesterenko_speed, wave_speed_check
 from .central import CentralDifferenceIntegrator, stability_limit
-from .chain import PAPER_KN, Chain, KnMismatchWarning, hertz_kn
+from .chain import FAR_ENDS, PAPER_KN, PER_SPHERE, SIDE_WALLS, Chain, KnMismatchWarning, hertz_kn
 from .compare import compare, errors, fit_order, reference
 from .cvode import CvodeIntegrator, default_atol
 from .integrators import (
@@ -21,10 +21,10 @@ from .integrators import (
 )
 from .netcdf import ResultFileError, load
 from .options import CentralDifferenceOptions, CvodeOptions
-from .result import EVENT_DTYPE, Result, SolverStats
+from .result import ENERGY_TERMS, EVENT_DTYPE, MOMENTUM_TERMS, Result, SolverStats
 from .simulate import METHODS, simulate
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 __all__ = [
     "Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit",
@@ -33,6 +33,6 @@ __all__ = [
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
     "CentralDifferenceIntegrator", "SimulationInterrupted", "LongRunWarning", "load",
-    "ResultFileError",
+    "ResultFileError", "PER_SPHERE", "FAR_ENDS", "SIDE_WALLS", "ENERGY_TERMS", "MOMENTUM_TERMS",
     "__version__",
 ]

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 __all__ = ["Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "PAPER_MATERIALS", "PER_SPHERE",
-           "KN_MISMATCH"]
+           "FAR_ENDS", "SIDE_WALLS", "KN_MISMATCH"]
 
 #: the paper's rounded Hertz stiffness (Table 1), N/m^1.5
 PAPER_KN = 3.3e9
