@@ -9,9 +9,9 @@ ratio this / base.
     python benchmarks/bench_ab.py [--base d5ca8b1] [--repeats 9] [--only TEXT]
 
 One worker per side, not both packages in one process: the two copies then
-share the SUNDIALS library of the wheel, and the second to install its
-compiled vector operations measured up to 1.5x slower in CVODE runs (a
-comparison of one revision with itself gave ratios of 0.66..0.94).
+share the SUNDIALS library of the wheel, and CVODE runs came out skewed (this
+checkout against 61057b4: 0.66..0.94 in one process, where separate
+processes measured 1.02..1.17).
 ``--same-process`` keeps the old way, for comparison.
 
 The configurations are those of ``bench_core.py`` (N = 80, mu = 0.3,
