@@ -228,3 +228,21 @@ def test_central_difference_window_changes_no_bit(mu, n, t_end):
     for k in a.energy:
         np.testing.assert_array_equal(a.energy[k], b.energy[k], err_msg=k)
     assert a.energy_residual == b.energy_residual
+
+
+@pytest.mark.parametrize("method, options", [
+    ("cvode", {}), ("cvode", {"backend": "sksundae"}), ("central_difference", {})],
+    ids=["capi", "sksundae", "central_difference"])
+def test_uniform_and_general_code_paths_agree_bit_for_bit(method, options):
+    # the paper's chain runs on numbers (SphereColumns of a uniform chain),
+    # the same chain given as arrays on the general path (its own compiled
+    # kernels and C callbacks): the same arithmetic, so the same bits.  (This
+    # catches a path running the other's code, as cached closures once did.)
+    uniform = cn.Chain(n=40)
+    general = cn.Chain(n=40, radius=[9e-3] * 40)
+    assert uniform.uniform and not general.uniform
+    a = cn.simulate(uniform, 1e-3, method, n_out=11, **options)
+    b = cn.simulate(general, 1e-3, method, n_out=11, **options)
+    for name in ("x", "v", "s", "peak_velocity", "max_overlap", "friction_work_sphere"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_array_equal(a.events, b.events)
