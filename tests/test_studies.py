@@ -199,3 +199,19 @@ def test_temporary_names_are_never_shared(tmp_path):
 
     names = {_tmp_name(str(tmp_path / "energy_shares.csv")) for _ in range(1000)}
     assert len(names) == 1000 and all(str(os.getpid()) in n for n in names)
+
+
+def test_a_killed_write_leaves_no_litter_for_the_next_run(tmp_path):
+    # a write killed before its rename leaves <name>.<pid>.tmp (the pid of a
+    # process that no longer runs); the next Runner removes it, and keeps the
+    # temporary file of a writer that still runs
+    from chainode.study import Runner
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    stale = tmp_path / f"abc.npz.{int(dead.stdout)}.tmp"
+    live = tmp_path / f"def.npz.{os.getpid()}.tmp"
+    stale.write_bytes(b"half")
+    live.write_bytes(b"half")
+    runner = Runner(str(tmp_path), quiet=True)
+    assert runner.litter == 1 and not stale.exists() and live.exists()

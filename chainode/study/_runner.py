@@ -27,7 +27,7 @@ from ..chain import Chain
 from ..result import Result, result_from_arrays, result_to_arrays
 from ..simulate import simulate
 
-__all__ = ["Case", "Runner"]
+__all__ = ["Case", "Runner", "remove_stale_temporaries"]
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,36 @@ def _load(path: str):
         return None
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: str) -> int:
+    """Remove ``*.<pid>.tmp`` files of writers that no longer run; returns how many.
+
+    A killed write (SIGKILL between writing and renaming) leaves its
+    temporary file; a live writer's is kept.
+    """
+    removed = 0
+    for name in os.listdir(folder):
+        parts = name.split(".")
+        if len(parts) < 3 or parts[-1] != "tmp" or not parts[-2].isdigit():
+            continue
+        if not _alive(int(parts[-2])):
+            try:
+                os.remove(os.path.join(folder, name))
+                removed += 1
+            except OSError:
+                pass
+    return removed
+
+
 def _work(case: Case, path: str):
     t0 = time.perf_counter()
     res = case.run()
@@ -128,6 +158,8 @@ class Runner:
         self.cached = 0
         self.damaged = 0
         os.makedirs(cache_dir, exist_ok=True)
+        #: temporary files of writes that were killed before their rename, removed
+        self.litter = remove_stale_temporaries(cache_dir)
 
     def say(self, msg: str) -> None:
         """A progress line on stderr (unless quiet)."""
