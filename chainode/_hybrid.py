@@ -18,8 +18,6 @@ import numpy as np
 
 from ._compile import inline, kernel
 from .physics import (
-    GUARD_BAND,
-    GUARD_ULPS,
     at,
     contact_force,
     contact_stiffness,
@@ -62,15 +60,21 @@ EDGE_LAG = 4
 
 def new_hybrid_state(x0, s_max, zeno_switches: int) -> HybridState:
     """All spheres in stick at zero shear at ``x0``, no slip yet (``s_max`` per sphere)."""
-    n = x0.size
-    x0 = np.asarray(x0, float)
-    s_max = np.asarray(s_max, float)
-    # physics.stick_limit, elementwise (one numpy expression, not n calls)
-    limit = np.maximum(s_max * (1.0 + GUARD_BAND), s_max + GUARD_ULPS * np.spacing(np.abs(x0)))
-    return HybridState(mode=np.zeros(n, np.int8), anchor=x0.copy(), limit=limit,
+    anchor = np.array(x0, float)  # (a copy: the anchors move, x0 does not)
+    n = anchor.size
+    limit = np.empty(n)
+    _stick_limits(anchor, np.asarray(s_max, float), limit)
+    return HybridState(mode=np.zeros(n, np.int8), anchor=anchor, limit=limit,
                        slip_start=np.zeros(n), closed_work=np.zeros(n),
                        first_slip=np.full(n, np.nan),
                        recent=np.full((n, zeno_switches), -np.inf))
+
+
+@kernel
+def _stick_limits(x, s_max, out):
+    """:func:`chainode.physics.stick_limit` of every sphere into ``out`` (one call, not n)."""
+    for i in range(x.size):
+        out[i] = stick_limit(x[i], s_max[i])
 
 
 def new_event_log(capacity: int) -> EventLog:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._compile import inline, kernel
+from ._hybrid import rhs
 from .physics import (
     at,
     contact_energy,
@@ -24,10 +25,10 @@ from .physics import (
     damping_force,
     end_overlap,
     in_contact,
-    wall_force,
 )
 
 __all__ = ["advance_integrals", "restart_integrals", "integrals_at", "damping_work_at",
+           "end_wall_force",
            "END_A", "END_B", "END_F", "D_OVERLAP", "D_MARGIN", "D_POWER", "D_RATE", "D_SPEED",
            "SMOOTH_OVERLAP"]
 
@@ -39,7 +40,7 @@ D_OVERLAP, D_MARGIN, D_POWER, D_RATE, D_SPEED = range(5)
 
 
 @inline
-def _end_wall(y, par):
+def end_wall_force(y, par):
     """The far-end wall's force on the last sphere and its rate (0 inside a window)."""
     n = y.size // 2
     if n == par.n and par.end_k > 0.0:
@@ -117,27 +118,8 @@ def _step_work(da, ga, pa, dpa, va, d, g, p, dp, v, c, k, h):
 def _damping_ends(y, par, sp, hs, tr, e):
     """What the damping-work rule needs at the state ``y``, per contact, into ``tr.damp[e]``."""
     n = y.size // 2
-    a = tr.acc
-    carry = 0.0
-    for i in range(n):  # accelerations (the rhs)
-        acc = at(sp.kb, i) * carry
-        carry = 0.0
-        if i < n - 1:
-            d = y[2 * i] - y[2 * i + 2]
-            if in_contact(d):
-                f = contact_force(d, 1.0)
-                f += damping_force(d, y[2 * i + 1] - y[2 * i + 3], 1.0, par.damping, f)
-                acc -= at(sp.kf, i) * f
-                carry = f
-        if i >= par.first_wall:
-            acc += wall_force(y[2 * i], hs.mode[i], hs.anchor[i], at(sp.wall_km, i),
-                              at(sp.wall_fm, i))
-        a[i] = acc
-    if n == par.n:
-        if par.end_k > 0.0:
-            a[n - 1] -= contact_force(end_overlap(y[2 * n - 2], par), par.end_k) \
-                * at(sp.inv_m, n - 1)
-        a[1] += par.load * at(sp.inv_m, 1)
+    yp = tr.acc  # dy/dt of the interleaved state: accelerations at odd entries
+    rhs(y, par, sp, hs, yp)
     out = tr.damp[e]
     for i in range(n - 1):
         d = y[2 * i] - y[2 * i + 2]
@@ -153,7 +135,7 @@ def _damping_ends(y, par, sp, hs, tr, e):
             g = fe + c * sq * dd  # the unclipped total force: the margin
             p = damping_force(d, dd, k, par.damping, fe) * dd
             if g > 0.0:
-                dp = c * (0.5 * dd * dd * dd / sq + 2.0 * sq * dd * (a[i] - a[i + 1]))
+                dp = c * (0.5 * dd * dd * dd / sq + 2.0 * sq * dd * (yp[2 * i + 1] - yp[2 * i + 3]))
         out[D_OVERLAP, i] = d
         out[D_MARGIN, i] = g
         out[D_POWER, i] = p
@@ -227,7 +209,7 @@ def advance_integrals(t, y, par, sp, hs, tr, f, df):
     takes the clock alone: a call that passes the tracker's dozen arrays
     measured ~15 % of a loose-tolerance CVODE step.)
     """
-    fe, dfe = _end_wall(y, par)
+    fe, dfe = end_wall_force(y, par)
     h = _advance_impulses(tr.clock, t, f, df, fe, dfe)
     if par.damping > 0.0:
         tr.clock[0].w_qb += _damping_power(y, par, sp, hs, tr, h)
@@ -251,7 +233,7 @@ def restart_integrals(t, y, par, sp, hs, tr, f, df):
     """At ``t`` the modes changed: the integrands start again from their new values."""
     c = tr.clock[0]
     c.f_qb, c.df_qb = f, df
-    c.fe_qb, c.dfe_qb = _end_wall(y, par)
+    c.fe_qb, c.dfe_qb = end_wall_force(y, par)
     c.t_qb = t
     if par.damping > 0.0:
         _damping_power(y, par, sp, hs, tr, 0.0)

@@ -21,8 +21,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._compile import inline, kernel
-from ._integrals import _end_wall as _end_force
-from ._integrals import advance_integrals, restart_integrals
+from ._integrals import advance_integrals, end_wall_force, restart_integrals
 from .physics import (
     at,
     contact,
@@ -79,7 +78,7 @@ SUM_TOTAL, SUM_LOAD, SUM_MOMENTUM, SUM_WALL, SUM_WALL_RATE = range(5)
 #: The peak tracker: its clock, two sample buffers, the running maxima, and
 #: per contact what the damping-work rule needs at the last two quadrature
 #: points (``damp[e, f, i]``: end ``e``, field ``f``, contact ``i``, see
-#: :mod:`chainode._integrals`; ``acc``: scratch accelerations).
+#: :mod:`chainode._integrals`; ``acc``: scratch for ``dy/dt``, 2 n).
 PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dmax", "tdmax",
                                          "acc", "damp", "sums"])
 
@@ -90,7 +89,7 @@ def new_tracker(n: int, sample_dt: float) -> PeakTracker:
     clock[0]["sample_dt"] = sample_dt
     return PeakTracker(clock, Sample(*np.zeros((6, n))), Sample(*np.zeros((6, n))),
                        np.full(n, -np.inf), np.zeros(n), np.full(n, -np.inf), np.zeros(n),
-                       np.zeros(n), np.zeros((3, 5, n)), np.zeros(5))
+                       np.zeros(2 * n), np.zeros((3, 5, n)), np.zeros(5))
 
 
 @kernel
@@ -259,7 +258,7 @@ def _fill(y, par, sp, hs, tr, smp):
         he, lw = _fill_extras(y, par, sp, smp, 0.0)
         sums[SUM_TOTAL] += he
     p, fw, dfw = _mass_sums(smp, sp, n)
-    fe, dfe = _end_force(y, par)
+    fe, dfe = end_wall_force(y, par)
     sums[SUM_LOAD] = lw
     sums[SUM_MOMENTUM] = p
     sums[SUM_WALL] = fw - fe - (par.load if n == par.n else 0.0)

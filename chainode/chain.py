@@ -79,6 +79,15 @@ _PLURAL = {"mass": "masses", "theta": "thetas", "wall_overlap": "wall_overlaps",
            "k_t": "k_t_spheres", "s_max": "s_max_spheres"}
 
 
+def _check_n(n) -> int:
+    """The sphere count as an int (numpy integers too), or the error naming ``n``."""
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, numbers.Integral):
+        raise TypeError(f"n must be an int, got {type(n).__name__}")
+    if n < 2:
+        raise ValueError(f"n must be >= 2 (a striker and one walled sphere), got {n}")
+    return int(n)
+
+
 def _check_values(name: str, value, n: int, **kw):
     """A scalar, or a sequence of ``n`` values (returned as a tuple), each checked."""
     if isinstance(value, (list, tuple, np.ndarray)):
@@ -194,12 +203,8 @@ class Chain:
     notes: tuple = field(init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self):
-        if isinstance(self.n, (bool, np.bool_)) or not isinstance(self.n, numbers.Integral):
-            raise TypeError(f"n must be an int, got {type(self.n).__name__}")
-        object.__setattr__(self, "n", int(self.n))  # numpy integers too
-        n = self.n
-        if n < 2:
-            raise ValueError(f"n must be >= 2 (a striker and one walled sphere), got {n}")
+        n = _check_n(self.n)
+        object.__setattr__(self, "n", n)  # numpy integers too
         vals = {
             "mu": _check_values("mu", self.mu, n, nonneg=True),
             "normal_force": _check_values("normal_force", self.normal_force, n, nonneg=True),
@@ -284,6 +289,7 @@ class Chain:
         Each of ``radius``, ``density``, ``youngs_modulus``, ``poisson_ratio``
         is a pair (first kind, second kind) or a scalar for both.
         """
+        n = _check_n(n)
         arrays = {}
         for name, value in (("radius", radius), ("density", density),
                             ("youngs_modulus", youngs_modulus),
@@ -292,8 +298,7 @@ class Chain:
                 if len(value) != 2:
                     raise ValueError(f"{name} of a dimer must be a scalar or a pair, "
                                      f"got {len(value)} values")
-                value = [value[i % 2] for i in range(int(n))] if isinstance(
-                    n, numbers.Integral) else value
+                value = [value[i % 2] for i in range(n)]
             arrays[name] = value
         return cls(n=n, **arrays, **params)
 
@@ -303,11 +308,10 @@ class Chain:
 
         ``q < 1`` tapers forward (the spheres shrink away from the striker).
         """
+        n = _check_n(n)
         q = _check_real("q", q, positive=True)
         radius = _check_real("radius", radius, positive=True)
-        if not isinstance(n, numbers.Integral) or isinstance(n, (bool, np.bool_)):
-            raise TypeError(f"n must be an int, got {type(n).__name__}")
-        return cls(n=n, radius=tuple(radius * q ** np.arange(int(n))), **params)
+        return cls(n=n, radius=tuple(radius * q ** np.arange(n)), **params)
 
     def with_striker(self, *, mass=None, radius=None, density=None, youngs_modulus=None,
                      poisson_ratio=None, v0=None) -> "Chain":

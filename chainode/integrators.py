@@ -169,7 +169,7 @@ class Integrator(ABC):
         for j in range(k):
             rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp, float(rec.work_frames[j]),
                              float(damp[j]))
-        p = rec.v @ self.chain.masses  # (physics.momentum, for every frame at once)
+        p = rec.v @ self.chain.masses  # sum m v of every frame
         j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
         j_end = zero if rec.end_impulse is None else rec.end_impulse
         j_load = self.chain.precompression * rec.t

@@ -22,6 +22,8 @@ import tempfile
 
 import numpy as np
 
+from .result import ENERGY_TERMS, MOMENTUM_TERMS
+
 __all__ = ["to_xarray", "from_xarray", "save", "load", "ResultFileError", "FORMAT"]
 
 #: the format's name and version, written into every file
@@ -43,10 +45,10 @@ _CONTACTS = {
     "max_overlap": ("maximum Hertz overlap", "m"),
     "max_overlap_time": ("time of the maximum overlap", "s"),
 }
-_ENERGY = {"kinetic": "J", "hertz": "J", "end_wall": "J", "shear": "J", "friction": "J",
-           "damping": "J", "load": "J", "residual": "1"}
-_MOMENTUM = {"momentum": "kg m/s", "wall_impulse": "N s", "end_impulse": "N s",
-             "load_impulse": "N s", "residual": "1"}
+# the ledgers' terms as result.py names them, with units
+_ENERGY = {**{k: "J" for k in ENERGY_TERMS}, "residual": "1"}
+_MOMENTUM = {**{k: "kg m/s" if k == "momentum" else "N s" for k in MOMENTUM_TERMS},
+             "residual": "1"}
 _EVENTS = {"t": ("switch time", "s"), "index": ("array index (striker = 0)", "1"),
            "sphere": ("sphere number (striker = 1)", "1"),
            "from_mode": ("mode before", "1"), "to_mode": ("mode after", "1")}

@@ -29,7 +29,7 @@ from ._compile import inline, kernel
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "SPHERE", "pack_model",
            "SphereColumns", "columns", "at",
-           "damping_force", "end_overlap", "ledger_residual", "momentum", "external_force",
+           "damping_force", "end_overlap", "ledger_residual",
            "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
            "contact_stiffness", "contact_energy", "wall_force", "wall_stiffness", "shear",
            "shear_spring_force", "shear_energy", "open_slip_work", "friction_work", "shears",
@@ -335,36 +335,6 @@ def ledger(x, v, s, par, sp, work, damp_work):
     lw = par.load * (x[1] - par.load_x0)
     res = ledger_residual(ke + he + ee + se + work + damp_work, lw, par)
     return ke, he, ee, se, work, damp_work, lw, res
-
-
-@inline
-def external_force(x, v, mode, anchor, i, par, sp):
-    """Force on sphere ``i`` from outside the chain and its time derivative.
-
-    Both walls (stick spring or Coulomb force), the far-end wall on the last
-    sphere, the load F_0 on sphere 2: the momentum ledger's terms.
-    """
-    f = 0.0
-    df = 0.0
-    if i >= par.first_wall:
-        f = wall_force(x, mode, anchor, at(sp.wall_k, i), at(sp.wall_f, i))
-        df = -wall_stiffness(mode, at(sp.wall_k, i)) * v
-    if i == par.n - 1 and par.end_k > 0.0:
-        d = end_overlap(x, par)
-        f -= contact_force(d, par.end_k)
-        df -= contact_stiffness(d, par.end_k) * v
-    if i == 1:
-        f += par.load
-    return f, df
-
-
-@kernel
-def momentum(v, sp):
-    """Total momentum ``sum m v`` of the spheres ``v`` covers."""
-    p = 0.0
-    for i in range(v.size):
-        p += at(sp.mass, i) * v[i]
-    return p
 
 
 @kernel

@@ -81,7 +81,8 @@ def test_sphere_rebounds_from_the_end_wall(method):
 
 def test_end_wall_stiffness_is_sphere_on_plane():
     ch = cn.Chain(n=3, far_end="wall", wall_youngs_modulus=72e9, wall_poisson_ratio=0.17)
-    # a wall of the spheres' material: R_eff = R (plane) against R / 2 (sphere)
+    # a wall of the spheres' material: R_eff = R (plane) against R / 2 (sphere);
+    # the same formula evaluated two ways: rounding only (1e-14)
     assert ch.end_kn == pytest.approx(math.sqrt(2) * cn.hertz_kn(9e-3, 72e9, 0.17), rel=1e-14)
 
 
@@ -110,9 +111,12 @@ def test_precompressed_chain_carries_sound_at_the_long_wave_speed():
 def test_precompression_starts_in_equilibrium():
     ch = cn.Chain(n=12, mu=0.3, precompression=5.0, far_end="wall")
     d = ch.static_overlaps
+    # (F_0 / Kn)^(2/3) back through Kn d^1.5: rounding only (1e-14)
     assert np.allclose(ch.kn_contacts[1:] * d[1:-1] ** 1.5, 5.0, rtol=1e-14)
     assert ch.end_kn * d[-1] ** 1.5 == pytest.approx(5.0, rel=1e-14)
-    # without the striker's motion nothing moves (forces balance to rounding)
+    # without the striker's motion nothing moves: forces balance to rounding,
+    # ~1e-16 of F_0 = 5 N on 7e-3 kg for 1e-4 s is ~1e-17 m/s; 1e-9 m/s is the
+    # speed a 1e-3 imbalance of the overlaps would give (a check that can fail)
     r = cn.simulate(ch.replace(v0=1e-12), 1e-4, "cvode", n_out=3)
     assert np.abs(r.v[-1, 2:]).max() < 1e-9
     assert r.events.size == 0 and np.all(r.s[-1] == 0.0)
@@ -272,6 +276,7 @@ def test_stick_regime_waves_stay_in_the_linear_band():
 
 def test_heavy_striker_and_hertz_side_walls():
     ch = cn.Chain(n=30).with_striker(mass=4 * cn.Chain().mass)
+    # density from the mass and back: rounding only (1e-14)
     assert ch.masses[0] == pytest.approx(4 * ch.masses[1], rel=1e-14)
     assert ch.energy_in == pytest.approx(4 * cn.Chain().energy_in, rel=1e-14)
     # sphere-on-plane side walls (steel) against the paper's shared Kn
@@ -284,5 +289,8 @@ def test_heavy_striker_and_hertz_side_walls():
         a = cn.simulate(c, 1e-3, "cvode", rtol=1e-10, n_out=11)
         b = cn.simulate(c, 1e-3, "central_difference", n_out=11)
         assert a.depth == b.depth
+        # measured: dissipated fractions 2.7e-9 and 2.1e-9 apart (the central
+        # difference's O(dt^2)), CVODE residual 3.9e-9 and 2.4e-9, the scheme's
+        # momentum 4.7e-13 (rounding); bounds as for the chains above
         assert a.dissipated_fraction == pytest.approx(b.dissipated_fraction, abs=1e-6)
         assert a.energy_residual < 1e-7 and b.momentum_residual < 1e-12
