@@ -111,11 +111,25 @@ Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work
 PYTHON_STEPPERS: dict = {}
 
 
-def new_frames(k: int, n: int) -> Frames:
-    """Room for ``k`` frames of ``n`` spheres."""
-    return Frames(np.zeros((k, 2 * n)), np.zeros((k, n), np.int8), np.zeros((k, n)),
-                  np.zeros((k, n)), np.zeros((k, n)), np.zeros(k), np.zeros(k), np.zeros(k),
-                  np.zeros(k))
+def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: int = 0) -> Frames:
+    """Room for ``k`` frames of the spheres ``0 .. width-1``.
+
+    Every column starts as the state those spheres have now in ``y`` and
+    ``hs`` (for spheres outside the window: their rest state, all they ever
+    had); with ``old``, its ``written`` frames are copied in (a wider window).
+    """
+    f = Frames(np.empty((k, 2 * width)), np.empty((k, width), np.int8), np.empty((k, width)),
+               np.empty((k, width)), np.empty((k, width)), np.zeros(k), np.zeros(k),
+               np.zeros(k), np.zeros(k))
+    for a, now in zip(f[:5], (y[:2 * width], hs.mode, hs.anchor, hs.slip_start,
+                              hs.closed_work)):
+        a[:] = now[:a.shape[1]]
+    if old is not None:
+        for a, b in zip(old[:5], f[:5]):
+            b[:written, :a.shape[1]] = a[:written]
+        for a, b in zip(old[5:], f[5:]):
+            b[:written] = a[:written]
+    return f
 
 
 # ------------------------------------------------------------ stepper primitives
@@ -203,7 +217,7 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
                 d.exit = EXIT_CVODE_FAILED
                 d.flag = flag
                 return False
-            for i in range(hs.mode.size):  # element loops: kernels allocate nothing
+            for i in range(frames.mode.shape[1]):  # element loops: kernels allocate nothing
                 frames.mode[j, i] = hs.mode[i]
                 frames.anchor[j, i] = hs.anchor[i]
                 frames.slip_start[j, i] = hs.slip_start[i]

@@ -31,7 +31,7 @@ from .physics import (
 )
 
 __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leapfrog",
-           "final_samples"]
+           "final_samples", "recording", "grown"]
 
 #: The scheme's state: positions, whole-step velocities, shear, modes,
 #: accelerations, and what the peak parabolas need (the last two samples).
@@ -68,6 +68,32 @@ def new_state(x0, v0: float) -> LeapfrogState:
     return LeapfrogState(np.array(x0, float), v, np.zeros(n), np.zeros(n, np.int8), np.zeros(n),
                          np.zeros(n), v.copy(), v.copy(), d.copy(), d, np.zeros(n),
                          np.full(n, np.nan), np.zeros(n), np.zeros(n))
+
+
+def recording(steps, st, width: int) -> Recording:
+    """Room for the frames at ``steps`` of the spheres ``0 .. width-1``."""
+    k = steps.size
+    return Recording(steps, np.empty((k, width)), np.empty((k, width)), np.empty((k, width)),
+                     np.empty((k, width), np.int8), np.empty(k), np.empty(k), np.empty(k),
+                     np.empty(k))
+
+
+def grown(rec: Recording, st, frames: int, width: int) -> Recording:
+    """``rec`` with room for ``width`` spheres.
+
+    The ``frames`` written so far keep their columns; the new columns hold
+    what those spheres had then: their rest state, which is their state now
+    (they have not moved yet).
+    """
+    new = recording(rec.steps, st, width)
+    old = rec.x.shape[1]
+    for a, b, now in ((rec.x, new.x, st.x), (rec.v, new.v, st.v), (rec.s, new.s, st.s),
+                      (rec.mode, new.mode, st.mode)):
+        b[:frames, :old] = a[:frames]
+        b[:frames, old:] = now[old:width]
+    for a, b in zip(rec[5:], new[5:]):
+        b[:frames] = a[:frames]
+    return new
 
 
 @inline
@@ -154,12 +180,15 @@ def _log_switch(st, log, nev, i, old, new, tev):
 
 @kernel
 def _record(k, st, rec):
-    for i in range(st.x.size):  # element loops: kernels allocate nothing
+    """Frame ``k`` of the spheres the frames have room for (the rest are at rest)."""
+    w = 0.0
+    for i in range(rec.x.shape[1]):  # element loops: kernels allocate nothing
         rec.x[k, i] = st.x[i]
         rec.v[k, i] = st.v[i]
         rec.s[k, i] = st.s[i]
         rec.mode[k, i] = st.mode[i]
-    rec.work[k] = st.work_sphere.sum()
+        w += st.work_sphere[i]
+    rec.work[k] = w
 
 
 #: fixed-point passes for the damping force at the new step: the velocity it
@@ -346,6 +375,8 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
             break  # caller grows the log (or stops: more than max_events)
+        if na >= rec.x.shape[1] and na < n:  # the next sphere to join has no column:
+            break  # the caller widens the frames
     pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
     pg.active = na
     pg.max_p_residual, pg.wall_j, pg.end_j, pg.f_wall, pg.f_end, pg.damp = max_pres, wall_j, \

@@ -73,8 +73,10 @@ def main_wave(result, floor: float = 1e-3) -> dict:
             reason = "overtaken"
             break
         reached[i] = True
-    if result.v.shape[0] > 2:
-        # frames recorded: stop where the leading pulse dies or is caught up
+    reach = int(np.flatnonzero(reached)[-1] + 1)
+    if result.v.shape[0] > 2 and result.recorded_prefix >= min(n, reach + 1):
+        # frames recorded (every sphere the peaks reached, and the next):
+        # stop where the leading pulse dies or is caught up
         lp = leading_pulse(result, floor)
         if lp["depth"] < n and lp["depth"] < int(np.flatnonzero(reached)[-1] + 1):
             reached[lp["depth"]:] = False
@@ -127,7 +129,7 @@ def wave_energy_track(result, half_width: int = 4):
         i = int(np.argmax(v[1:])) + 1
         if v[i] <= 0.0 or i < last:
             continue
-        lo, hi = max(1, i - half_width), min(c.n, i + half_width + 1)
+        lo, hi = max(1, i - half_width), min(v.size, i + half_width + 1)
         ke = 0.5 * m * np.sum(v[lo:hi] ** 2)
         x = result.x[k]
         d = np.clip(x[lo - 1:hi - 1] - x[lo:hi], 0.0, None)
@@ -165,7 +167,9 @@ def leading_pulse(result, floor: float = 1e-3) -> dict:
     amp = np.full(n, np.nan)
     tim = np.full(n, np.nan)
     amp2 = np.full(n, np.nan)
-    for i in range(1, n):
+    # the spheres recorded from the striker on (those beyond never moved,
+    # unless a stride or a subset was recorded: then read no further)
+    for i in range(1, result.recorded_prefix):
         vi = v[:, i]
         above = np.flatnonzero((vi[1:-1] >= fl) & (vi[1:-1] >= vi[:-2]) & (vi[1:-1] >= vi[2:]))
         if not above.size:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ._hybrid import grow_event_log, new_event_log
-from ._leapfrog import PROGRESS, Peaks, Recording, final_samples, leapfrog, new_state
+from ._leapfrog import PROGRESS, Peaks, final_samples, grown, leapfrog, new_state, recording
 from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
 from .physics import MODE_NAMES
@@ -19,8 +19,10 @@ EVENT_LOG_START = 4096
 #: sphere-steps per call of the compiled loop (~0.3 s): between calls Python
 #: acts on a KeyboardInterrupt and shows progress
 CHUNK_WORK = 1 << 26
-#: steps per call (None: CHUNK_WORK / n)
+#: steps per call (None: CHUNK_WORK / the frames' width)
 CHUNK = None
+#: frames start with room for this many spheres (doubled as the wave moves on)
+FRAME_ROOM = 64
 
 
 def stability_limit(chain, force_scale: float = 2.0) -> float:
@@ -73,9 +75,6 @@ class CentralDifferenceIntegrator(Integrator):
         nsteps = int(round(self.t_end / dt))
         steps = np.unique(np.clip(np.rint(self.t_eval / dt), 0, nsteps).astype(np.int64))
         k = steps.size
-        rec = Recording(steps, np.empty((k, n)), np.empty((k, n)), np.empty((k, n)),
-                        np.empty((k, n), np.int8), np.empty(k), np.empty(k), np.empty(k),
-                        np.empty(k))
         st = new_state(chain.initial_positions, chain.v0)
         pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
         # the log grows between calls (a step logs at most one switch per sphere)
@@ -84,14 +83,19 @@ class CentralDifferenceIntegrator(Integrator):
         pg = progress[0]
         # the striker moves; the rest join as reached (all at once when precompressed)
         pg["active"] = 1 if opt.window and chain.precompression == 0.0 else n
+        # frames of the spheres reached only (the rest are at rest): room grows with the wave
+        rec = recording(steps, st, min(n, max(FRAME_ROOM, 2 * int(pg["active"]))))
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
                 if log.t.size - pg["events"] < n:
                     log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
+                width = rec.x.shape[1]
+                if pg["active"] >= width and width < n:  # the wave reached the frames' edge
+                    rec = grown(rec, st, int(pg["frames"]), min(n, 2 * width))
                 leapfrog(st, self.params[0], self.spheres, float(dt), nsteps, rec, pk, log,
                          opt.ledger_every,
-                         progress, CHUNK or max(1, CHUNK_WORK // n))
+                         progress, CHUNK or max(1, CHUNK_WORK // rec.x.shape[1]))
                 self.report(pg["step"] * dt)
         except KeyboardInterrupt:  # between two chunks: the state is that of a whole step
             interrupted = SimulationInterrupted(
@@ -99,9 +103,11 @@ class CentralDifferenceIntegrator(Integrator):
         done, nev, max_res = int(pg["step"]), int(pg["events"]), float(pg["max_residual"])
         final_samples(st, pk, done * dt)
         k = int(pg["frames"])  # the frames recorded
+        w = min(int(pg["active"]), rec.x.shape[1])  # the spheres reached
         out = RunRecord(
-            t_end=done * dt, t=steps[:k] * dt, x=rec.x[:k], v=rec.v[:k], s=rec.s[:k],
-            mode=rec.mode[:k], work_frames=rec.work[:k], energy_residual=max_res,
+            t_end=done * dt, t=steps[:k] * dt, x=rec.x[:k, :w], v=rec.v[:k, :w],
+            s=rec.s[:k, :w], mode=rec.mode[:k, :w], work_frames=rec.work[:k],
+            energy_residual=max_res,
             work_sphere=st.work_sphere, peak_velocity=pk.vmax, peak_time=pk.tvmax,
             max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
             events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,

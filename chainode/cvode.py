@@ -39,6 +39,7 @@ from ._cvode_loop import (
     EXIT_WINDOW,
     EXIT_YIELD,
     LOOP,
+    Frames,
     new_frames,
     reinit,
     run_hybrid,
@@ -74,6 +75,8 @@ ATOL_FACTOR = 1e-2
 WINDOW_MARGIN = 12
 #: the window grows (at a restart) once fewer than this many are left
 WINDOW_SLACK = 4
+#: frames start with room for this many spheres (widened as the window grows)
+FRAME_ROOM = 64
 #: initial room in the event log (it grows as needed)
 EVENT_LOG_START = 4096
 #: the compiled loop returns to Python after this many unknowns times steps
@@ -188,11 +191,11 @@ class CvodeIntegrator(Integrator):
         loop = self._loop_record()
         drv = np.zeros(1, DRIVER)
         t_out = self.t_eval
-        frames = new_frames(t_out.size, n)
+        k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if st["window"] else n
+        # frames of the window only (the rest are at rest): they widen with it
+        frames = new_frames(t_out.size, min(n, max(FRAME_ROOM, 2 * k)), y, hs)
         j = 0
-        while j < t_out.size and t_out[j] <= 0.0:  # frames at the start
-            frames.y[j] = y
-            frames.anchor[j] = hs.anchor
+        while j < t_out.size and t_out[j] <= 0.0:  # frames at the start (as made)
             j += 1
         targets = list(t_out[j:])
         outputs = [True] * len(targets)
@@ -201,7 +204,6 @@ class CvodeIntegrator(Integrator):
             outputs.append(False)
         targets, outputs = np.array(targets, float), np.array(outputs)
         drv[0]["frame"] = j
-        k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if st["window"] else n
         drv[0]["window"] = k
         stepper = self._stepper(k, atol)
         counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
@@ -229,6 +231,10 @@ class CvodeIntegrator(Integrator):
                     stepper.close()
                     k = int(d["new_window"])
                     d["window"] = k
+                    width = frames.mode.shape[1]
+                    if k > width:
+                        frames = new_frames(t_out.size, min(n, max(k, 2 * width)), y, hs,
+                                            frames, int(d["frame"]))
                     stepper = self._stepper(k, atol)
                     ya = self._start(stepper, t, y, k)
                     d["restarts"] += 1
@@ -309,9 +315,11 @@ class CvodeIntegrator(Integrator):
             steps = int(d["steps"])
         nev = int(d["events"])
         k = int(d["frame"])  # the frames written (all of them unless the run failed)
-        s = np.zeros((k, n))
+        w = min(int(d["window"]), frames.mode.shape[1])  # the spheres the window reached
+        frames = Frames(frames.y[:, :2 * w], *(a[:, :w] for a in frames[1:5]), *frames[5:])
+        s = np.zeros((k, w))
         work = np.zeros(k)
-        per = np.zeros(n)
+        per = np.zeros(w)
         for j in range(k):
             xs = frames.y[j, 0::2]
             shears(xs, frames.mode[j], frames.anchor[j], sp, s[j])

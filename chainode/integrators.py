@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .physics import column_arrays, columns, ledger, pack_model
+from .recording import check_record, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
@@ -116,7 +117,7 @@ class Integrator(ABC):
     #: called with the simulated time now and then during a run (see :meth:`report`)
     progress = None
 
-    def __init__(self, chain, t_end: float, t_eval: np.ndarray, options):
+    def __init__(self, chain, t_end: float, t_eval: np.ndarray, options, record="auto"):
         if not isinstance(options, self.Options):
             raise TypeError(f"options must be a {self.Options.__name__}, "
                             f"got {type(options).__name__}")
@@ -124,6 +125,7 @@ class Integrator(ABC):
         self.t_end = float(t_end)
         self.t_eval = np.asarray(t_eval, float)
         self.options = options
+        self.record = check_record(record, chain.n)
         self.settings = options.resolved(chain)
         self.params, self.sphere_records, self.spheres, self.sphere_columns = _model(chain)
         self.check()
@@ -161,36 +163,48 @@ class Integrator(ABC):
         return self._result(rec, wall)
 
     def _result(self, rec: RunRecord, wall: float) -> Result:
-        par, sp = self.params[0], self.spheres
-        k = rec.t.size
+        """The Result of a run record: ledgers of the frames, the columns ``record`` keeps.
+
+        The record's frames hold the spheres ``0 .. m-1`` the wave reached
+        (the rest never moved): the ledgers sum over those.
+        """
+        par, sp, chain = self.params[0], self.spheres, self.chain
+        k, m = rec.x.shape
         zero = np.zeros(k)
         damp = zero if rec.damp_work is None else rec.damp_work
         rows = np.empty((k, 8))
         for j in range(k):
             rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp, float(rec.work_frames[j]),
                              float(damp[j]))
-        p = rec.v @ self.chain.masses  # sum m v of every frame
+        p = rec.v @ chain.masses[:m]  # sum m v of every frame
         j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
         j_end = zero if rec.end_impulse is None else rec.end_impulse
-        j_load = self.chain.precompression * rec.t
+        j_load = chain.precompression * rec.t
         mom = {"momentum": p, "wall_impulse": j_wall, "end_impulse": j_end,
                "load_impulse": j_load,
                "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
+        idx, note = recorded_spheres(self.record, chain.n, k, m)
+        zeros_n = np.zeros(chain.n)
+        x = select_columns(rec.x, idx, chain.initial_positions)
+        v = select_columns(rec.v, idx, zeros_n)
+        s = select_columns(rec.s, idx, zeros_n)
+        mode = select_columns(rec.mode, idx, np.zeros(chain.n, np.int8))
         work_sphere = rec.work_sphere
         stats = SolverStats(
             method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),
             jac_evals=int(rec.jac_evals), events=int(rec.events[0].size),
             restarts=int(rec.restarts), wall_time=wall, settings=_plain(self.settings))
+        notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
         return Result(
-            chain=self.chain, t_end=float(rec.t_end), t=rec.t, x=rec.x, v=rec.v, s=rec.s,
-            mode=rec.mode, energy=energy_series(rows),
+            chain=chain, t_end=float(rec.t_end), t=rec.t, x=x, v=v, s=s,
+            mode=mode, energy=energy_series(rows),
             energy_residual=float(rec.energy_residual), momentum=mom,
             momentum_residual=float(rec.momentum_residual),
             friction_work=float(work_sphere.sum()), friction_work_sphere=work_sphere,
             peak_velocity=rec.peak_velocity, peak_time=rec.peak_time,
             max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,
             first_slip_time=rec.first_slip_time, events=event_log(*rec.events),
-            stats=stats, notes=list(self.chain.notes) + list(rec.notes))
+            stats=stats, notes=notes, recorded=idx)
 
 
 def _model(chain):

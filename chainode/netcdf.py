@@ -1,7 +1,8 @@
 """Results in an open format: ``Result.to_xarray()``, ``Result.save()``, ``chainode.load()``.
 
 A result becomes an :class:`xarray.Dataset` with the dimensions ``time``
-(output frames), ``sphere``, ``contact`` and ``event``, units and long names
+(output frames), ``sphere``, ``contact`` and ``event`` (and
+``recorded_sphere`` for the trajectories when ``record=`` kept a subset), units and long names
 as attributes; the chain, the statistics with the integrator settings, the
 notes and the versions are JSON attributes.  Files are NetCDF-4 written by
 xarray with the ``h5netcdf`` engine (NetCDF-4 on h5py's HDF5 wheel, no
@@ -27,7 +28,10 @@ from .result import ENERGY_TERMS, MOMENTUM_TERMS
 __all__ = ["to_xarray", "from_xarray", "save", "load", "ResultFileError", "FORMAT"]
 
 #: the format's name and version, written into every file
-FORMAT = "chainode-result-2"
+FORMAT = "chainode-result-3"
+#: formats read (2: every trajectory on the ``sphere`` dimension; 3 adds
+#: ``recorded_sphere`` when ``record=`` kept a subset)
+READABLE = ("chainode-result-2", FORMAT)
 
 _FRAMES = {  # name: (long name, units)
     "x": ("displacement from the touching start position", "m"),
@@ -82,8 +86,10 @@ def to_xarray(result):
     xr = _xr()
     n = result.chain.n
     data = {}
+    everyone = result.recorded.size == n and result.recorded_prefix == n
+    frame_dim = "sphere" if everyone else "recorded_sphere"  # (record= kept a subset)
     for k, (name, unit) in _FRAMES.items():
-        data[k] = (("time", "sphere"), getattr(result, k), {"long_name": name, "units": unit})
+        data[k] = (("time", frame_dim), getattr(result, k), {"long_name": name, "units": unit})
     for k, (name, unit) in _SPHERES.items():
         data[k] = (("sphere",), getattr(result, k), {"long_name": name, "units": unit})
     for k, (name, unit) in _CONTACTS.items():
@@ -100,6 +106,10 @@ def to_xarray(result):
               "sphere": ("sphere", np.arange(1, n + 1), {"long_name": "sphere (striker = 1)"}),
               "contact": ("contact", np.arange(1, n), {"long_name": "contact between "
                                                        "spheres k and k + 1"})}
+    if not everyone:
+        coords["recorded_sphere"] = ("recorded_sphere", result.recorded + 1,
+                                     {"long_name": "sphere of the recorded trajectories "
+                                                   "(striker = 1)"})
     attrs = {"format": FORMAT, "t_end": result.t_end,
              "energy_residual": result.energy_residual, "friction_work": result.friction_work,
              "momentum_residual": result.momentum_residual,
@@ -127,7 +137,9 @@ def from_xarray(ds):
         momentum_residual=float(meta["momentum_residual"]),
         friction_work=float(meta["friction_work"]),
         **{k: ds[k].values for k in (*_SPHERES, *_CONTACTS)}, events=events,
-        stats=SolverStats(**json.loads(meta["stats"])), notes=json.loads(meta["notes"]))
+        stats=SolverStats(**json.loads(meta["stats"])), notes=json.loads(meta["notes"]),
+        recorded=(ds["recorded_sphere"].values - 1 if "recorded_sphere" in ds.dims
+                  else np.arange(ds.sizes["sphere"])))
 
 
 def save(result, path) -> str:
@@ -158,7 +170,7 @@ def load(path):
     try:
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             ds.load()
-            if ds.attrs.get("format") != FORMAT or ds.attrs.get("complete") != 1:
+            if ds.attrs.get("format") not in READABLE or ds.attrs.get("complete") != 1:
                 raise ResultFileError(f"{path!r} is not a complete chainode result "
                                       f"(format {ds.attrs.get('format')!r})")
             return from_xarray(ds)

@@ -328,7 +328,8 @@ def ledger(x, v, s, par, sp, work, damp_work):
     he = 0.0
     for i in range(n - 1):
         he += contact_energy(x[i] - x[i + 1], at(sp.kn, i))
-    ee = contact_energy(end_overlap(x[n - 1], par), par.end_k)
+    # (a prefix of the chain: the spheres beyond it are at rest, the end wall open)
+    ee = contact_energy(end_overlap(x[n - 1], par), par.end_k) if n == par.n else 0.0
     se = 0.0
     for i in range(par.first_wall, n):
         se += shear_energy(s[i], at(sp.wall_k, i))

@@ -77,10 +77,15 @@ class Result:
         Final time (s).
     t : ndarray, shape (k,)
         Output times.
-    x, v, s : ndarray, shape (k, n)
-        Displacements, velocities and wall shear displacements at ``t``.
-    mode : ndarray of int8, shape (k, n)
+    x, v, s : ndarray, shape (k, len(recorded))
+        Displacements, velocities and wall shear displacements at ``t`` of
+        the spheres ``recorded`` (every sphere by default; see
+        :mod:`chainode.recording`).
+    mode : ndarray of int8, shape (k, len(recorded))
         Contact mode at ``t`` (0 stick, +1 slip+, -1 slip-; 0 for the striker).
+    recorded : ndarray of int
+        The sphere indices (striker = 0) of the columns of ``x``, ``v``,
+        ``s``, ``mode`` (the ``record=`` option of :func:`~chainode.simulate`).
     energy : dict of ndarray
         The ledger at ``t``: ``kinetic``, ``hertz`` (neighbour contacts),
         ``end_wall`` (the far-end wall's Hertz energy), ``shear`` (side walls'
@@ -134,6 +139,19 @@ class Result:
     notes: list = field(default_factory=list)
     momentum: dict = field(default_factory=dict)
     momentum_residual: float = float("nan")
+    recorded: np.ndarray = None
+
+    def __post_init__(self):
+        if self.recorded is None:
+            self.recorded = np.arange(np.shape(self.x)[1])
+        self.recorded = np.asarray(self.recorded, np.int64)
+
+    @property
+    def recorded_prefix(self) -> int:
+        """How many spheres from the striker on are recorded without a gap."""
+        r = self.recorded
+        gaps = np.flatnonzero(r != np.arange(r.size))
+        return int(gaps[0]) if gaps.size else int(r.size)
 
     # ------------------------------------------------------------ metrics
     @property
@@ -233,8 +251,8 @@ def energy_series(rows: np.ndarray) -> dict:
     return energy
 
 
-_ARRAYS = ("t", "x", "v", "s", "mode", "friction_work_sphere", "peak_velocity", "peak_time",
-           "max_overlap", "max_overlap_time", "first_slip_time", "events")
+_ARRAYS = ("t", "x", "v", "s", "mode", "recorded", "friction_work_sphere", "peak_velocity",
+           "peak_time", "max_overlap", "max_overlap_time", "first_slip_time", "events")
 
 
 def result_to_arrays(r: Result) -> tuple[dict, dict]:
@@ -261,5 +279,5 @@ def result_from_arrays(arrays: dict, meta: dict) -> Result:
         momentum_residual=meta["momentum_residual"],
         energy_residual=meta["energy_residual"], friction_work=meta["friction_work"],
         stats=SolverStats(**meta["stats"]), notes=list(meta.get("notes", [])),
-        **{k: np.asarray(arrays[k]) for k in _ARRAYS},
+        **{k: np.asarray(arrays[k]) for k in _ARRAYS if k in arrays},
     )

@@ -38,7 +38,7 @@ def output_times(t_end: float, t_eval=None, n_out: int = 301) -> np.ndarray:
 
 
 def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
-             n_out: int = 301, options=None, progress=False, **kwargs):
+             n_out: int = 301, record="auto", options=None, progress=False, **kwargs):
     """Simulate the impact on a chain.
 
     Parameters
@@ -56,6 +56,12 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         ``n_out`` equally spaced times.
     n_out : int
         Number of output times when ``t_eval`` is not given.
+    record : {"auto", "all", "reached", "none"}, int, slice or sequence of int
+        Whose trajectories the result keeps (``Result.recorded``): every
+        sphere while that stays small (``"auto"``), every sphere, the spheres
+        the wave reached, none, every k-th sphere, or the spheres listed
+        (index 0 the striker).  The ledgers and per-sphere maxima are
+        complete whatever it is; see :mod:`chainode.recording`.
     options : CvodeOptions or CentralDifferenceOptions, optional
         The integrator's option record; ``**kwargs`` override its fields.
     progress : bool or callable
@@ -93,7 +99,7 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     opts = options_for(method, options, **kwargs)
     t_out = output_times(t_end, t_eval, n_out)
-    integ = INTEGRATORS[method](chain, t_end, t_out, opts)
+    integ = INTEGRATORS[method](chain, t_end, t_out, opts, record=record)
     if progress is True:
         return _with_bar(integ, t_end)
     if callable(progress):

@@ -1,0 +1,107 @@
+"""record=: which trajectories a result keeps; the frames grow with the wave, not with N."""
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode.recording import RECORD_BUDGET
+
+METHODS = [("cvode", {"rtol": 1e-8}), ("central_difference", {"dt": 1e-8})]
+# the paper's friction case: the wave dies near sphere 117 (by 3 ms it is near 97),
+# far from the end of 400
+LONG = cn.Chain(n=400, mu=0.3, normal_force=4.0)
+T_END = 3e-3
+
+
+@pytest.fixture(scope="module", params=METHODS, ids=[m for m, _ in METHODS])
+def runs(request):
+    method, opts = request.param
+    out = {rec: cn.simulate(LONG, T_END, method, n_out=31, record=rec, **opts)
+           for rec in ("all", "reached", "none", 7)}
+    return method, out
+
+
+def test_reached_is_a_prefix_of_all(runs):
+    _, r = runs
+    full, reached = r["all"], r["reached"]
+    m = reached.recorded.size
+    assert full.depth < m < LONG.n  # the wave's reach (plus the window's margin), not N
+    np.testing.assert_array_equal(reached.recorded, np.arange(m))
+    for name in ("x", "v", "s", "mode"):
+        np.testing.assert_array_equal(getattr(reached, name), getattr(full, name)[:, :m])
+        # beyond the reach every sphere is exactly in its rest state
+        rest = getattr(full, name)[:, m:]
+        np.testing.assert_array_equal(rest, 0)
+
+
+def test_ledgers_and_records_do_not_depend_on_record(runs):
+    _, r = runs
+    full = r["all"]
+    for rec, res in r.items():
+        for k in full.energy:  # the ledger sums over the spheres reached: the same bits
+            np.testing.assert_array_equal(res.energy[k], full.energy[k], err_msg=f"{rec} {k}")
+        for k in full.momentum:
+            np.testing.assert_array_equal(res.momentum[k], full.momentum[k],
+                                          err_msg=f"{rec} {k}")
+        for name in ("peak_velocity", "peak_time", "max_overlap", "first_slip_time",
+                     "friction_work_sphere"):
+            np.testing.assert_array_equal(getattr(res, name), getattr(full, name))
+        assert res.energy_residual == full.energy_residual
+
+
+def test_stride_and_none(runs):
+    _, r = runs
+    full, every7, none = r["all"], r[7], r["none"]
+    np.testing.assert_array_equal(every7.recorded, np.arange(0, LONG.n, 7))
+    np.testing.assert_array_equal(every7.v, full.v[:, ::7])
+    assert none.v.shape == (31, 0) and none.recorded.size == 0
+    # the depth: frames where they cover the reach, else the per-sphere peaks
+    assert r["reached"].depth == full.depth
+    assert abs(every7.depth - full.depth) <= 3 and abs(none.depth - full.depth) <= 3
+
+
+def test_auto_keeps_everything_while_small_and_the_reach_when_large():
+    small = cn.simulate(cn.Chain(n=50, mu=0.3, normal_force=4.0), 1e-4, n_out=11)
+    assert small.recorded.size == 50 and not any("record=" in s for s in small.notes)
+    n = RECORD_BUDGET // 11 + 1  # just over the budget with 11 frames
+    big = cn.simulate(cn.Chain(n=n, mu=0.3, normal_force=4.0), 1e-4, n_out=11)
+    assert big.recorded.size < 100 and any("record='auto'" in s for s in big.notes)
+
+
+@pytest.mark.parametrize("method, opts", METHODS, ids=[m for m, _ in METHODS])
+def test_a_longer_chain_changes_nothing_the_wave_never_reached(method, opts):
+    # 400 and 20,000 spheres: the wave dies near 117; the cost and the
+    # answer must not depend on what lies beyond
+    a = cn.simulate(LONG, T_END, method, n_out=31, **opts)
+    b = cn.simulate(cn.Chain(n=20_000, mu=0.3, normal_force=4.0), T_END, method, n_out=31,
+                    record="reached", **opts)
+    m = b.recorded.size
+    assert m < 400
+    np.testing.assert_array_equal(a.v[:, :m], b.v)
+    np.testing.assert_array_equal(a.peak_velocity, b.peak_velocity[:400])
+    np.testing.assert_array_equal(b.peak_velocity[400:], 0.0)
+    assert a.depth == b.depth and a.dissipated_fraction == b.dissipated_fraction
+    for k in a.energy:
+        np.testing.assert_array_equal(a.energy[k], b.energy[k], err_msg=k)
+
+
+@pytest.mark.parametrize("bad, err, text", [
+    ("some", ValueError, "record must be one of"), (0, ValueError, "stride"),
+    (True, TypeError, "bool"), ([0, 400], ValueError, r"\[0, n-1 = 399\]"),
+    ([0.5], TypeError, "int sphere indices"), ([[1, 2]], TypeError, "record must be")])
+def test_bad_record_is_named(bad, err, text):
+    with pytest.raises(err, match=text):
+        cn.simulate(LONG, 1e-5, record=bad)
+
+
+def test_subset_round_trips_through_netcdf(tmp_path, runs):
+    _, r = runs
+    res = r[7]
+    path = res.save(tmp_path / "r.nc")
+    back = cn.load(path)
+    np.testing.assert_array_equal(back.recorded, res.recorded)
+    np.testing.assert_array_equal(back.v, res.v)
+    import xarray as xr
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert ds["v"].dims == ("time", "recorded_sphere")
+        np.testing.assert_array_equal(ds["recorded_sphere"].values, res.recorded + 1)
