@@ -7,6 +7,8 @@ SUNDIALS CVODE with exact switch times, with the paper's fixed-step
 central-difference scheme as a reference.
 """
 
+__version__ = "0.4.0"  # (first: the submodules read it)
+
 from .analysis import nesterenko_speed, wave_speed_check
 from .central import CentralDifferenceIntegrator, stability_limit
 from .chain import FAR_ENDS, PAPER_KN, PER_SPHERE, SIDE_WALLS, Chain, KnMismatchWarning, hertz_kn
@@ -21,10 +23,10 @@ from .integrators import (
 )
 from .netcdf import ResultFileError, load
 from .options import CentralDifferenceOptions, CvodeOptions
+from .recording import RECORD_CHOICES
 from .result import ENERGY_TERMS, EVENT_DTYPE, MOMENTUM_TERMS, Result, SolverStats
 from .simulate import METHODS, simulate
-
-__version__ = "0.4.0"
+from .sweep import Plan, SweepResult, sweep, sweep_grid
 
 __all__ = [
     "Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit",
@@ -34,5 +36,5 @@ __all__ = [
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
     "CentralDifferenceIntegrator", "SimulationInterrupted", "LongRunWarning", "load",
     "ResultFileError", "PER_SPHERE", "FAR_ENDS", "SIDE_WALLS", "ENERGY_TERMS", "MOMENTUM_TERMS",
-    "__version__",
+    "RECORD_CHOICES", "sweep", "sweep_grid", "Plan", "SweepResult", "__version__",
 ]

@@ -27,7 +27,7 @@ from .simulate import METHODS
 __all__ = ["main", "case_from"]
 
 CHAIN_KEYS = [f.name for f in fields(Chain) if f.init]
-RUN_KEYS = ["t_end", "method", "n_out"]
+RUN_KEYS = ["t_end", "method", "n_out", "record"]
 OPTION_KEYS = {"cvode": [f.name for f in CvodeOptions.FIELDS],
                "central_difference": [f.name for f in CentralDifferenceOptions.FIELDS]}
 ALL_KEYS = CHAIN_KEYS + RUN_KEYS + sorted(set(OPTION_KEYS["cvode"])
@@ -176,7 +176,7 @@ def main(argv=None) -> int:
             raise UsageError(f"save: the directory of {a.save!r} does not exist")
         try:
             r = simulate(chain, t_end, method, n_out=n_out, options=record,
-                         progress=not a.quiet)
+                         record=values.get("record", "auto"), progress=not a.quiet)
         except (TypeError, ValueError) as exc:
             raise UsageError(str(exc)) from None
     except UsageError as exc:
