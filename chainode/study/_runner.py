@@ -6,7 +6,8 @@ package version and the SHA-256 of every package source
 (:data:`chainode._compile.SOURCE_HASH`: an edit to the physics never reuses a
 stale case), written atomically (temporary file, then rename) with a
 checksum, so an interrupted run loses nothing that had finished and a damaged
-entry is detected and recomputed.
+entry is detected and recomputed.  Files and execution are those of the
+sweeps (:mod:`chainode.store`, :mod:`chainode._pool`): one mechanism.
 """
 
 from __future__ import annotations
@@ -16,16 +17,17 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import __version__
 from .._compile import SOURCE_HASH
+from .._pool import run_all
 from ..chain import Chain
 from ..result import Result, result_from_arrays, result_to_arrays
 from ..simulate import simulate
+from ..store import Store, atomic_write, remove_stale_temporaries
 
 __all__ = ["Case", "Runner", "remove_stale_temporaries"]
 
@@ -77,11 +79,9 @@ def _checksum(arrays: dict) -> str:
 def _save(path: str, res: Result, params: dict) -> None:
     arrays, meta = result_to_arrays(res)
     meta["params"] = params
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with open(tmp, "wb") as fh:
+    with atomic_write(path) as fh:
         np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)),
                             __checksum__=np.array(_checksum(arrays)), **arrays)
-    os.replace(tmp, path)
 
 
 def _load(path: str):
@@ -100,37 +100,8 @@ def _load(path: str):
         return None
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
-
-
-def remove_stale_temporaries(folder: str) -> int:
-    """Remove ``*.<pid>.tmp`` files of writers that no longer run; returns how many.
-
-    A killed write (SIGKILL between writing and renaming) leaves its
-    temporary file; a live writer's is kept.
-    """
-    removed = 0
-    for name in os.listdir(folder):
-        parts = name.split(".")
-        if len(parts) < 3 or parts[-1] != "tmp" or not parts[-2].isdigit():
-            continue
-        if not _alive(int(parts[-2])):
-            try:
-                os.remove(os.path.join(folder, name))
-                removed += 1
-            except OSError:
-                pass
-    return removed
-
-
-def _work(case: Case, path: str):
+def _work(item):
+    case, path = item
     t0 = time.perf_counter()
     res = case.run()
     _save(path, res, case.params())
@@ -157,9 +128,9 @@ class Runner:
         self.computed = 0
         self.cached = 0
         self.damaged = 0
-        os.makedirs(cache_dir, exist_ok=True)
-        #: temporary files of writes that were killed before their rename, removed
-        self.litter = remove_stale_temporaries(cache_dir)
+        #: the store (chainode.store): created, checked writable, the temporary
+        #: files of writes killed before their rename removed
+        self.litter = Store(cache_dir, "cache").litter
 
     def say(self, msg: str) -> None:
         """A progress line on stderr (unless quiet)."""
@@ -193,21 +164,13 @@ class Runner:
         if cases and len(todo) < len(cases):
             self.say(f"[{study}] {len(cases) - len(todo)}/{len(cases)} cases from the cache")
         done = 0
-        if jobs == 1 or len(todo) <= 1:
-            for i in todo:
-                r, dt = _work(cases[i], self.path(cases[i]))
-                out[i] = r
-                done += 1
-                self._progress(study, done, len(todo), cases[i], r, dt)
-        else:
-            with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as ex:
-                futs = {ex.submit(_work, cases[i], self.path(cases[i])): i for i in todo}
-                for f in as_completed(futs):
-                    i = futs[f]
-                    r, dt = f.result()
-                    out[i] = r
-                    done += 1
-                    self._progress(study, done, len(todo), cases[i], r, dt)
+        # the sweeps' runner: workers that die with this process
+        for j, (r, dt) in run_all(_work, [(cases[i], self.path(cases[i])) for i in todo],
+                                  jobs):
+            i = todo[j]
+            out[i] = r
+            done += 1
+            self._progress(study, done, len(todo), cases[i], r, dt)
         self.computed += len(todo)
         return out  # type: ignore[return-value]
 

@@ -242,6 +242,9 @@ def sweep(cases_or_grid, out: str = "chainode-sweep", *, jobs: int | None = None
     SweepResult
     """
     plan, cases = _cases_of(cases_or_grid)
+    out = os.fspath(out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ValueError(f"out: {out!r} is a file, not a directory")
     store = Store(os.path.join(out, "cases"), "out")
     keys = [case_key(c) for c in cases]
     records: list = [None] * len(cases)
