@@ -142,7 +142,7 @@ def wave_energy_track(result, half_width: int = 4):
 
 
 def leading_pulse(result, floor: float = 1e-3) -> dict:
-    """The leading (main) pulse at every sphere, from the recorded frames.
+    """The leading (main) pulse at every recorded sphere, from the frames.
 
     For each sphere the first local maximum of velocity above ``floor * v0``
     is the main wave's peak; the largest later maximum, after the velocity
@@ -151,50 +151,85 @@ def leading_pulse(result, floor: float = 1e-3) -> dict:
 
     The main wave is alive at a sphere while (1) its peak is above the floor
     (the paper's amplitude criterion) and (2) no later wave is at least as
-    large there (the second wave has caught up with it).
+    large there (the second wave has caught up with it); see
+    :func:`pulse_depth` for other readings of (2).
+
+    The spheres walked are those recorded (``result.recorded``): with a
+    stride the depth is found to within the stride.
 
     Returns
     -------
     dict
-        ``amplitude``, ``time``, ``second_amplitude`` (arrays, NaN where
-        absent), ``depth`` (last sphere, paper numbering, where the main wave
-        is alive) and ``reason`` ("amplitude", "caught up" or "alive at
-        t_end": still travelling when the run ended).
+        ``amplitude``, ``time``, ``second_amplitude``, ``second_time``,
+        ``width`` (the leading pulse's full width at half its peak) (arrays
+        over the chain, NaN where absent or not recorded), ``spheres`` (the
+        indices walked), ``depth`` (last sphere, paper numbering, where the
+        main wave is alive) and ``reason`` ("amplitude", "caught up" or
+        "alive at t_end": still travelling when the run ended).
     """
     v = result.v
     n = result.chain.n
+    t = result.t
     fl = floor * result.chain.v0
-    amp = np.full(n, np.nan)
-    tim = np.full(n, np.nan)
-    amp2 = np.full(n, np.nan)
-    # the spheres recorded from the striker on (those beyond never moved,
-    # unless a stride or a subset was recorded: then read no further)
-    for i in range(1, result.recorded_prefix):
-        vi = v[:, i]
+    amp, tim, amp2, tim2, width = (np.full(n, np.nan) for _ in range(5))
+    cols = [(j, int(i)) for j, i in enumerate(result.recorded) if i >= 1]
+    for j, i in cols:
+        vi = v[:, j]
         above = np.flatnonzero((vi[1:-1] >= fl) & (vi[1:-1] >= vi[:-2]) & (vi[1:-1] >= vi[2:]))
         if not above.size:
             continue
         k = above[0] + 1
         amp[i] = vi[k]
-        tim[i] = result.t[k]
-        after = np.flatnonzero(vi[k:] < 0.5 * vi[k])
+        tim[i] = t[k]
+        half = 0.5 * vi[k]
+        after = np.flatnonzero(vi[k:] < half)
+        before = np.flatnonzero(vi[:k] < half)
+        if after.size and before.size:
+            width[i] = t[k + after[0]] - t[before[-1]]
         if after.size:
             rest = vi[k + after[0]:]
-            amp2[i] = rest.max()
-    depth, reason = 1, "alive at t_end"
-    for i in range(1, n):
+            m = int(np.argmax(rest))
+            amp2[i] = rest[m]
+            tim2[i] = t[k + after[0] + m]
+    spheres = np.array([i for _, i in cols], dtype=np.int64)
+    depth, reason = pulse_depth(amp, amp2, tim, t[0], t[-1], spheres=spheres)
+    return {"amplitude": amp, "time": tim, "second_amplitude": amp2, "second_time": tim2,
+            "width": width, "spheres": spheres, "depth": depth, "reason": reason}
+
+
+def pulse_depth(amp, amp2, tim, t_first: float, t_last: float, dominance: float | None = 1.0,
+                spheres=None):
+    """Where the leading pulse ends, under one reading of the paper's criterion (2).
+
+    ``amp``, ``amp2``, ``tim``: the leading pulse's amplitude, the largest
+    later one and the leading peak's time per sphere (:func:`leading_pulse`);
+    ``t_first``, ``t_last``: the recorded time span; ``spheres``: the
+    indices to walk, in order (default every sphere after the striker).  The
+    pulse is alive at a sphere while its peak is above the floor (NaN below
+    it) and, unless ``dominance`` is None (the floor alone), no later wave
+    there reaches ``dominance`` times it (1: "the leading pulse is no longer
+    the largest motion at the sphere").
+
+    Returns
+    -------
+    (int, str)
+        The last sphere where it is alive (paper numbering) and why it ends
+        ("amplitude", "caught up", or "alive at t_end").
+    """
+    walk = range(1, len(amp)) if spheres is None else spheres
+    depth, reason, prev = 1, "alive at t_end", 0
+    for i in walk:
         if not np.isfinite(amp[i]):
             # no pulse above the floor: it decayed below it, unless it had not
             # arrived yet (the previous sphere peaked in the last 5 % of the run)
-            late = tim[i - 1] > result.t[0] + 0.95 * (result.t[-1] - result.t[0])
+            late = prev > 0 and tim[prev] > t_first + 0.95 * (t_last - t_first)
             reason = "alive at t_end" if late else "amplitude"
             break
-        if np.isfinite(amp2[i]) and amp2[i] >= amp[i]:
+        if dominance is not None and np.isfinite(amp2[i]) and amp2[i] >= dominance * amp[i]:
             reason = "caught up"
             break
-        depth = i + 1
-    return {"amplitude": amp, "time": tim, "second_amplitude": amp2, "depth": depth,
-            "reason": reason}
+        depth, prev = int(i) + 1, int(i)
+    return depth, reason
 
 
 def power_law_fit(x, y) -> dict:

@@ -68,6 +68,13 @@ def key_of(params: dict, length: int = 24) -> str:
     return hashlib.sha256(blob).hexdigest()[:length]
 
 
+def _plain(obj):
+    """Numpy scalars and arrays as JSON numbers and lists."""
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
 class Store:
     """A directory of JSON records ``<key>.json``, each written atomically.
 
@@ -111,5 +118,5 @@ class Store:
         """Write a record atomically; returns its path."""
         path = self.path(key)
         with atomic_write(path, "w") as fh:
-            json.dump(record, fh, allow_nan=True)
+            json.dump(record, fh, allow_nan=True, default=_plain)
         return path

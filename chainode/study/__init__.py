@@ -14,7 +14,7 @@ from ._runner import Case, Runner
 __all__ = ["STUDIES", "Context", "run_study", "Case", "Runner"]
 
 STUDIES = ["verification", "normal_force", "friction_coefficient", "depth", "wave_law",
-           "energy_balance", "accuracy", "extensions"]
+           "energy_balance", "accuracy", "extensions", "depth_map"]
 
 
 @dataclass

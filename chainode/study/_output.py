@@ -103,7 +103,8 @@ class StudyOutput:
             "versions": versions(),
             "wall_time": time.perf_counter() - self.t0,
             "solver_statistics": {
-                "cases": len(stats),
+                "cases": len(stats) if stats or runner is None else runner.computed
+                + runner.cached,
                 "steps": int(sum(s["steps"] for s in stats)),
                 "rhs_evals": int(sum(s["rhs_evals"] for s in stats)),
                 "events": int(sum(s["events"] for s in stats)),

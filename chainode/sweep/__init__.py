@@ -48,11 +48,13 @@ __all__ = ["sweep", "sweep_grid", "Plan", "SweepResult", "run_case", "case_key",
            "load_table"]
 
 #: the scalar numbers of every case (the table's columns after the parameters)
-METRICS = ("depth_slip", "depth_main_wave", "main_wave_end", "dissipated_fraction",
+METRICS = ("depth_slip", "depth_main_wave", "main_wave_end", "depth_main_wave_floor",
+           "main_wave_floor_end", "dissipated_fraction",
            "energy_residual", "momentum_residual", "wave_speed", "events", "steps",
            "wall_time")
-#: per-sphere arrays of every case
+#: per-sphere arrays of every case (the leading pulse's only where frames were recorded)
 PER_SPHERE = ("peak_velocity", "max_contact_force")
+PULSE = ("amplitude", "time", "second_amplitude", "second_time", "width")
 FLOOR = 1e-3  # the main wave's amplitude floor (units of V0), as in the depth study
 
 
@@ -130,10 +132,16 @@ def _number(x):
 def run_case(case: dict) -> dict:
     """Run one case; its record (metrics, per-sphere arrays, or the error).
 
+    The leading pulse (:func:`chainode.analysis.leading_pulse`, when frames
+    were recorded) is kept per walked sphere (``pulse_spheres``,
+    ``pulse_amplitude``, ``pulse_time``, ``pulse_second_amplitude``,
+    ``pulse_second_time``, ``pulse_width``) so that its depth can be read
+    again under other criteria without rerunning.
+
     Never raises for a bad case: the error is in the record (``status``
     ``"failed"``).  Warnings are kept in the record, not printed.
     """
-    from ..analysis import leading_pulse
+    from ..analysis import leading_pulse, pulse_depth
     from ..run import UsageError, case_from, summary
     from ..simulate import simulate
 
@@ -147,7 +155,16 @@ def run_case(case: dict) -> dict:
             r = simulate(chain, t_end, method, n_out=n_out, options=options,
                          record=case.get("record", "auto"))
             s = summary(r)
-            lp = leading_pulse(r, FLOOR) if r.recorded_prefix > 1 else None
+            lp = leading_pulse(r, FLOOR) if r.t.size > 2 and r.recorded.size > 1 else None
+            if lp is not None:  # the main wave under the amplitude floor alone, too
+                floor_depth = pulse_depth(lp["amplitude"], lp["second_amplitude"], lp["time"],
+                                          r.t[0], r.t[-1], None, lp["spheres"])
+                rec.update(depth_main_wave_floor=floor_depth[0],
+                           main_wave_floor_end=floor_depth[1],
+                           frame_span=[float(r.t[0]), float(r.t[-1])],
+                           pulse_spheres=[int(i) for i in lp["spheres"]],
+                           **{f"pulse_{k}": [_number(lp[k][i]) for i in lp["spheres"]]
+                              for k in PULSE})
             rec.update(
                 depth_slip=r.depth, depth_main_wave=None if lp is None else lp["depth"],
                 main_wave_end=None if lp is None else lp["reason"],
@@ -326,7 +343,7 @@ def to_dataset(records: list, plan: Plan):
     data = {}
     for m in METRICS + ("status", "error"):
         vals = [r.get(m) for r in records]
-        if m in ("main_wave_end", "status", "error"):
+        if m in ("main_wave_end", "main_wave_floor_end", "status", "error"):
             arr = np.array(["" if v is None else str(v) for v in vals], dtype=object)
         else:
             arr = np.array([np.nan if v is None else float(v) for v in vals])
