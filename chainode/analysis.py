@@ -145,8 +145,9 @@ def leading_pulse(result, floor: float = 1e-3) -> dict:
     """The leading (main) pulse at every recorded sphere, from the frames.
 
     For each sphere the first local maximum of velocity above ``floor * v0``
-    is the main wave's peak; the largest later maximum, after the velocity
-    has fallen below half of that peak, is the following wave's.  Times and
+    is the main wave's peak; the largest later crest (a local maximum, or
+    the last frame), after the velocity has fallen below half of that peak,
+    is the following wave's.  Times and
     amplitudes are those of the frames (use a dense ``t_eval``).
 
     The main wave is alive at a sphere while (1) its peak is above the floor
@@ -186,9 +187,11 @@ def leading_pulse(result, floor: float = 1e-3) -> dict:
         before = np.flatnonzero(vi[:k] < half)
         if after.size and before.size:
             width[i] = t[k + after[0]] - t[before[-1]]
-        if after.size:
+        if after.size:  # the largest later crest: a local maximum, or the last frame
             rest = vi[k + after[0]:]
-            m = int(np.argmax(rest))
+            crest = np.flatnonzero((rest[1:-1] >= rest[:-2]) & (rest[1:-1] >= rest[2:])) + 1
+            crest = np.append(crest, rest.size - 1)
+            m = int(crest[np.argmax(rest[crest])])
             amp2[i] = rest[m]
             tim2[i] = t[k + after[0] + m]
     spheres = np.array([i for _, i in cols], dtype=np.int64)

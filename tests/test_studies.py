@@ -16,11 +16,13 @@ KEYS = {
     "verification": ["wave_speed_numerical", "wave_speed_theory"],
     "normal_force": ["cases"],
     "friction_coefficient": ["cases"],
-    "depth": ["cases", "exponent"],
+    "depth": ["cases", "exponent", "exponent_floor", "exponent_dominance_spread"],
     "wave_law": ["cases"],
     "energy_balance": ["dissipated_fraction", "energy_residual", "cutoff_sphere"],
     "accuracy": ["orders", "crossover", "references"],
     "extensions": ["variants"],
+    "depth_map": ["exponent", "exponent_floor", "exponent_dominance_spread",
+                  "velocity_exponent", "collapse_fit", "crest_gap_min_widths"],
 }
 
 

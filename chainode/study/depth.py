@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis import leading_pulse, power_law_fit
+from ..analysis import leading_pulse, power_law_fit, pulse_depth
 from ..chain import Chain
 from ..plotting import new_figure
 from ._output import StudyOutput
@@ -15,6 +15,8 @@ DESCRIPTION = "Fig 8: penetration depth against mu F_y for 15 (mu, F_y) pairs, p
 MUS = (0.1, 0.3, 0.5, 0.7)
 FYS = (2.0, 4.0, 6.0, 8.0)
 FLOOR = 1e-3  # amplitude floor of the main wave, in units of V0
+#: readings of criterion (2): a later wave at least this many times the leading peak
+DOMINANCE = (0.5, 0.75, 1.0, 1.5, 2.0)
 
 
 def _pairs(quick):
@@ -55,9 +57,15 @@ def run(ctx):
             return int(idx[-1] + 1) if idx.size else 0
 
         reached_end = r.stats.settings.get("final_window", n) >= n
+        def reading(q):
+            return pulse_depth(lp["amplitude"], lp["second_amplitude"], lp["time"], r.t[0],
+                               r.t[-1], q, lp["spheres"])
+
         rows.append({
             "mu": mu, "normal_force": fy, "coulomb_limit": mu * fy,
             "depth_main_wave": lp["depth"], "main_wave_end": lp["reason"],
+            "depth_main_wave_floor": reading(None)[0], "main_wave_floor_end": reading(None)[1],
+            **{f"depth_dominance_{q:g}": reading(q)[0] for q in DOMINANCE},
             "main_wave_death_time_s": float(t_death),
             "depth_slip_at_main_wave_death": slip_front(t_death),
             "depth_slip_half": slip_front(0.5 * t_end), "depth_slip": r.depth,
@@ -68,7 +76,12 @@ def run(ctx):
         })
     lim = np.array([c["coulomb_limit"] for c in rows])
     fits = {key: power_law_fit(lim, [c[key] for c in rows])
-            for key in ("depth_main_wave", "depth_slip_at_main_wave_death", "depth_slip")}
+            for key in ("depth_main_wave", "depth_main_wave_floor",
+                        "depth_slip_at_main_wave_death", "depth_slip")}
+    dom = {f"{q:g}": power_law_fit(lim, [c[f"depth_dominance_{q:g}"] for c in rows])
+           for q in DOMINANCE}
+    spread = [min(f["exponent"] for f in dom.values()), max(f["exponent"] for f in dom.values())]
+    floor_alive = sum(c["main_wave_floor_end"] == "alive at t_end" for c in rows)
     out.csv("depth.csv", {k: [c[k] for c in rows] for k in rows[0]})
 
     fig, ax = new_figure(1, 1, 6.0, 4.4)
@@ -100,6 +113,10 @@ def run(ctx):
         f"| {c['depth_slip']} | {c['dissipated_fraction']:.4f} |" for c in rows)
     headline = {
         "cases": rows, "exponent": e["exponent"], "exponent_stderr": e["exponent_stderr"],
+        "exponent_floor": fits["depth_main_wave_floor"]["exponent"],
+        "exponent_floor_stderr": fits["depth_main_wave_floor"]["exponent_stderr"],
+        "exponent_dominance_spread": spread, "exponent_dominance": dom,
+        "floor_alive_at_t_end": floor_alive,
         "fits": fits, "roughly_inverse": bool(inverse),
         "end_reached_any": any(c["end_reached"] for c in rows),
     }
@@ -136,6 +153,17 @@ Power-law fits depth = a (mu F_y)^b:
 | --- | --- | --- | --- |
 """ + "\n".join(f"| {k} | {f['exponent']:.3f} | {f['exponent_stderr']:.3f} | {f.get('r2', float('nan')):.3f} |"
                for k, f in fits.items()) + f"""
+
+**How the reading of criterion (2) moves the exponent.**  "The second wave reaches
+the main wave" is read above as "a later wave at the same sphere is at least as
+large as the leading pulse" (`depth_main_wave`).  With a threshold of 0.5 to 2
+times the leading peak instead, the exponent goes over {spread[0]:.3f} .. {spread[1]:.3f}
+(a systematic uncertainty beside the standard error {e['exponent_stderr']:.3f}).  With the
+amplitude floor alone (`depth_main_wave_floor`) it is
+{fits['depth_main_wave_floor']['exponent']:.3f} +- {fits['depth_main_wave_floor']['exponent_stderr']:.3f}; in {floor_alive} of
+{len(rows)} cases a weak disturbance above the floor was still moving on at
+{t_end * 1e3:.0f} ms, so that depth is one by a time, like the slip front
+(`python -m chainode.study depth_map` shows it growing with the run).
 
 **Is the paper's "roughly inverse" relation borne out?**  For the main-wave
 depth the fitted exponent is {e['exponent']:.2f} +- {e['exponent_stderr']:.2f}:
