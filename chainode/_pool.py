@@ -9,13 +9,17 @@ outcome as it arrives, so a run that dies keeps everything finished.
   workers die with the main process (Linux ``PR_SET_PDEATHSIG``, and a
   watchdog thread elsewhere): a SIGKILLed sweep leaves no orphans.
 * ``client`` (a :class:`distributed.Client`) or ``scheduler`` (its address,
-  ``tcp://host:port``): the items go to that Dask cluster; the outcomes
-  come back here (the workers need no shared file system).
+  ``tcp://host:port``): the items go to that Dask cluster, in chunks of
+  about ``len(items) / (4 x worker threads)`` (a Dask task costs a few ms,
+  as much as a short case); the outcomes come back here (the workers need
+  no shared file system).
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
+import math
 import os
 import signal
 import sys
@@ -23,7 +27,15 @@ import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-__all__ = ["run_all", "die_with_parent"]
+__all__ = ["run_all", "die_with_parent", "TASKS_PER_THREAD"]
+
+#: on Dask, the items go in chunks: about this many per worker thread
+TASKS_PER_THREAD = 4
+
+
+def _apply(fn, chunk):
+    """``fn`` over a chunk of items (one Dask task)."""
+    return [fn(it) for it in chunk]
 
 
 def die_with_parent(parent: int) -> None:
@@ -83,11 +95,18 @@ def _on_dask(fn, items, client, scheduler):
             raise ValueError(f"scheduler: cannot reach the Dask scheduler at {scheduler!r} "
                              f"({exc})") from None
     try:
-        futs = client.map(fn, items, pure=False)
-        index = {f.key: i for i, f in enumerate(futs)}
+        # a few chunks per worker thread: Dask costs a few ms per task, more
+        # than a short case; the records still come back chunk by chunk
+        threads = max(1, sum(client.nthreads().values()))
+        size = max(1, math.ceil(len(items) / (threads * TASKS_PER_THREAD)))
+        starts = range(0, len(items), size)
+        futs = client.map(functools.partial(_apply, fn), [items[i:i + size] for i in starts],
+                          pure=False)
+        first = {f.key: i for i, f in zip(starts, futs)}
         try:
             for f in dask_completed(futs):
-                yield index[f.key], f.result()
+                for j, out in enumerate(f.result()):
+                    yield first[f.key] + j, out
         finally:
             client.cancel(futs)
     finally:
