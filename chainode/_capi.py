@@ -28,7 +28,7 @@ from ._cvode_loop import CAPI, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
 from .physics import PARAMS, SPHERE, SphereColumns
 
-__all__ = ["available", "CApiStepper", "load_error", "CALLBACK_DATA", "column_table"]
+__all__ = ["available", "can_resize", "CApiStepper", "load_error", "CALLBACK_DATA", "column_table"]
 
 _vp = C.c_void_p
 _LIB = None
@@ -65,6 +65,7 @@ def _declare(lib):
         "CVodeInit": (C.c_int, [_vp, _vp, C.c_double, _vp]),
         "CVodeReInit": (C.c_int, [_vp, C.c_double, _vp]),
         "CVodeSVtolerances": (C.c_int, [_vp, C.c_double, _vp]),
+        "CVodeWFtolerances": (C.c_int, [_vp, _vp]),
         "CVodeSetUserData": (C.c_int, [_vp, _vp]),
         "CVodeSetNonlinearSolver": (C.c_int, [_vp, _vp]),
         "SUNNonlinSol_FixedPoint": (_vp, [_vp, C.c_int, _vp]),
@@ -81,7 +82,11 @@ def _declare(lib):
         "CVodeGetNumSteps": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeGetNumRhsEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeFree": (None, [C.POINTER(_vp)]),
+        # SUNDIALS >= 7.3 (the wheel's 7.x has it; None where absent: no resize)
+        "CVodeResizeHistory": (C.c_int, [_vp, C.POINTER(C.c_double), C.POINTER(_vp),
+                                         C.POINTER(_vp), C.c_int, C.c_int]),
     }
+    optional = {"CVodeResizeHistory"}
     ns = {}
     for name, (res, args) in sig.items():
         for lib_ in lib:
@@ -94,7 +99,9 @@ def _declare(lib):
             ns[name] = f
             break
         else:
-            raise OSError(f"SUNDIALS symbol {name} not found")
+            if name not in optional:
+                raise OSError(f"SUNDIALS symbol {name} not found")
+            ns[name] = None
     return ns
 
 
@@ -148,6 +155,11 @@ def available() -> bool:
     return _load() is not None
 
 
+def can_resize() -> bool:
+    """True when the library has CVodeResizeHistory (SUNDIALS >= 7.3)."""
+    return _load() is not None and _LIB["CVodeResizeHistory"] is not None
+
+
 def load_error():
     """Why :func:`available` is False (None when it is True)."""
     _load()
@@ -163,6 +175,7 @@ CALLBACK_DATA = np.dtype([
     ("anchor", "i8"), ("limit", "i8"),
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
+    ("atol", "i8"), ("rtol", "f8"),  # (a resizable stepper's error weights: see _ewt_c)
 ])
 
 
@@ -265,6 +278,29 @@ def _root_uniform_c(t, yv, gout, ud):
     return 0
 
 
+EWT = types.int32(types.voidptr, types.voidptr, types.voidptr)
+
+
+@callback(EWT)
+def _ewt_c(yv, wv, ud):
+    """CVODE's error weights ``1 / (rtol |y| + atol)``, atol read from the user data.
+
+    What CVodeSVtolerances does, but with the tolerances where a resize
+    leaves them valid: CVodeSVtolerances called after the first step leaves
+    CVODE without the weight function's data (a crash in cvEwtSet).
+    """
+    cb = carray(ud, (1,), CALLBACK_DATA)[0]
+    y = nvector_data(yv, cb.nv_offset, cb.neq)
+    w = nvector_data(wv, cb.nv_offset, cb.neq)
+    atol = carray(as_pointer(cb.atol), (cb.neq,), np.float64)
+    for i in range(cb.neq):
+        tol = cb.rtol * abs(y[i]) + atol[i]
+        if tol <= 0.0:
+            return -1
+        w[i] = 1.0 / tol
+    return 0
+
+
 #: (rhs, root) callbacks by ``uniform``: numba compiles the model once for each kind
 CALLBACKS = {True: (_rhs_uniform_c, _root_uniform_c), False: (_rhs_c, _root_c)}
 
@@ -297,7 +333,7 @@ class CApiStepper:
     name = "capi"
 
     def __init__(self, params, spheres, hs, neq, ng, options, atol, max_step, max_num_steps,
-                 t_end):
+                 t_end, resizable=False):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
@@ -329,12 +365,18 @@ class CApiStepper:
         y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
         y[:] = 0.0
         self._y = y
-        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol
+        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol[:neq]
         method = CV_ADAMS if options['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
         mem = self._mem
         self._check(L["CVodeInit"](mem, rhs_c.address, 0.0, self._yv), "CVodeInit")
-        self._check(L["CVodeSVtolerances"](mem, options['rtol'], self._av), "CVodeSVtolerances")
+        if resizable:  # the weights from our callback (atol: the whole chain's, kept here)
+            self._atol = np.ascontiguousarray(atol, float)
+            d["atol"], d["rtol"] = self._atol.ctypes.data, options["rtol"]
+            self._check(L["CVodeWFtolerances"](mem, _ewt_c.address), "CVodeWFtolerances")
+        else:
+            self._check(L["CVodeSVtolerances"](mem, options['rtol'], self._av),
+                        "CVodeSVtolerances")
         self._nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
         self._check(L["CVodeSetNonlinearSolver"](mem, self._nls), "SetNonlinearSolver")
         self._check(L["CVodeSetUserData"](mem, self._data.ctypes.data), "SetUserData")
@@ -362,6 +404,59 @@ class CApiStepper:
                             ("f_num_steps", "CVodeGetNumSteps"),
                             ("f_num_rhs", "CVodeGetNumRhsEvals")):
             r[field] = C.cast(L[name], _vp).value
+
+    @property
+    def can_resize(self) -> bool:
+        """True when this SUNDIALS has CVodeResizeHistory."""
+        return self._lib["CVodeResizeHistory"] is not None
+
+    def resize(self, t_hist, y_hist, f_hist):
+        """Give CVODE a longer state without a restart: CVodeResizeHistory.
+
+        ``t_hist``: the last step ends, latest first; ``y_hist``, ``f_hist``:
+        the states and right-hand sides there at the new size (rows);
+        CVODE keeps its order and step size and rebuilds its Nordsieck
+        array from the history (Adams: two states and the right-hand sides;
+        BDF: the states and two right-hand sides).  Its fixed-point solver is
+        made again at the new size; the error weights come from
+        :func:`_ewt_c` (made ``resizable``), the number of root functions
+        stays.
+        Returns the new view of the active state (see :meth:`state_view`).
+        """
+        L = self._lib
+        neq = y_hist.shape[1]
+        m = len(t_hist)
+        ctx = self._ctx
+        new = [L["N_VNew_Serial"](neq, ctx) for _ in range(3 + 2 * m)]
+        yv, av, dky, hy, hf = new[0], new[1], new[2], new[3:3 + m], new[3 + m:]
+        if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
+            for v in (yv, av, hy[0]):
+                _nvector.install(L["_nvec"], v, L["_offset"], scratch_vector(L, ctx))
+        for vs, rows in ((hy, y_hist), (hf, f_hist)):
+            for v, row in zip(vs, rows):
+                np.ctypeslib.as_array(L["N_VGetArrayPointer"](v), (neq,))[:] = row
+        np.ctypeslib.as_array(L["N_VGetArrayPointer"](av), (neq,))[:] = self._atol[:neq]
+        th = np.ascontiguousarray(t_hist, float)
+        hy_arr, hf_arr = (_vp * m)(*hy), (_vp * m)(*hf)
+        try:
+            d = self._data[0]
+            d["neq"] = neq  # (the callbacks read the length from here)
+            self._check(L["CVodeResizeHistory"](self._mem, th.ctypes.data_as(
+                C.POINTER(C.c_double)), hy_arr, hf_arr, m, m), "CVodeResizeHistory")
+            nls = L["SUNNonlinSol_FixedPoint"](yv, 0, ctx)
+            self._check(L["CVodeSetNonlinearSolver"](self._mem, nls), "SetNonlinearSolver")
+        finally:
+            for v in hy + hf:
+                L["N_VDestroy"](v)
+        L["SUNNonlinSolFree"](self._nls)
+        for v in (self._yv, self._av, self._dky):
+            L["N_VDestroy"](v)
+        self._nls, self._yv, self._av, self._dky = nls, yv, av, dky
+        self._y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](yv), (neq,))
+        self._y[:] = y_hist[0]
+        r = self.record[0]
+        r["yout"], r["dky"] = int(yv), int(dky)
+        return self._y
 
     def state_view(self, y):
         """Where the event loop keeps the active state: CVODE's output vector (``y`` copied in)."""

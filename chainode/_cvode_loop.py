@@ -42,7 +42,7 @@ from ._observer import close_segment, observe_step_end, open_segment
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
            "EXIT_LOG_FULL", "EXIT_WINDOW", "EXIT_TOO_MANY_STEPS", "EXIT_YIELD", "CAPI", "PYTHON",
-           "new_frames"]
+           "new_frames", "History", "HISTORY", "GROW_RESIZE", "new_history", "push_history"]
 
 CAPI, PYTHON = 0, 1
 CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
@@ -82,6 +82,7 @@ LOOP = np.dtype([
     ("settle_rounds", "i8"),
     ("max_steps", "i8"),       # more accepted steps than this: EXIT_TOO_MANY_STEPS
     ("yield_work", "i8"),      # return to Python (EXIT_YIELD) after this many unknown-steps
+    ("resize", "i8"),          # grow the window at a step end by resizing CVODE's history
 ])
 
 #: The loop's status, carried over between calls (one record).
@@ -98,6 +99,8 @@ DRIVER = np.dtype([
     ("new_window", "i8"),   # EXIT_WINDOW: the window wanted
     ("work", "i8"),         # unknowns times steps since the last return to Python
     ("t", "f8"),            # the last time reached
+    ("hist_n", "i8"),       # (resize) step ends held in the history ring, ...
+    ("hist_head", "i8"),    # ... and where the latest is
 ])
 
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
@@ -106,6 +109,31 @@ EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG
 #: Output frames: the state and what its ledgers need (ledgers computed after the run).
 Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work",
                                "wall_impulse", "end_impulse", "damp_work", "t_frame"])
+
+#: The last step ends (a ring, ``DRIVER.hist_head`` the latest), what a resize
+#: of CVODE needs to rebuild its history at the new size (``resize`` only).
+History = namedtuple("History", ["t", "y"])
+#: step ends kept: the highest Adams order (12) plus one
+HISTORY = 13
+#: DRIVER.flag of an EXIT_WINDOW that asks for a resize (not a new instance)
+GROW_RESIZE = 1
+
+
+def new_history(width: int) -> History:
+    """Room for :data:`HISTORY` states of ``width`` unknowns."""
+    return History(np.zeros(HISTORY), np.zeros((HISTORY, width)))
+
+
+@kernel
+def push_history(h, d, t, ya):
+    """Keep the step end (``t``, ``ya``) in the ring."""
+    j = (d.hist_head + 1) % h.t.size
+    h.t[j] = t
+    for q in range(ya.size):
+        h.y[j, q] = ya[q]
+    d.hist_head = j
+    d.hist_n = min(d.hist_n + 1, h.t.size)
+
 
 #: Python steppers (``kind == PYTHON``) by key.
 PYTHON_STEPPERS: dict = {}
@@ -269,6 +297,7 @@ def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
         k_new = window_size(ya, k, c.n, grow, c.window_margin, c.window_slack)
         if k_new > k:
             d.exit = EXIT_WINDOW
+            d.flag = 0  # (a new instance: the restart happens anyway)
             d.new_window = k_new
             return False
     open_segment(t, ya, par, sp, hs, tr)
@@ -279,7 +308,8 @@ def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
 
 
 @kernel
-def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outputs, frames):
+def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outputs, frames,
+               hist):
     """Integrate until every target is passed (or an exit); see the module docstring.
 
     The records (``stepper``, ``loop``, ``driver``, ``params``) come as
@@ -288,6 +318,12 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
     CVODE's output vector itself: see ``state_view`` of the steppers, no
     copy per step); ``targets`` / ``outputs``: times
     to reach and whether each is an output frame.
+
+    With ``loop.resize`` every accepted step end goes into ``hist`` and the
+    window grows at the first step end where its edge sphere has moved
+    (EXIT_WINDOW with ``flag = GROW_RESIZE``): the caller resizes CVODE's
+    history, keeping its order and step (no restart; a restart at order 1
+    measured 5e-9 of energy residual per growth at rtol 1e-10).
     """
     s = stepper[0]
     c = loop[0]
@@ -316,6 +352,14 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
         observe_step_end(t, ya, par, sp, hs, tr)
         if d.frame > first:
             _frame_integrals(first, par, sp, hs, tr, frames, d)
+        if c.resize:
+            push_history(hist, d, t, ya)
+            if d.window < c.n and edge_guard(ya) <= 0.0:  # the wave nears the window's edge
+                d.exit = EXIT_WINDOW
+                d.flag = GROW_RESIZE
+                d.new_window = window_size(ya, d.window, c.n, True, c.window_margin,
+                                           c.window_slack)
+                break
         if d.steps >= c.max_steps:
             d.exit = EXIT_TOO_MANY_STEPS
             break

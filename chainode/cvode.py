@@ -38,9 +38,12 @@ from ._cvode_loop import (
     EXIT_TOO_MANY_STEPS,
     EXIT_WINDOW,
     EXIT_YIELD,
+    GROW_RESIZE,
     LOOP,
     Frames,
     new_frames,
+    new_history,
+    push_history,
     reinit,
     run_hybrid,
 )
@@ -52,6 +55,7 @@ from ._hybrid import (
     guards,
     new_event_log,
     new_hybrid_state,
+    rhs,
     window_size,
 )
 from ._observer import close_segment, new_tracker, open_segment
@@ -140,6 +144,7 @@ class CvodeIntegrator(Integrator):
 
     def check(self):
         """The atol array, when given, must match the state's length."""
+        self._can_resize()  # window_growth='resize' where it cannot: say so now
         atol = self.options.atol
         if isinstance(atol, tuple) and len(atol) != 2 * self.chain.n:
             raise ValueError(f"atol must be a scalar or have 2 n = {2 * self.chain.n} entries, "
@@ -153,11 +158,15 @@ class CvodeIntegrator(Integrator):
         """A new CVODE instance for a window of ``k`` spheres."""
         n, st = self.chain.n, self.settings
         ns = k - 1 if self.chain.frictional else 1  # switching guards (or one constant guard)
-        ng = ns + (1 if k < n else 0)  # plus the edge guard
+        # plus the edge guard (a resized window grows at a step end instead)
+        ng = ns + (1 if k < n and not self._resize else 0)
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
         max_num_steps = int(10 * self.t_end / st["max_step"]) + 100_000
         if self._table is None:
             self._table = _capi.column_table(self.sphere_columns)
+        if self._resize:
+            return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st, atol,
+                       st["max_step"], max_num_steps, self.t_end, resizable=True)
         return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st,
                    atol[:2 * k],
                    st["max_step"], max_num_steps, self.t_end)
@@ -181,6 +190,8 @@ class CvodeIntegrator(Integrator):
             np.broadcast_to(np.asarray(atol, float), (2 * n)).copy()
         if chain.precompression > 0.0:  # nothing ahead of the wave is at rest at zero overlap
             st["window"] = False
+        self._resize = st["window"] and self._can_resize()
+        st["window_growth"] = "resize" if self._resize else "restart"
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
         self.tracker = tr = new_tracker(n, st["sample_dt"])
@@ -208,13 +219,17 @@ class CvodeIntegrator(Integrator):
         stepper = self._stepper(k, atol)
         counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
         t = 0.0
+        hist = new_history(2 * min(n, max(FRAME_ROOM, 2 * k)) if self._resize else 1)
         ya = self._start(stepper, t, y, k)
+        if self._resize:
+            push_history(hist, drv[0], t, ya)
+        resizes = 0
         failure = None
         try:
             while True:
                 try:
                     run_hybrid(stepper.record, loop, drv, self.params, self.spheres, hs, tr, log,
-                               ya, targets, outputs, frames)
+                               ya, targets, outputs, frames, hist)
                 finally:
                     y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
                 d = drv[0]
@@ -226,18 +241,22 @@ class CvodeIntegrator(Integrator):
                     continue
                 if code == EXIT_LOG_FULL:
                     log = grow_event_log(log, max(log.t.size, n * st["settle_rounds"]))
-                elif code == EXIT_WINDOW:  # a longer window: a new CVODE instance
-                    counts += stepper.counters()
-                    stepper.close()
-                    k = int(d["new_window"])
+                elif code == EXIT_WINDOW:  # a longer window
+                    k_old, k = k, int(d["new_window"])
                     d["window"] = k
                     width = frames.mode.shape[1]
                     if k > width:
                         frames = new_frames(t_out.size, min(n, max(k, 2 * width)), y, hs,
                                             frames, int(d["frame"]))
-                    stepper = self._stepper(k, atol)
-                    ya = self._start(stepper, t, y, k)
-                    d["restarts"] += 1
+                    if int(d["flag"]) == GROW_RESIZE:  # the same instance, resized
+                        hist, ya = self._resized(stepper, hist, d, t, y, k_old, k, atol)
+                        resizes += 1
+                    else:  # a new CVODE instance (at a restart)
+                        counts += stepper.counters()
+                        stepper.close()
+                        stepper = self._stepper(k, atol)
+                        ya = self._start(stepper, t, y, k)
+                        d["restarts"] += 1
                 else:
                     failure = self._failure(code, d, hs, y[:2 * k])
                     break
@@ -247,7 +266,8 @@ class CvodeIntegrator(Integrator):
         try:
             close_segment(t, y[:2 * k], par, self.spheres, hs, tr)
             counts += stepper.counters()
-            st.update(atol_min=float(atol.min()), atol_max=float(atol.max()), final_window=k)
+            st.update(atol_min=float(atol.min()), atol_max=float(atol.max()), final_window=k,
+                      window_resizes=resizes)
             if st["backend"] == "capi" and not stepper.vector_kernels:
                 st["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
@@ -257,6 +277,47 @@ class CvodeIntegrator(Integrator):
             failure.partial = self._result(rec, float("nan"))
             raise failure
         return rec
+
+    def _can_resize(self) -> bool:
+        """Whether the window grows by resizing CVODE (see ``window_growth``)."""
+        st = self.settings
+        want = st["window_growth"]
+        if want == "restart":
+            return False
+        why = ("the chain is frictional (its root functions change with the window)"
+               if self.chain.frictional else
+               "the backend is scikit-sundae" if st["backend"] != "capi" else
+               "this SUNDIALS has no CVodeResizeHistory" if not _capi.can_resize() else None)
+        if why and want == "resize":
+            raise ValueError(f"window_growth='resize' is not possible here: {why}")
+        return why is None
+
+    def _resized(self, stepper, hist, d, t, y, k_old, k, atol):
+        """Resize CVODE from ``k_old`` to ``k`` spheres at the step end ``t``.
+
+        The history (the last step ends) at the new size: the spheres that
+        join were at rest there; their right-hand sides are computed anew.
+        Returns (the history ring, widened if needed; the new active state).
+        """
+        par, sp, hs = self.params[0], self.spheres, self.hs
+        m, head = int(d["hist_n"]), int(d["hist_head"])
+        rows = [(head - j) % hist.t.size for j in range(m)]
+        yh = np.empty((m, 2 * k))
+        yh[:, :2 * k_old] = hist.y[rows, :2 * k_old]
+        yh[:, 2 * k_old:] = y[2 * k_old:2 * k]  # (at rest, all the time)
+        fh = np.empty_like(yh)
+        for r in range(m):
+            rhs(yh[r], par, sp, hs, fh[r])
+        close_segment(t, y[:2 * k_old], par, sp, hs, self.tracker)
+        ya = stepper.resize(hist.t[rows], yh, fh)
+        y[:2 * k] = ya
+        open_segment(t, y[:2 * k], par, sp, hs, self.tracker)
+        if hist.y.shape[1] < 2 * k:
+            wide = new_history(2 * min(self.chain.n, 2 * k))
+            wide.t[:] = hist.t
+            wide.y[:, :hist.y.shape[1]] = hist.y
+            hist = wide
+        return hist, ya
 
     def _loop_record(self):
         st, chain = self.settings, self.chain
@@ -270,6 +331,7 @@ class CvodeIntegrator(Integrator):
         r["settle_rounds"] = st["settle_rounds"]
         r["max_steps"] = self.options.step_budget(st, self.t_end)
         r["yield_work"] = YIELD_WORK
+        r["resize"] = self._resize
         return loop
 
     def _failure(self, code, d, hs, y):

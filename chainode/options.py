@@ -217,6 +217,10 @@ class CvodeOptions(_Options):
         OptionField("window", True, boolean,
                     "integrate only the spheres the wave has reached (the rest are exactly "
                     "at rest); False integrates the whole chain from the start"),
+        OptionField("window_growth", "auto", choice("auto", "resize", "restart"),
+                    "how the window grows: 'resize' keeps CVODE's order and step "
+                    "(CVodeResizeHistory; capi backend, frictionless chains), 'restart' "
+                    "starts a new instance at order 1; 'auto' resizes where it can"),
         OptionField("sample_dt", None, optional(non_negative),
                     "least time between two peak-tracking samples (s); default "
                     "SAMPLE_FRACTION (1/100) of the contact time; 0 samples every step"),

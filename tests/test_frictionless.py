@@ -47,10 +47,11 @@ def test_energy_residual_bounds(runs):
     # CD at dt 2e-8: 1.05e-7 (order 2, see the convergence test), bound 1.5x.
     # CVODE (Adams) at rtol 1e-10 drifts steadily while the wave travels, at a
     # rate that depends on the order/step path it settles into: measured
-    # 5.5e-9 with no restart and 6e-9 .. 5e-8 after one restart placed at
-    # different times (the active window restarts it when it grows).  The
-    # bound is 2x the worst of those.
-    assert runs["cvode"].energy_residual < 1e-7
+    # 4.9e-9 with the window grown by resizing CVODE (no restart), 1.4e-8
+    # with window=False (the whole chain: the error norm over 160 unknowns,
+    # most at rest, is looser), 5e-8 when each growth restarted CVODE at
+    # order 1 (window_growth="restart").  The bound is 2x the whole chain's.
+    assert runs["cvode"].energy_residual < 3e-8
     assert runs["cd"].energy_residual < 1.6e-7
     # the ledger time series carries the same information
     for r in runs.values():
