@@ -38,11 +38,13 @@ from ._compile import kernel
 from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
 from ._integrals import damping_work_at, integrals_at
 from ._observer import close_segment, observe_step_end, open_segment
+from .physics import at, friction_work, ledger, ledger_residual, shears
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
            "EXIT_LOG_FULL", "EXIT_WINDOW", "EXIT_TOO_MANY_STEPS", "EXIT_YIELD", "CAPI", "PYTHON",
-           "new_frames", "History", "HISTORY", "GROW_RESIZE", "new_history", "push_history"]
+           "new_frames", "write_frame", "ROWS", "History", "HISTORY", "GROW_RESIZE",
+           "new_history", "push_history"]
 
 CAPI, PYTHON = 0, 1
 CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
@@ -106,9 +108,14 @@ DRIVER = np.dtype([
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
     EXIT_WINDOW, EXIT_TOO_MANY_STEPS, EXIT_YIELD = range(8)
 
-#: Output frames: the state and what its ledgers need (ledgers computed after the run).
-Frames = namedtuple("Frames", ["y", "mode", "anchor", "slip_start", "closed_work",
-                               "wall_impulse", "end_impulse", "damp_work", "t_frame"])
+#: Output frames: the recorded spheres' state (``cols``; a prefix 0 .. w-1 that
+#: widens with the window when ``prefix``), the ledger of every frame over
+#: the whole window (``rows``: the terms of :func:`chainode.physics.ledger`,
+#: then the momentum), the time integrals, and scratch room for one state.
+Frames = namedtuple("Frames", ["y", "mode", "s", "rows", "wall_impulse", "end_impulse",
+                               "damp_work", "t_frame", "cols", "prefix", "z", "zs", "zw"])
+#: columns of ``Frames.rows``
+ROWS = 9
 
 #: The last step ends (a ring, ``DRIVER.hist_head`` the latest), what a resize
 #: of CVODE needs to rebuild its history at the new size (``resize`` only).
@@ -139,25 +146,64 @@ def push_history(h, d, t, ya):
 PYTHON_STEPPERS: dict = {}
 
 
-def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: int = 0) -> Frames:
-    """Room for ``k`` frames of the spheres ``0 .. width-1``.
+def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: int = 0,
+               cols=None) -> Frames:
+    """Room for ``k`` frames: of the spheres ``0 .. width-1`` (``cols`` None), or ``cols``.
 
     Every column starts as the state those spheres have now in ``y`` and
     ``hs`` (for spheres outside the window: their rest state, all they ever
     had); with ``old``, its ``written`` frames are copied in (a wider window).
     """
-    f = Frames(np.empty((k, 2 * width)), np.empty((k, width), np.int8), np.empty((k, width)),
-               np.empty((k, width)), np.empty((k, width)), np.zeros(k), np.zeros(k),
-               np.zeros(k), np.zeros(k))
-    for a, now in zip(f[:5], (y[:2 * width], hs.mode, hs.anchor, hs.slip_start,
-                              hs.closed_work)):
-        a[:] = now[:a.shape[1]]
+    n = hs.mode.size
+    prefix = cols is None
+    cols = np.arange(width, dtype=np.int64) if prefix else np.asarray(cols, np.int64)
+    w = cols.size
+    f = Frames(np.empty((k, 2 * w)), np.empty((k, w), np.int8), np.zeros((k, w)),
+               np.zeros((k, ROWS)), np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k), cols,
+               np.int64(prefix), np.zeros(2 * n), np.zeros(n), np.zeros(n))
+    f.y[:, 0::2] = y[2 * cols]
+    f.y[:, 1::2] = y[2 * cols + 1]
+    f.mode[:] = hs.mode[cols]
     if old is not None:
-        for a, b in zip(old[:5], f[:5]):
+        for a, b in zip(old[:3], f[:3]):
             b[:written, :a.shape[1]] = a[:written]
-        for a, b in zip(old[5:], f[5:]):
+        for a, b in zip(old[3:8], f[3:8]):
             b[:written] = a[:written]
     return f
+
+
+@kernel
+def write_frame(j, z, par, sp, hs, frames):
+    """Frame ``j`` from the window's state ``z`` at its time (damping work: 0 here).
+
+    The recorded spheres' columns, and the ledger summed over the window
+    (the spheres beyond are at rest: nothing to add), from the physics'
+    own ``shears``, ``friction_work`` and ``ledger``.
+    """
+    k = z.size // 2
+    x = z[0::2]
+    v = z[1::2]
+    sk = frames.zs[:k]
+    wk = frames.zw[:k]
+    shears(x, hs.mode, hs.anchor, sp, sk)
+    friction_work(x, hs.mode, hs.slip_start, hs.closed_work, sp, wk)
+    work = 0.0
+    p = 0.0
+    for i in range(k):
+        work += wk[i]
+        p += at(sp.mass, i) * v[i]
+    ke, he, ee, se, _, _, lw, res = ledger(x, v, sk, par, sp, work, 0.0)
+    r = frames.rows
+    r[j, 0], r[j, 1], r[j, 2], r[j, 3], r[j, 4], r[j, 5], r[j, 6] = ke, he, ee, se, work, 0.0, lw
+    r[j, 7] = res
+    r[j, 8] = p
+    for c in range(frames.cols.size):  # element loops: kernels allocate nothing
+        i = frames.cols[c]
+        if i < k:  # (beyond the window: the rest state the frames were made with)
+            frames.y[j, 2 * c] = z[2 * i]
+            frames.y[j, 2 * c + 1] = z[2 * i + 1]
+            frames.mode[j, c] = hs.mode[i]
+            frames.s[j, c] = sk[i]
 
 
 # ------------------------------------------------------------ stepper primitives
@@ -231,7 +277,7 @@ def add_counters(s):
 
 # ------------------------------------------------------------------- the loop
 @kernel
-def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
+def _emit_frames(s, t, y_now, targets, outputs, frames, par, sp, hs, d):
     """Write the output frames at every target up to ``t``; False on a failure.
 
     (Their time integrals come once the step's are known: :func:`_frame_integrals`.)
@@ -239,17 +285,13 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
     while d.target < targets.size and targets[d.target] <= t:
         if outputs[d.target]:
             j = d.frame
-            m = y_now.size
-            flag = dense_output(s, targets[d.target], y_now, t, frames.y[j, :m])
+            z = frames.z[:y_now.size]
+            flag = dense_output(s, targets[d.target], y_now, t, z)
             if flag < 0:
                 d.exit = EXIT_CVODE_FAILED
                 d.flag = flag
                 return False
-            for i in range(frames.mode.shape[1]):  # element loops: kernels allocate nothing
-                frames.mode[j, i] = hs.mode[i]
-                frames.anchor[j, i] = hs.anchor[i]
-                frames.slip_start[j, i] = hs.slip_start[i]
-                frames.closed_work[j, i] = hs.closed_work[i]
+            write_frame(j, z, par, sp, hs, frames)
             frames.t_frame[j] = targets[d.target]
             d.frame += 1
         d.target += 1
@@ -257,14 +299,24 @@ def _emit_frames(s, t, y_now, targets, outputs, frames, hs, d):
 
 
 @kernel
-def _frame_integrals(first, par, sp, hs, tr, frames, d):
-    """The time integrals of the frames ``first ..`` written in the last step."""
+def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
+    """The time integrals of the frames ``first ..`` written in the last step.
+
+    The damping work needs the frame's state: dense output again (the frame
+    lies in the last step); it joins the frame's ledger row.
+    """
     for j in range(first, d.frame):
         tf = frames.t_frame[j]
         frames.wall_impulse[j], frames.end_impulse[j], frames.damp_work[j] = integrals_at(tf, tr)
         if par.damping > 0.0:
-            m = 2 * d.window
-            frames.damp_work[j] = damping_work_at(tf, frames.y[j, :m], par, sp, hs, tr)
+            z = frames.z[:y_now.size]
+            dense_output(s, tf, y_now, t, z)
+            w = damping_work_at(tf, z, par, sp, hs, tr)
+            frames.damp_work[j] = w
+            r = frames.rows
+            r[j, 5] = w
+            r[j, 7] = ledger_residual(r[j, 0] + r[j, 1] + r[j, 2] + r[j, 3] + r[j, 4] + w,
+                                      r[j, 6], par)
 
 
 @kernel
@@ -275,7 +327,7 @@ def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
     opens it in the caller, with the new window).
     """
     close_segment(t, ya, par, sp, hs, tr)
-    _frame_integrals(first, par, sp, hs, tr, frames, d)  # (before the modes change)
+    _frame_integrals(s, ya, t, first, par, sp, hs, tr, frames, d)  # (before the modes change)
     new_slip = False
     if c.frictional:
         status, nev, new_slip, who = switch_modes(t, ya, sp, hs, log, d.events,
@@ -342,7 +394,7 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
         d.t = t
         first = d.frame
         if targets[d.target] <= t and not _emit_frames(s, t, ya, targets, outputs, frames,
-                                                       hs, d):
+                                                       par, sp, hs, d):
             break
         if flag == CV_ROOT_RETURN:
             if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
@@ -351,7 +403,7 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
         d.steps += 1
         observe_step_end(t, ya, par, sp, hs, tr)
         if d.frame > first:
-            _frame_integrals(first, par, sp, hs, tr, frames, d)
+            _frame_integrals(s, ya, t, first, par, sp, hs, tr, frames, d)
         if c.resize:
             push_history(hist, d, t, ya)
             if d.window < c.n and edge_guard(ya) <= 0.0:  # the wave nears the window's edge

@@ -25,23 +25,28 @@ from .physics import (
     end_overlap,
     in_contact,
     kinetic_energy,
+    ledger,
     ledger_residual,
     shear_energy,
     shear_spring_force,
 )
 
 __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leapfrog",
-           "final_samples", "recording", "grown"]
+           "final_samples", "recording", "grown", "ROWS"]
 
 #: The scheme's state: positions, whole-step velocities, shear, modes,
 #: accelerations, and what the peak parabolas need (the last two samples).
 LeapfrogState = namedtuple("LeapfrogState", [
     "x", "v", "s", "mode", "acc", "v_half", "v_back", "v_now", "d_back", "d_now",
     "work_sphere", "first_slip", "f_damp", "v_pred"])
-#: Recorded steps and the frames at them (``work``: friction work per frame; the
-#: time integrals ``wall_j``, ``end_j`` (impulses) and ``damp`` (damping work)).
-Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "work", "wall_j", "end_j",
-                                     "damp"])
+#: Recorded steps and the frames at them: the spheres ``cols`` (or, when
+#: ``cols`` is None... see :func:`recording`), the ledger of each frame
+#: (``rows``: the terms of :func:`chainode.physics.ledger` and the momentum),
+#: the time integrals ``wall_j``, ``end_j`` (impulses) and ``damp`` (damping work).
+Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "wall_j", "end_j",
+                                     "damp", "rows", "cols", "prefix"])
+#: columns of ``Recording.rows``: the ledger's 8 terms, then the momentum
+ROWS = 9
 #: Running maxima: velocity and overlap, with their times.
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
 #: the momentum ledger's residual is checked every this many ledger steps (a
@@ -70,12 +75,19 @@ def new_state(x0, v0: float) -> LeapfrogState:
                          np.full(n, np.nan), np.zeros(n), np.zeros(n))
 
 
-def recording(steps, st, width: int) -> Recording:
-    """Room for the frames at ``steps`` of the spheres ``0 .. width-1``."""
+def recording(steps, st, width: int, cols=None) -> Recording:
+    """Room for the frames at ``steps``.
+
+    ``cols`` None: the spheres ``0 .. width-1`` (a prefix, widened as the
+    wave moves on: :func:`grown`); else the spheres ``cols`` (fixed).
+    """
     k = steps.size
-    return Recording(steps, np.empty((k, width)), np.empty((k, width)), np.empty((k, width)),
-                     np.empty((k, width), np.int8), np.empty(k), np.empty(k), np.empty(k),
-                     np.empty(k))
+    prefix = cols is None
+    cols = np.arange(width, dtype=np.int64) if prefix else np.asarray(cols, np.int64)
+    w = cols.size
+    return Recording(steps, np.empty((k, w)), np.empty((k, w)), np.empty((k, w)),
+                     np.empty((k, w), np.int8), np.empty(k), np.empty(k), np.empty(k),
+                     np.empty((k, ROWS)), cols, np.int64(prefix))
 
 
 def grown(rec: Recording, st, frames: int, width: int) -> Recording:
@@ -91,7 +103,7 @@ def grown(rec: Recording, st, frames: int, width: int) -> Recording:
                       (rec.mode, new.mode, st.mode)):
         b[:frames, :old] = a[:frames]
         b[:frames, old:] = now[old:width]
-    for a, b in zip(rec[5:], new[5:]):
+    for a, b in zip(rec[5:9], new[5:9]):
         b[:frames] = a[:frames]
     return new
 
@@ -179,16 +191,28 @@ def _log_switch(st, log, nev, i, old, new, tev):
 
 
 @kernel
-def _record(k, st, rec):
-    """Frame ``k`` of the spheres the frames have room for (the rest are at rest)."""
+def _record(k, st, rec, par, sp, na, ke, he, ee, se, dwork):
+    """Frame ``k``: the recorded spheres' state and the whole chain's ledger.
+
+    ``ke``, ``he``, ``ee``, ``se``: the step's energy sums over the ``na``
+    spheres integrated (the rest are at rest: nothing to add).
+    """
+    for c in range(rec.cols.size):  # element loops: kernels allocate nothing
+        i = rec.cols[c]
+        rec.x[k, c] = st.x[i]
+        rec.v[k, c] = st.v[i]
+        rec.s[k, c] = st.s[i]
+        rec.mode[k, c] = st.mode[i]
     w = 0.0
-    for i in range(rec.x.shape[1]):  # element loops: kernels allocate nothing
-        rec.x[k, i] = st.x[i]
-        rec.v[k, i] = st.v[i]
-        rec.s[k, i] = st.s[i]
-        rec.mode[k, i] = st.mode[i]
+    p = 0.0
+    for i in range(na):
         w += st.work_sphere[i]
-    rec.work[k] = w
+        p += at(sp.mass, i) * st.v[i]
+    lw = par.load * (st.x[1] - par.load_x0)
+    r = rec.rows
+    r[k, 0], r[k, 1], r[k, 2], r[k, 3], r[k, 4], r[k, 5], r[k, 6] = ke, he, ee, se, w, dwork, lw
+    r[k, 7] = ledger_residual(ke + he + ee + se + w + dwork, lw, par)
+    r[k, 8] = p
 
 
 #: fixed-point passes for the damping force at the new step: the velocity it
@@ -285,8 +309,10 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
         f_wall, f_end = _forces(st, par, sp)
         for i in range(n):
             acc[i] *= at(inv_m, i)
+        if krec < rec.steps.size and rec.steps[krec] == 0:
+            e0 = ledger(x, v, s, par, sp, 0.0, 0.0)  # (the start: every sphere once)
         while krec < rec.steps.size and rec.steps[krec] == 0:
-            _record(krec, st, rec)
+            _record(krec, st, rec, par, sp, n, e0[0], e0[1], e0[2], e0[3], dwork)
             _record_integrals(krec, wall_j, end_j, dwork, rec)
             krec += 1
     step = first
@@ -370,13 +396,13 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
             max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
-            _record(krec, st, rec)
+            _record(krec, st, rec, par, sp, na, ke, he, ee, se, dwork)
             _record_integrals(krec, wall_j, end_j, dwork, rec)
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
             break  # caller grows the log (or stops: more than max_events)
-        if na >= rec.x.shape[1] and na < n:  # the next sphere to join has no column:
-            break  # the caller widens the frames
+        if rec.prefix and na >= rec.x.shape[1] and na < n:  # the next sphere to join has
+            break  # no column: the caller widens the frames
     pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
     pg.active = na
     pg.max_p_residual, pg.wall_j, pg.end_j, pg.f_wall, pg.f_end, pg.damp = max_pres, wall_j, \

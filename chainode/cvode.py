@@ -40,12 +40,12 @@ from ._cvode_loop import (
     EXIT_YIELD,
     GROW_RESIZE,
     LOOP,
-    Frames,
     new_frames,
     new_history,
     push_history,
     reinit,
     run_hybrid,
+    write_frame,
 )
 from ._hybrid import (
     SWITCH_LOG_FULL,
@@ -68,7 +68,7 @@ from .integrators import (
     SimulationInterrupted,
 )
 from .options import CvodeOptions
-from .physics import MODE_NAMES, friction_work, shears
+from .physics import MODE_NAMES, friction_work
 
 __all__ = ["CvodeIntegrator", "default_atol", "ATOL_FACTOR", "CVODE_FLAGS",
            "WINDOW_MARGIN", "WINDOW_SLACK"]
@@ -203,10 +203,13 @@ class CvodeIntegrator(Integrator):
         drv = np.zeros(1, DRIVER)
         t_out = self.t_eval
         k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if st["window"] else n
-        # frames of the window only (the rest are at rest): they widen with it
-        frames = new_frames(t_out.size, min(n, max(FRAME_ROOM, 2 * k)), y, hs)
+        # frames of the window only (the rest are at rest): they widen with it;
+        # or of the fixed columns that record= asks for
+        cols = self.frame_columns(t_out.size)
+        frames = new_frames(t_out.size, min(n, max(FRAME_ROOM, 2 * k)), y, hs, cols=cols)
         j = 0
-        while j < t_out.size and t_out[j] <= 0.0:  # frames at the start (as made)
+        while j < t_out.size and t_out[j] <= 0.0:  # frames at the start
+            write_frame(j, y[:2 * k], par, self.spheres, hs, frames)
             j += 1
         targets = list(t_out[j:])
         outputs = [True] * len(targets)
@@ -245,7 +248,7 @@ class CvodeIntegrator(Integrator):
                     k_old, k = k, int(d["new_window"])
                     d["window"] = k
                     width = frames.mode.shape[1]
-                    if k > width:
+                    if cols is None and k > width:
                         frames = new_frames(t_out.size, min(n, max(k, 2 * width)), y, hs,
                                             frames, int(d["frame"]))
                     if int(d["flag"]) == GROW_RESIZE:  # the same instance, resized
@@ -272,7 +275,7 @@ class CvodeIntegrator(Integrator):
                 st["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
             stepper.close()
-        rec = self._record(t, y, hs, tr, log, drv[0], frames, counts)
+        rec = self._record(t, y, hs, tr, log, drv[0], frames, counts, cols)
         if failure is not None:  # the result up to the failure goes with the error
             failure.partial = self._result(rec, float("nan"))
             raise failure
@@ -369,7 +372,7 @@ class CvodeIntegrator(Integrator):
         assert flag == SWITCH_LOG_FULL  # cannot happen: room is made before every root
         return IntegrationError(f"event log overflow at t={t:.9e} s", t=t)
 
-    def _record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
+    def _record(self, t, y, hs, tr, log, d, frames, counts, cols) -> RunRecord:
         n = self.chain.n
         sp = self.spheres
         steps, nfev, njev = (int(v) for v in counts)
@@ -377,17 +380,8 @@ class CvodeIntegrator(Integrator):
             steps = int(d["steps"])
         nev = int(d["events"])
         k = int(d["frame"])  # the frames written (all of them unless the run failed)
-        w = min(int(d["window"]), frames.mode.shape[1])  # the spheres the window reached
-        frames = Frames(frames.y[:, :2 * w], *(a[:, :w] for a in frames[1:5]), *frames[5:])
-        s = np.zeros((k, w))
-        work = np.zeros(k)
-        per = np.zeros(w)
-        for j in range(k):
-            xs = frames.y[j, 0::2]
-            shears(xs, frames.mode[j], frames.anchor[j], sp, s[j])
-            friction_work(xs, frames.mode[j], frames.slip_start[j], frames.closed_work[j], sp,
-                          per)
-            work[j] = per.sum()
+        # the spheres the window reached (a prefix), or the fixed columns
+        w = min(int(d["window"]), frames.mode.shape[1]) if cols is None else frames.mode.shape[1]
         work_sphere = np.zeros(n)
         friction_work(y[0::2].copy(), hs.mode, hs.slip_start, hs.closed_work, sp, work_sphere)
         # spheres never reached by the window never moved (by more than ~1e-100 m)
@@ -395,8 +389,10 @@ class CvodeIntegrator(Integrator):
         vmax[~np.isfinite(vmax)] = 0.0
         dmax[~np.isfinite(dmax)] = 0.0
         return RunRecord(
-            t_end=t, t=self.t_eval[:k].copy(), x=frames.y[:k, 0::2].copy(),
-            v=frames.y[:k, 1::2].copy(), s=s, mode=frames.mode[:k].copy(), work_frames=work,
+            t_end=t, t=self.t_eval[:k].copy(), x=frames.y[:k, 0:2 * w:2].copy(),
+            v=frames.y[:k, 1:2 * w:2].copy(), s=frames.s[:k, :w].copy(),
+            mode=frames.mode[:k, :w].copy(), work_frames=frames.rows[:k, 4].copy(),
+            ledger_rows=frames.rows[:k].copy(), columns=cols,
             energy_residual=float(tr.clock[0]["max_residual"]), work_sphere=work_sphere,
             peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
             max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .physics import column_arrays, columns, ledger, pack_model
-from .recording import check_record, recorded_spheres, select_columns
+from .recording import check_record, frame_columns, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
@@ -104,6 +104,11 @@ class RunRecord:
     end_impulse: np.ndarray | None = None
     damp_work: np.ndarray | None = None
     momentum_residual: float = 0.0
+    #: the ledger of every frame, computed in the run over the whole chain
+    #: (terms of physics.ledger, then the momentum); None: from the frames
+    ledger_rows: np.ndarray | None = None
+    #: the spheres of the frames' columns when fixed (None: a prefix 0 .. m-1)
+    columns: np.ndarray | None = None
 
 
 class Integrator(ABC):
@@ -130,6 +135,16 @@ class Integrator(ABC):
         self.params, self.sphere_records, self.spheres, self.sphere_columns = _model(chain)
         self.check()
         self.warn_if_long()
+
+    def frame_columns(self, frames: int):
+        """The spheres whose frames the run records (None: those the wave reaches).
+
+        Fixed for a stride, a slice, indices, "none", and for "auto" beyond
+        :data:`~chainode.recording.RECORD_BUDGET` (a stride then: the
+        frames' memory stays within the budget whatever the chain's length).
+        """
+        cols, self._record_note = frame_columns(self.record, self.chain.n, frames)
+        return cols
 
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
@@ -172,23 +187,31 @@ class Integrator(ABC):
         k, m = rec.x.shape
         zero = np.zeros(k)
         damp = zero if rec.damp_work is None else rec.damp_work
-        rows = np.empty((k, 8))
-        for j in range(k):
-            rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp, float(rec.work_frames[j]),
-                             float(damp[j]))
-        p = rec.v @ chain.masses[:m]  # sum m v of every frame
+        if rec.ledger_rows is not None:  # summed in the run, over every sphere reached
+            rows = rec.ledger_rows[:, :8]
+            p = rec.ledger_rows[:, 8].copy()
+        else:
+            rows = np.empty((k, 8))
+            for j in range(k):
+                rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp,
+                                 float(rec.work_frames[j]), float(damp[j]))
+            p = rec.v @ chain.masses[:m]  # sum m v of every frame
         j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
         j_end = zero if rec.end_impulse is None else rec.end_impulse
         j_load = chain.precompression * rec.t
         mom = {"momentum": p, "wall_impulse": j_wall, "end_impulse": j_end,
                "load_impulse": j_load,
                "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
-        idx, note = recorded_spheres(self.record, chain.n, k, m)
-        zeros_n = np.zeros(chain.n)
-        x = select_columns(rec.x, idx, chain.initial_positions)
-        v = select_columns(rec.v, idx, zeros_n)
-        s = select_columns(rec.s, idx, zeros_n)
-        mode = select_columns(rec.mode, idx, np.zeros(chain.n, np.int8))
+        if rec.columns is not None:  # recorded as chosen, in the run
+            idx, note = np.asarray(rec.columns, np.int64), self._record_note
+            x, v, s, mode = rec.x, rec.v, rec.s, rec.mode
+        else:
+            idx, note = recorded_spheres(self.record, chain.n, k, m)
+            zeros_n = np.zeros(chain.n)
+            x = select_columns(rec.x, idx, chain.initial_positions)
+            v = select_columns(rec.v, idx, zeros_n)
+            s = select_columns(rec.s, idx, zeros_n)
+            mode = select_columns(rec.mode, idx, np.zeros(chain.n, np.int8))
         work_sphere = rec.work_sphere
         stats = SolverStats(
             method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),

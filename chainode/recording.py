@@ -3,13 +3,16 @@
 The integrators record the output frames only for the spheres the wave has
 reached (the active window, growing with it): ahead of it every sphere is
 exactly at rest in its start position, so those columns are known without
-storing them.  The run's memory and cost then grow with the wave's reach,
-not with the chain's length.  ``record`` then chooses the columns the
+storing them.  A stride, a subset or "none" is recorded as such during the
+run.  The run's memory and cost then grow with the wave's reach at most,
+not with the chain's length; the ledger of every frame is summed in the
+run over every sphere.  ``record`` chooses the columns the
 :class:`~chainode.Result` keeps (``Result.recorded`` lists them):
 
 ``"auto"`` (default)
     every sphere while the frames hold at most :data:`RECORD_BUDGET` values
-    per array (``n * frames``), otherwise ``"reached"`` (a note says so);
+    per array (``n * frames``), otherwise every k-th sphere, k the smallest
+    stride that keeps within it (a note says so);
 ``"all"``
     every sphere (those never reached filled in with their rest state);
 ``"reached"``
@@ -37,7 +40,7 @@ import numbers
 import numpy as np
 
 __all__ = ["RECORD_BUDGET", "RECORD_CHOICES", "check_record", "recorded_spheres",
-           "select_columns"]
+           "select_columns", "frame_columns"]
 
 #: "auto" records every sphere while ``n * frames`` is at most this (32 MB per array)
 RECORD_BUDGET = 1 << 22
@@ -96,6 +99,28 @@ def recorded_spheres(record, n: int, frames: int, reached: int) -> tuple[np.ndar
     if record == "reached":
         return np.arange(reached), None
     return np.arange(0), None
+
+
+def frame_columns(record, n: int, frames: int) -> tuple[np.ndarray | None, str | None]:
+    """The columns a run records in its frames, and a note (or None).
+
+    None: the prefix of spheres the wave reaches ("all", "reached", and
+    "auto" within the budget: chosen from at the end).  Otherwise fixed
+    indices: a stride, a slice, indices, "none" (no columns) and "auto"
+    beyond :data:`RECORD_BUDGET`, which takes every k-th sphere with
+    ``ceil(n * frames / RECORD_BUDGET)`` as k.
+    """
+    if isinstance(record, np.ndarray):
+        return record, None
+    if record == "none":
+        return np.arange(0), None
+    if record == "auto" and n * frames > RECORD_BUDGET:
+        k = -(-n * frames // RECORD_BUDGET)
+        return np.arange(0, n, k), (
+            f"record='auto': {n} spheres x {frames} frames is over {RECORD_BUDGET} values, so "
+            f"the trajectories hold every {k}-th sphere (record='all' or 'reached' keeps "
+            "every one)")
+    return None, None
 
 
 def select_columns(frames: np.ndarray, idx: np.ndarray, rest) -> np.ndarray:

@@ -60,12 +60,15 @@ def test_stride_and_none(runs):
     assert abs(every7.depth - full.depth) <= 3 and abs(none.depth - full.depth) <= 3
 
 
-def test_auto_keeps_everything_while_small_and_the_reach_when_large():
-    small = cn.simulate(cn.Chain(n=50, mu=0.3, normal_force=4.0), 1e-4, n_out=11)
+@pytest.mark.parametrize("method", ["cvode", "central_difference"])
+def test_auto_keeps_everything_while_small_and_a_stride_within_budget_when_large(method):
+    small = cn.simulate(cn.Chain(n=50, mu=0.3, normal_force=4.0), 1e-4, method, n_out=11)
     assert small.recorded.size == 50 and not any("record=" in s for s in small.notes)
-    n = RECORD_BUDGET // 11 + 1  # just over the budget with 11 frames
-    big = cn.simulate(cn.Chain(n=n, mu=0.3, normal_force=4.0), 1e-4, n_out=11)
-    assert big.recorded.size < 100 and any("record='auto'" in s for s in big.notes)
+    n = 3 * (RECORD_BUDGET // 11) + 5  # 3x the budget with 11 frames: every 4th sphere
+    big = cn.simulate(cn.Chain(n=n, mu=0.3, normal_force=4.0), 1e-4, method, n_out=11)
+    np.testing.assert_array_equal(big.recorded, np.arange(0, n, 4))
+    assert big.v.size <= RECORD_BUDGET and any("every 4-th sphere" in s for s in big.notes)
+    np.testing.assert_array_equal(big.v[:, :10], small.v[:, :40:4])  # the same run
 
 
 @pytest.mark.parametrize("method, opts", METHODS, ids=[m for m, _ in METHODS])
