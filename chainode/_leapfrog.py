@@ -191,11 +191,11 @@ def _log_switch(st, log, nev, i, old, new, tev):
 
 
 @kernel
-def _record(k, st, rec, par, sp, na, ke, he, ee, se, dwork):
+def _record(k, st, rec, par, sp, na, dwork):
     """Frame ``k``: the recorded spheres' state and the whole chain's ledger.
 
-    ``ke``, ``he``, ``ee``, ``se``: the step's energy sums over the ``na``
-    spheres integrated (the rest are at rest: nothing to add).
+    The ledger (:func:`chainode.physics.ledger`) over the ``na`` spheres
+    integrated: the rest are at rest, with nothing to add.
     """
     for c in range(rec.cols.size):  # element loops: kernels allocate nothing
         i = rec.cols[c]
@@ -208,11 +208,10 @@ def _record(k, st, rec, par, sp, na, ke, he, ee, se, dwork):
     for i in range(na):
         w += st.work_sphere[i]
         p += at(sp.mass, i) * st.v[i]
-    lw = par.load * (st.x[1] - par.load_x0)
-    r = rec.rows
-    r[k, 0], r[k, 1], r[k, 2], r[k, 3], r[k, 4], r[k, 5], r[k, 6] = ke, he, ee, se, w, dwork, lw
-    r[k, 7] = ledger_residual(ke + he + ee + se + w + dwork, lw, par)
-    r[k, 8] = p
+    row = ledger(st.x[:na], st.v[:na], st.s[:na], par, sp, w, dwork)
+    for q in range(8):
+        rec.rows[k, q] = row[q]
+    rec.rows[k, 8] = p
 
 
 #: fixed-point passes for the damping force at the new step: the velocity it
@@ -309,10 +308,8 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
         f_wall, f_end = _forces(st, par, sp)
         for i in range(n):
             acc[i] *= at(inv_m, i)
-        if krec < rec.steps.size and rec.steps[krec] == 0:
-            e0 = ledger(x, v, s, par, sp, 0.0, 0.0)  # (the start: every sphere once)
         while krec < rec.steps.size and rec.steps[krec] == 0:
-            _record(krec, st, rec, par, sp, n, e0[0], e0[1], e0[2], e0[3], dwork)
+            _record(krec, st, rec, par, sp, na, dwork)
             _record_integrals(krec, wall_j, end_j, dwork, rec)
             krec += 1
     step = first
@@ -396,7 +393,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
             max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
-            _record(krec, st, rec, par, sp, na, ke, he, ee, se, dwork)
+            _record(krec, st, rec, par, sp, na, dwork)
             _record_integrals(krec, wall_j, end_j, dwork, rec)
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
