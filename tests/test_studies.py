@@ -107,6 +107,16 @@ def test_committed_headline_values():
     slopes = [by_fy[k] for k in sorted(by_fy, key=float)]
     assert len(slopes) == 4 and all(sl < 1.0 / 6.0 for sl in slopes)
     assert all(a > b for a, b in zip(slopes, slopes[1:]))
+    # the depth map (40 mu F_y x 6 V0): measured b = -0.951 +- 0.009 (main
+    # wave), g = 1.165 +- 0.007, b over the dominance readings -1.051 .. -0.904,
+    # the later crest at least 2.5 pulse widths behind the leading one
+    dm = json.load(open(os.path.join(root, "depth_map", "summary.json")))
+    assert dm["cases"] == 240 and dm["failed"] == 0 and not dm["end_reached_any"]
+    assert dm["alive_at_t_end"] == 0
+    assert -1.1 < dm["exponent"] < -0.85 and 1.0 < dm["velocity_exponent"] < 1.35
+    lo, hi = dm["exponent_dominance_spread"]
+    assert lo <= dm["exponent"] <= hi
+    assert dm["crest_gap_min_widths"] > 1.0
 
 
 def test_rerun_comes_from_the_cache_and_damage_is_detected(tmp_path):

@@ -27,7 +27,7 @@ def _parser():
     p.add_argument("--method", choices=["cvode", "central_difference"], default="cvode",
                    help="integrator for the cases (default cvode)")
     p.add_argument("--cache", default=None, help="case cache (default OUT/.cache)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr (none either when it is not a terminal)")
     return p
 
 
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
         print("chainode.study: interrupted; finished cases are cached, rerun to resume",
               file=sys.stderr)
         return 130
-    if not a.quiet:
+    if not a.quiet and sys.stderr.isatty():  # (silent into a file or a pipe)
         where = a.out if a.name == "all" else os.path.join(a.out, a.name)
         print(f"chainode.study: {a.name} done in {summary.get('wall_time', 0):.1f} s -> "
               f"{os.path.join(where, 'report.md')}", file=sys.stderr)

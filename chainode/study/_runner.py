@@ -118,13 +118,17 @@ class Runner:
     jobs : int
         Worker processes (1 runs in this process).
     quiet : bool
-        No progress lines on stderr.
+        No progress on stderr (there is none when stderr is not a terminal):
+        otherwise a tqdm bar per batch of cases (done / total, rate, time
+        left, the last case's depth and residual) and a line for what the
+        cache held.
     """
 
     def __init__(self, cache_dir: str, jobs: int = 1, quiet: bool = False):
         self.cache_dir = cache_dir
         self.jobs = max(1, int(jobs))
-        self.quiet = quiet
+        self.quiet = quiet or not sys.stderr.isatty()
+        self._bar = None
         self.computed = 0
         self.cached = 0
         self.damaged = 0
@@ -133,8 +137,12 @@ class Runner:
         self.litter = Store(cache_dir, "cache").litter
 
     def say(self, msg: str) -> None:
-        """A progress line on stderr (unless quiet)."""
-        if not self.quiet:
+        """A progress line on stderr (unless quiet), above the bar if one runs."""
+        if self.quiet:
+            return
+        if self._bar is not None:
+            self._bar.write(msg, file=sys.stderr)
+        else:
             print(msg, file=sys.stderr, flush=True)
 
     def path(self, case: Case) -> str:
@@ -163,17 +171,21 @@ class Runner:
                 self.cached += 1
         if cases and len(todo) < len(cases):
             self.say(f"[{study}] {len(cases) - len(todo)}/{len(cases)} cases from the cache")
-        done = 0
+        from tqdm import tqdm
+
         # the sweeps' runner: workers that die with this process
-        for j, (r, dt) in run_all(_work, [(cases[i], self.path(cases[i])) for i in todo],
-                                  jobs):
-            i = todo[j]
-            out[i] = r
-            done += 1
-            self._progress(study, done, len(todo), cases[i], r, dt)
+        with tqdm(total=len(todo), desc=f"[{study}]", unit="case", file=sys.stderr,
+                  disable=self.quiet or not todo, leave=False) as bar:
+            self._bar = bar
+            try:
+                for j, (r, _) in run_all(_work, [(cases[i], self.path(cases[i])) for i in todo],
+                                         jobs):
+                    i = todo[j]
+                    out[i] = r
+                    bar.set_postfix_str(f"{cases[i].label}: depth {r.depth}, residual "
+                                        f"{r.energy_residual:.1e}", refresh=False)
+                    bar.update(1)
+            finally:
+                self._bar = None
         self.computed += len(todo)
         return out  # type: ignore[return-value]
-
-    def _progress(self, study, done, total, case, r, dt):
-        self.say(f"[{study}] {done}/{total} {case.label}: {dt:.1f} s, depth {r.depth}, "
-                  f"dissipated {r.dissipated_fraction:.4f}, residual {r.energy_residual:.1e}")
