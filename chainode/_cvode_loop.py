@@ -39,6 +39,7 @@ from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
 from ._integrals import damping_work_at, integrals_at
 from ._observer import close_segment, observe_step_end, open_segment
 from .physics import at, friction_work, ledger, ledger_residual, shears
+from .recording import widened
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
@@ -108,12 +109,12 @@ DRIVER = np.dtype([
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
     EXIT_WINDOW, EXIT_TOO_MANY_STEPS, EXIT_YIELD = range(8)
 
-#: Output frames: the recorded spheres' state (``cols``; a prefix 0 .. w-1 that
-#: widens with the window when ``prefix``), the ledger of every frame over
+#: Output frames: the recorded spheres' state (``cols``; widened with the
+#: window once it passes ``grow_at``, 0: fixed), the ledger of every frame over
 #: the whole window (``rows``: the terms of :func:`chainode.physics.ledger`,
 #: then the momentum), the time integrals, and scratch room for one state.
 Frames = namedtuple("Frames", ["y", "mode", "s", "rows", "wall_impulse", "end_impulse",
-                               "damp_work", "t_frame", "cols", "prefix", "z", "zs", "zw"])
+                               "damp_work", "t_frame", "cols", "grow_at", "z", "zs", "zw"])
 #: columns of ``Frames.rows``
 ROWS = 9
 
@@ -147,26 +148,34 @@ PYTHON_STEPPERS: dict = {}
 
 
 def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: int = 0,
-               cols=None) -> Frames:
-    """Room for ``k`` frames: of the spheres ``0 .. width-1`` (``cols`` None), or ``cols``.
+               cols=None, cap: int = 0) -> Frames:
+    """Room for ``k`` frames: of fixed ``cols``, or (None) columns that follow the window.
 
-    Every column starts as the state those spheres have now in ``y`` and
-    ``hs`` (for spheres outside the window: their rest state, all they ever
-    had); with ``old``, its ``written`` frames are copied in (a wider window).
+    Those cover the spheres ``0 .. width-1`` with at most ``cap`` columns
+    (:func:`chainode.recording.widened`).  Every column starts as the state
+    its sphere has now in ``y`` and ``hs`` (outside the window: its rest
+    state, all it ever had); with ``old``, its ``written`` frames are copied
+    into the columns that stay (a wider window).
     """
     n = hs.mode.size
-    prefix = cols is None
-    cols = np.arange(width, dtype=np.int64) if prefix else np.asarray(cols, np.int64)
+    keep = pos = None
+    if cols is not None:
+        cols, grow_at = np.asarray(cols, np.int64), 0
+    else:
+        cols, keep, pos = widened(np.arange(0) if old is None else old.cols, width, cap)
+        grow_at = width
     w = cols.size
     f = Frames(np.empty((k, 2 * w)), np.empty((k, w), np.int8), np.zeros((k, w)),
                np.zeros((k, ROWS)), np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k), cols,
-               np.int64(prefix), np.zeros(2 * n), np.zeros(n), np.zeros(n))
+               np.int64(grow_at), np.zeros(2 * n), np.zeros(n), np.zeros(n))
     f.y[:, 0::2] = y[2 * cols]
     f.y[:, 1::2] = y[2 * cols + 1]
     f.mode[:] = hs.mode[cols]
     if old is not None:
-        for a, b in zip(old[:3], f[:3]):
-            b[:written, :a.shape[1]] = a[:written]
+        f.y[:written, 2 * pos] = old.y[:written, 2 * keep]
+        f.y[:written, 2 * pos + 1] = old.y[:written, 2 * keep + 1]
+        f.mode[:written, pos] = old.mode[:written, keep]
+        f.s[:written, pos] = old.s[:written, keep]
         for a, b in zip(old[3:8], f[3:8]):
             b[:written] = a[:written]
     return f
@@ -199,11 +208,12 @@ def write_frame(j, z, par, sp, hs, frames):
     r[j, 8] = p
     for c in range(frames.cols.size):  # element loops: kernels allocate nothing
         i = frames.cols[c]
-        if i < k:  # (beyond the window: the rest state the frames were made with)
-            frames.y[j, 2 * c] = z[2 * i]
-            frames.y[j, 2 * c + 1] = z[2 * i + 1]
-            frames.mode[j, c] = hs.mode[i]
-            frames.s[j, c] = sk[i]
+        if i >= k:  # (cols ascend; beyond the window: the rest state the frames were made with)
+            break
+        frames.y[j, 2 * c] = z[2 * i]
+        frames.y[j, 2 * c + 1] = z[2 * i + 1]
+        frames.mode[j, c] = hs.mode[i]
+        frames.s[j, c] = sk[i]
 
 
 # ------------------------------------------------------------ stepper primitives

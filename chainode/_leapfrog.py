@@ -30,6 +30,7 @@ from .physics import (
     shear_energy,
     shear_spring_force,
 )
+from .recording import widened
 
 __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leapfrog",
            "final_samples", "recording", "grown", "ROWS"]
@@ -39,12 +40,12 @@ __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leap
 LeapfrogState = namedtuple("LeapfrogState", [
     "x", "v", "s", "mode", "acc", "v_half", "v_back", "v_now", "d_back", "d_now",
     "work_sphere", "first_slip", "f_damp", "v_pred"])
-#: Recorded steps and the frames at them: the spheres ``cols`` (or, when
-#: ``cols`` is None... see :func:`recording`), the ledger of each frame
+#: Recorded steps and the frames at them: the spheres ``cols`` (widened by
+#: :func:`grown` once the wave reaches ``grow_at``; 0: fixed), the ledger of each frame
 #: (``rows``: the terms of :func:`chainode.physics.ledger` and the momentum),
 #: the time integrals ``wall_j``, ``end_j`` (impulses) and ``damp`` (damping work).
 Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "wall_j", "end_j",
-                                     "damp", "rows", "cols", "prefix"])
+                                     "damp", "rows", "cols", "grow_at"])
 #: columns of ``Recording.rows``: the ledger's 8 terms, then the momentum
 ROWS = 9
 #: Running maxima: velocity and overlap, with their times.
@@ -75,34 +76,41 @@ def new_state(x0, v0: float) -> LeapfrogState:
                          np.full(n, np.nan), np.zeros(n), np.zeros(n))
 
 
-def recording(steps, st, width: int, cols=None) -> Recording:
+def recording(steps, st, width: int, cols=None, cap: int = 0) -> Recording:
     """Room for the frames at ``steps``.
 
-    ``cols`` None: the spheres ``0 .. width-1`` (a prefix, widened as the
-    wave moves on: :func:`grown`); else the spheres ``cols`` (fixed).
+    ``cols`` None: columns that follow the wave, covering the spheres
+    ``0 .. width-1`` with at most ``cap`` columns (:func:`grown` widens
+    them); else the spheres ``cols`` (fixed).
     """
-    k = steps.size
-    prefix = cols is None
-    cols = np.arange(width, dtype=np.int64) if prefix else np.asarray(cols, np.int64)
-    w = cols.size
-    return Recording(steps, np.empty((k, w)), np.empty((k, w)), np.empty((k, w)),
-                     np.empty((k, w), np.int8), np.empty(k), np.empty(k), np.empty(k),
-                     np.empty((k, ROWS)), cols, np.int64(prefix))
+    if cols is None:
+        return _recording(steps, st, widened(np.arange(0), width, cap)[0], width)
+    return _recording(steps, st, np.asarray(cols, np.int64), 0)
 
 
-def grown(rec: Recording, st, frames: int, width: int) -> Recording:
-    """``rec`` with room for ``width`` spheres.
+def _recording(steps, st, cols, grow_at):
+    k, w = steps.size, cols.size
+    # every column starts in its sphere's state now: the rest state of those
+    # the wave has not reached (frames are then written up to the first of them)
+    rec = Recording(steps, np.empty((k, w)), np.empty((k, w)), np.empty((k, w)),
+                    np.empty((k, w), np.int8), np.empty(k), np.empty(k), np.empty(k),
+                    np.empty((k, ROWS)), cols, np.int64(grow_at))
+    for a, now in ((rec.x, st.x), (rec.v, st.v), (rec.s, st.s), (rec.mode, st.mode)):
+        a[:] = now[cols]
+    return rec
 
-    The ``frames`` written so far keep their columns; the new columns hold
-    what those spheres had then: their rest state, which is their state now
-    (they have not moved yet).
+
+def grown(rec: Recording, st, frames: int, limit: int, cap: int) -> Recording:
+    """``rec`` covering the spheres ``0 .. limit-1`` (at most ``cap`` columns).
+
+    The ``frames`` written so far keep the columns that stay; the new
+    columns hold what those spheres had then: their rest state, which is
+    their state now (they have not moved yet).
     """
-    new = recording(rec.steps, st, width)
-    old = rec.x.shape[1]
-    for a, b, now in ((rec.x, new.x, st.x), (rec.v, new.v, st.v), (rec.s, new.s, st.s),
-                      (rec.mode, new.mode, st.mode)):
-        b[:frames, :old] = a[:frames]
-        b[:frames, old:] = now[old:width]
+    cols, keep, pos = widened(rec.cols, limit, cap)
+    new = _recording(rec.steps, st, cols, limit)
+    for a, b in ((rec.x, new.x), (rec.v, new.v), (rec.s, new.s), (rec.mode, new.mode)):
+        b[:frames, pos] = a[:frames, keep]
     for a, b in zip(rec[5:9], new[5:9]):
         b[:frames] = a[:frames]
     return new
@@ -199,6 +207,8 @@ def _record(k, st, rec, par, sp, na, dwork):
     """
     for c in range(rec.cols.size):  # element loops: kernels allocate nothing
         i = rec.cols[c]
+        if i >= na:  # (cols ascend; the rest are at rest, as the frames were made)
+            break
         rec.x[k, c] = st.x[i]
         rec.v[k, c] = st.v[i]
         rec.s[k, c] = st.s[i]
@@ -398,8 +408,8 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
             break  # caller grows the log (or stops: more than max_events)
-        if rec.prefix and na >= rec.x.shape[1] and na < n:  # the next sphere to join has
-            break  # no column: the caller widens the frames
+        if rec.grow_at > 0 and na >= rec.grow_at and na < n:  # the next sphere to join
+            break  # is beyond the columns: the caller widens them
     pg.max_residual, pg.work, pg.events, pg.frames, pg.step = max_res, work, nev, krec, step
     pg.active = na
     pg.max_p_residual, pg.wall_j, pg.end_j, pg.f_wall, pg.f_end, pg.damp = max_pres, wall_j, \

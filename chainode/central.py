@@ -11,6 +11,7 @@ from ._leapfrog import PROGRESS, Peaks, final_samples, grown, leapfrog, new_stat
 from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
 from .physics import MODE_NAMES
+from .recording import frame_columns
 
 __all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUNK"]
 
@@ -84,16 +85,17 @@ class CentralDifferenceIntegrator(Integrator):
         # the striker moves; the rest join as reached (all at once when precompressed)
         pg["active"] = 1 if opt.window and chain.precompression == 0.0 else n
         # frames of the spheres reached only (the rest are at rest): room grows with the wave
-        cols = self.frame_columns(k)  # fixed columns, or None: the spheres reached
-        rec = recording(steps, st, min(n, max(FRAME_ROOM, 2 * int(pg["active"]))), cols)
+        # fixed columns, or (None) columns that follow the wave, at most ``cap``
+        cols, cap = frame_columns(self.record, n, k)
+        rec = recording(steps, st, min(n, max(FRAME_ROOM, 2 * int(pg["active"]))), cols, cap)
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
                 if log.t.size - pg["events"] < n:
                     log = grow_event_log(log, min(log.t.size, opt.max_events + n - log.t.size))
-                width = rec.x.shape[1]
-                if cols is None and pg["active"] >= width and width < n:  # the wave reached
-                    rec = grown(rec, st, int(pg["frames"]), min(n, 2 * width))  # the edge
+                edge = int(rec.grow_at)
+                if edge and pg["active"] >= edge and edge < n:  # the wave reached the edge
+                    rec = grown(rec, st, int(pg["frames"]), min(n, 2 * edge), cap)
                 leapfrog(st, self.params[0], self.spheres, float(dt), nsteps, rec, pk, log,
                          opt.ledger_every,
                          progress, CHUNK or max(1, CHUNK_WORK // max(64, int(pg["active"]))))
@@ -104,12 +106,12 @@ class CentralDifferenceIntegrator(Integrator):
         done, nev, max_res = int(pg["step"]), int(pg["events"]), float(pg["max_residual"])
         final_samples(st, pk, done * dt)
         k = int(pg["frames"])  # the frames recorded
-        # the spheres reached (a prefix), or the fixed columns
-        w = min(int(pg["active"]), rec.x.shape[1]) if cols is None else rec.x.shape[1]
+        # the columns of the spheres reached (the rest never moved), or the fixed ones
+        w = int(np.searchsorted(rec.cols, int(pg["active"]))) if rec.grow_at else rec.cols.size
         out = RunRecord(
             t_end=done * dt, t=steps[:k] * dt, x=rec.x[:k, :w], v=rec.v[:k, :w],
             s=rec.s[:k, :w], mode=rec.mode[:k, :w], work_frames=rec.rows[:k, 4],
-            ledger_rows=rec.rows[:k], columns=cols, energy_residual=max_res,
+            ledger_rows=rec.rows[:k], columns=rec.cols[:w], energy_residual=max_res,
             work_sphere=st.work_sphere, peak_velocity=pk.vmax, peak_time=pk.tvmax,
             max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
             events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,

@@ -69,6 +69,7 @@ from .integrators import (
 )
 from .options import CvodeOptions
 from .physics import MODE_NAMES, friction_work
+from .recording import frame_columns
 
 __all__ = ["CvodeIntegrator", "default_atol", "ATOL_FACTOR", "CVODE_FLAGS",
            "WINDOW_MARGIN", "WINDOW_SLACK"]
@@ -205,8 +206,9 @@ class CvodeIntegrator(Integrator):
         k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if st["window"] else n
         # frames of the window only (the rest are at rest): they widen with it;
         # or of the fixed columns that record= asks for
-        cols = self.frame_columns(t_out.size)
-        frames = new_frames(t_out.size, min(n, max(FRAME_ROOM, 2 * k)), y, hs, cols=cols)
+        cols, cap = frame_columns(self.record, n, t_out.size)
+        frames = new_frames(t_out.size, min(n, max(FRAME_ROOM, 2 * k)), y, hs, cols=cols,
+                            cap=cap)
         j = 0
         while j < t_out.size and t_out[j] <= 0.0:  # frames at the start
             write_frame(j, y[:2 * k], par, self.spheres, hs, frames)
@@ -247,10 +249,10 @@ class CvodeIntegrator(Integrator):
                 elif code == EXIT_WINDOW:  # a longer window
                     k_old, k = k, int(d["new_window"])
                     d["window"] = k
-                    width = frames.mode.shape[1]
-                    if cols is None and k > width:
-                        frames = new_frames(t_out.size, min(n, max(k, 2 * width)), y, hs,
-                                            frames, int(d["frame"]))
+                    edge = int(frames.grow_at)
+                    if edge and k > edge:  # the columns follow the window
+                        frames = new_frames(t_out.size, min(n, max(k, 2 * edge)), y, hs,
+                                            frames, int(d["frame"]), cap=cap)
                     if int(d["flag"]) == GROW_RESIZE:  # the same instance, resized
                         hist, ya = self._resized(stepper, hist, d, t, y, k_old, k, atol)
                         resizes += 1
@@ -380,8 +382,9 @@ class CvodeIntegrator(Integrator):
             steps = int(d["steps"])
         nev = int(d["events"])
         k = int(d["frame"])  # the frames written (all of them unless the run failed)
-        # the spheres the window reached (a prefix), or the fixed columns
-        w = min(int(d["window"]), frames.mode.shape[1]) if cols is None else frames.mode.shape[1]
+        # the columns of the spheres the window reached (the rest never moved), or the fixed
+        w = int(np.searchsorted(frames.cols, int(d["window"]))) if frames.grow_at \
+            else frames.cols.size
         work_sphere = np.zeros(n)
         friction_work(y[0::2].copy(), hs.mode, hs.slip_start, hs.closed_work, sp, work_sphere)
         # spheres never reached by the window never moved (by more than ~1e-100 m)
@@ -392,7 +395,7 @@ class CvodeIntegrator(Integrator):
             t_end=t, t=self.t_eval[:k].copy(), x=frames.y[:k, 0:2 * w:2].copy(),
             v=frames.y[:k, 1:2 * w:2].copy(), s=frames.s[:k, :w].copy(),
             mode=frames.mode[:k, :w].copy(), work_frames=frames.rows[:k, 4].copy(),
-            ledger_rows=frames.rows[:k].copy(), columns=cols,
+            ledger_rows=frames.rows[:k].copy(), columns=frames.cols[:w].copy(),
             energy_residual=float(tr.clock[0]["max_residual"]), work_sphere=work_sphere,
             peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
             max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .physics import column_arrays, columns, ledger, pack_model
-from .recording import check_record, frame_columns, recorded_spheres, select_columns
+from .recording import check_record, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
@@ -136,16 +136,6 @@ class Integrator(ABC):
         self.check()
         self.warn_if_long()
 
-    def frame_columns(self, frames: int):
-        """The spheres whose frames the run records (None: those the wave reaches).
-
-        Fixed for a stride, a slice, indices, "none", and for "auto" beyond
-        :data:`~chainode.recording.RECORD_BUDGET` (a stride then: the
-        frames' memory stays within the budget whatever the chain's length).
-        """
-        cols, self._record_note = frame_columns(self.record, self.chain.n, frames)
-        return cols
-
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
 
@@ -202,11 +192,12 @@ class Integrator(ABC):
         mom = {"momentum": p, "wall_impulse": j_wall, "end_impulse": j_end,
                "load_impulse": j_load,
                "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
-        if rec.columns is not None:  # recorded as chosen, in the run
-            idx, note = np.asarray(rec.columns, np.int64), self._record_note
+        cols = np.arange(m) if rec.columns is None else np.asarray(rec.columns, np.int64)
+        reached = int(self.settings.get("final_window", chain.n))
+        idx, note = recorded_spheres(self.record, chain.n, k, cols, reached)
+        if idx is cols:  # kept as the run recorded them
             x, v, s, mode = rec.x, rec.v, rec.s, rec.mode
-        else:
-            idx, note = recorded_spheres(self.record, chain.n, k, m)
+        else:  # every sphere: the run's columns (a prefix) and the rest state after them
             zeros_n = np.zeros(chain.n)
             x = select_columns(rec.x, idx, chain.initial_positions)
             v = select_columns(rec.v, idx, zeros_n)

@@ -11,8 +11,10 @@ run over every sphere.  ``record`` chooses the columns the
 
 ``"auto"`` (default)
     every sphere while the frames hold at most :data:`RECORD_BUDGET` values
-    per array (``n * frames``), otherwise every k-th sphere, k the smallest
-    stride that keeps within it (a note says so);
+    per array (``n * frames``); otherwise the spheres the wave reaches, every
+    one while they fit in that budget, then every 2nd, 4th, ... of them (a
+    note says so): within the budget, however long the chain and however far
+    the wave;
 ``"all"``
     every sphere (those never reached filled in with their rest state);
 ``"reached"``
@@ -40,7 +42,7 @@ import numbers
 import numpy as np
 
 __all__ = ["RECORD_BUDGET", "RECORD_CHOICES", "check_record", "recorded_spheres",
-           "select_columns", "frame_columns"]
+           "select_columns", "frame_columns", "widened", "growing_note"]
 
 #: "auto" records every sphere while ``n * frames`` is at most this (32 MB per array)
 RECORD_BUDGET = 1 << 22
@@ -80,47 +82,62 @@ def check_record(record, n: int):
     return np.unique(idx.astype(np.int64))
 
 
-def recorded_spheres(record, n: int, frames: int, reached: int) -> tuple[np.ndarray, str | None]:
-    """The indices kept for a normalised ``record``, and a note (or None).
+def recorded_spheres(record, n: int, frames: int, cols, reached: int):
+    """The spheres a result keeps, and a note (or None).
 
-    ``reached``: columns the integrator recorded (the final active window).
+    ``cols``: the columns the run recorded (see :func:`frame_columns`),
+    ``reached``: the spheres the wave reached.  "all", and "auto" within the
+    budget, keep every sphere (the run recorded those reached, the rest are
+    filled in with their rest state); the others keep what was recorded.
     """
-    if isinstance(record, np.ndarray):
-        return record, None
-    if record == "auto":
-        if n * frames <= RECORD_BUDGET:
-            return np.arange(n), None
-        return np.arange(reached), (
-            f"record='auto': {n} spheres x {frames} frames is over {RECORD_BUDGET} values, so "
-            f"the trajectories hold the {reached} spheres the wave reached (the rest never "
-            "moved); record='all' keeps every sphere")
-    if record == "all":
+    if isinstance(record, str) and (record == "all" or (
+            record == "auto" and n * frames <= RECORD_BUDGET)):
         return np.arange(n), None
-    if record == "reached":
-        return np.arange(reached), None
-    return np.arange(0), None
+    auto = isinstance(record, str) and record == "auto"
+    return cols, growing_note(cols, reached) if auto else None
 
 
-def frame_columns(record, n: int, frames: int) -> tuple[np.ndarray | None, str | None]:
-    """The columns a run records in its frames, and a note (or None).
+def frame_columns(record, n: int, frames: int) -> tuple[np.ndarray | None, int]:
+    """The columns a run records in its frames: (fixed indices or None, cap).
 
-    None: the prefix of spheres the wave reaches ("all", "reached", and
-    "auto" within the budget: chosen from at the end).  Otherwise fixed
-    indices: a stride, a slice, indices, "none" (no columns) and "auto"
-    beyond :data:`RECORD_BUDGET`, which takes every k-th sphere with
-    ``ceil(n * frames / RECORD_BUDGET)`` as k.
+    Fixed indices for a stride, a slice, indices and "none".  None: the
+    columns follow the wave (:func:`widened`): "all" and "reached" every
+    sphere it reaches (cap: no limit); "auto" those too while they fit in
+    :data:`RECORD_BUDGET` values (``cap = RECORD_BUDGET // frames`` columns),
+    then every 2nd, 4th, ... of them: the memory of the frames stays within
+    the budget whatever the chain and however far the wave goes.
     """
     if isinstance(record, np.ndarray):
-        return record, None
+        return record, 0
     if record == "none":
-        return np.arange(0), None
-    if record == "auto" and n * frames > RECORD_BUDGET:
-        k = -(-n * frames // RECORD_BUDGET)
-        return np.arange(0, n, k), (
-            f"record='auto': {n} spheres x {frames} frames is over {RECORD_BUDGET} values, so "
-            f"the trajectories hold every {k}-th sphere (record='all' or 'reached' keeps "
-            "every one)")
-    return None, None
+        return np.arange(0), 0
+    cap = max(1, RECORD_BUDGET // max(1, frames)) if record == "auto" else n
+    return None, cap
+
+
+def widened(cols, limit: int, cap: int):
+    """Columns covering the spheres ``0 .. limit-1``, at most ``cap`` of them.
+
+    ``cols``: the present columns (every s-th sphere below the previous
+    limit).  The stride doubles until the columns fit.  Returns (the new
+    columns, positions of the present columns kept, their positions in the
+    new ones).
+    """
+    s = int(cols[1] - cols[0]) if cols.size > 1 else 1
+    while -(-limit // s) > cap:
+        s *= 2
+    new = np.arange(0, limit, s, dtype=np.int64)
+    keep = np.flatnonzero(cols % s == 0)
+    return new, keep, cols[keep] // s
+
+
+def growing_note(cols, reached: int) -> str | None:
+    """The note of an "auto" recording that thinned its columns (None if it did not)."""
+    if cols.size < 2 or cols[1] - cols[0] == 1:
+        return None
+    return (f"record='auto': the trajectories hold every {int(cols[1] - cols[0])}-th of the "
+            f"{reached} spheres the wave reached (within {RECORD_BUDGET} values per array); "
+            "record='reached' or 'all' keeps every one")
 
 
 def select_columns(frames: np.ndarray, idx: np.ndarray, rest) -> np.ndarray:

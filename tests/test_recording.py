@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 import chainode as cn
-from chainode.recording import RECORD_BUDGET
 
 METHODS = [("cvode", {"rtol": 1e-8}), ("central_difference", {"dt": 1e-8})]
 # the paper's friction case: the wave dies near sphere 117 (by 3 ms it is near 97),
@@ -60,15 +59,29 @@ def test_stride_and_none(runs):
     assert abs(every7.depth - full.depth) <= 3 and abs(none.depth - full.depth) <= 3
 
 
-@pytest.mark.parametrize("method", ["cvode", "central_difference"])
-def test_auto_keeps_everything_while_small_and_a_stride_within_budget_when_large(method):
+def test_auto_keeps_everything_while_small(runs):
+    method, r = runs
     small = cn.simulate(cn.Chain(n=50, mu=0.3, normal_force=4.0), 1e-4, method, n_out=11)
     assert small.recorded.size == 50 and not any("record=" in s for s in small.notes)
-    n = 3 * (RECORD_BUDGET // 11) + 5  # 3x the budget with 11 frames: every 4th sphere
-    big = cn.simulate(cn.Chain(n=n, mu=0.3, normal_force=4.0), 1e-4, method, n_out=11)
-    np.testing.assert_array_equal(big.recorded, np.arange(0, n, 4))
-    assert big.v.size <= RECORD_BUDGET and any("every 4-th sphere" in s for s in big.notes)
-    np.testing.assert_array_equal(big.v[:, :10], small.v[:, :40:4])  # the same run
+
+
+@pytest.mark.parametrize("method, opts", METHODS, ids=[m for m, _ in METHODS])
+def test_auto_beyond_the_budget_follows_the_wave_and_thins(monkeypatch, method, opts):
+    # a budget of 8 columns x 31 frames: the wave reaches ~100 spheres by
+    # 3 ms, so the columns thin to every 16th of them (a power of two)
+    import chainode.recording as recording
+
+    full = cn.simulate(LONG, T_END, method, n_out=31, record="all", **opts)
+    monkeypatch.setattr(recording, "RECORD_BUDGET", 8 * 31)
+    r = cn.simulate(LONG, T_END, method, n_out=31, **opts)
+    stride = int(r.recorded[1] - r.recorded[0])
+    assert r.recorded.size <= 8 and stride in (16, 32)
+    np.testing.assert_array_equal(r.recorded, np.arange(0, r.recorded[-1] + 1, stride))
+    assert r.recorded[-1] + stride >= full.depth  # the columns cover what moved
+    np.testing.assert_array_equal(r.v, full.v[:, r.recorded])  # the same run, thinned
+    for k in full.energy:
+        np.testing.assert_array_equal(r.energy[k], full.energy[k])
+    assert any(f"every {stride}-th of the" in s for s in r.notes)
 
 
 @pytest.mark.parametrize("method, opts", METHODS, ids=[m for m, _ in METHODS])

@@ -37,6 +37,16 @@ def long_chain_cases(ctx, pairs):
                    "options": dict(opts), "quick": q}
 
 
+def _crests(lp) -> dict:
+    """Leading crest to the largest later one, in pulse widths, over spheres 10 .. depth."""
+    idx = np.arange(lp["amplitude"].size)
+    gap = (lp["second_time"] - lp["time"]) / lp["width"]
+    ok = (idx + 1 >= 10) & (idx + 1 <= lp["depth"]) & np.isfinite(gap)
+    if not ok.any():
+        return {"crest_gap_min": float("nan"), "crest_gap_median": float("nan")}
+    return {"crest_gap_min": float(gap[ok].min()), "crest_gap_median": float(np.median(gap[ok]))}
+
+
 def run(ctx):
     """Run the study; returns its summary."""
     out = StudyOutput(ctx.out, "depth")
@@ -73,6 +83,7 @@ def run(ctx):
             "last_slip_time_s": float(r.events["t"][-1]) if r.events.size else 0.0,
             "dissipated_fraction": r.dissipated_fraction, "end_reached": bool(reached_end),
             "energy_residual": r.energy_residual,
+            **_crests(lp),
         })
     lim = np.array([c["coulomb_limit"] for c in rows])
     fits = {key: power_law_fit(lim, [c[key] for c in rows])
@@ -117,6 +128,7 @@ def run(ctx):
         "exponent_floor_stderr": fits["depth_main_wave_floor"]["exponent_stderr"],
         "exponent_dominance_spread": spread, "exponent_dominance": dom,
         "floor_alive_at_t_end": floor_alive,
+        "crest_gap_min_widths": float(np.nanmin([c["crest_gap_min"] for c in rows])),
         "fits": fits, "roughly_inverse": bool(inverse),
         "end_reached_any": any(c["end_reached"] for c in rows),
     }
@@ -164,6 +176,13 @@ amplitude floor alone (`depth_main_wave_floor`) it is
 {len(rows)} cases a weak disturbance above the floor was still moving on at
 {t_end * 1e3:.0f} ms, so that depth is one by a time, like the slip front
 (`python -m chainode.study depth_map` shows it growing with the run).
+
+**The two crests.**  Over spheres 10 .. depth the time from the leading crest to
+the largest later one is at least {headline['crest_gap_min_widths']:.2f} widths of the
+leading pulse (full width at half its peak; per pair in `depth.csv`,
+`crest_gap_min`, `crest_gap_median`): the later wave does not run into the main
+one; the main wave ends where it has shrunk below the later wave at the same
+sphere.
 
 **Is the paper's "roughly inverse" relation borne out?**  For the main-wave
 depth the fitted exponent is {e['exponent']:.2f} +- {e['exponent_stderr']:.2f}:
