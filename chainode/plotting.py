@@ -25,10 +25,20 @@ def spacetime(ax, result, title="", vmax=None):
     """Space-time map of particle velocity (sphere number against time)."""
     t = result.t * 1e3
     v = result.v
-    n = result.chain.n
-    vmax = vmax or float(np.max(np.abs(v[:, 1:]))) or 1.0
-    im = ax.imshow(v, aspect="auto", origin="lower", cmap="viridis", vmin=0.0, vmax=vmax,
-                   extent=(0.5, n + 0.5, t[0], t[-1]), interpolation="nearest")
+    k = result.recorded + 1  # sphere numbers of the columns (record= may keep a subset)
+    if k.size == 0:
+        ax.text(0.5, 0.5, "no trajectories recorded (record='none')", ha="center",
+                transform=ax.transAxes)
+        return None
+    if not vmax:
+        vmax = (float(np.max(np.abs(v[:, 1:]))) if k.size > 1 else 0.0) or 1.0
+    step = np.diff(k)
+    if step.size == 0 or np.all(step == step[0]):  # evenly spaced: pixels
+        h = 0.5 * (step[0] if step.size else 1)
+        im = ax.imshow(v, aspect="auto", origin="lower", cmap="viridis", vmin=0.0, vmax=vmax,
+                       extent=(k[0] - h, k[-1] + h, t[0], t[-1]), interpolation="nearest")
+    else:  # a subset: cells around the recorded spheres
+        im = ax.pcolormesh(k, t, v, cmap="viridis", vmin=0.0, vmax=vmax, shading="nearest")
     ax.set_xlabel("sphere number")
     ax.set_ylabel("time (ms)")
     ax.grid(False)

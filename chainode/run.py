@@ -116,6 +116,12 @@ def case_from(values: dict):
     return chain, values["t_end"], method, values.get("n_out", 301), record
 
 
+def _record(values):
+    """``record`` of a flat dict of keys (``--record none`` reads as None: "none")."""
+    rec = values.get("record", "auto")
+    return "none" if rec is None else rec
+
+
 def summary(r) -> dict:
     """The headline numbers of a run."""
     n = r.chain.n
@@ -148,7 +154,9 @@ def plot(r, folder) -> list:
     os.makedirs(folder, exist_ok=True)
     out = []
     fig, ax = plotting.new_figure()
-    fig.colorbar(plotting.spacetime(ax, r, "particle velocity"), ax=ax, label="velocity (m/s)")
+    im = plotting.spacetime(ax, r, "particle velocity")
+    if im is not None:  # (none with record="none")
+        fig.colorbar(im, ax=ax, label="velocity (m/s)")
     out.append(os.path.join(folder, "spacetime_velocity.png"))
     fig.savefig(out[-1], dpi=120)
     fig, axes = plotting.new_figure(2, 2, 9.0, 6.5)
@@ -176,7 +184,7 @@ def main(argv=None) -> int:
             raise UsageError(f"save: the directory of {a.save!r} does not exist")
         try:
             r = simulate(chain, t_end, method, n_out=n_out, options=record,
-                         record=values.get("record", "auto"), progress=not a.quiet)
+                         record=_record(values), progress=not a.quiet)
         except (TypeError, ValueError) as exc:
             raise UsageError(str(exc)) from None
     except UsageError as exc:

@@ -121,3 +121,31 @@ def test_subset_round_trips_through_netcdf(tmp_path, runs):
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert ds["v"].dims == ("time", "recorded_sphere")
         np.testing.assert_array_equal(ds["recorded_sphere"].values, res.recorded + 1)
+
+
+def test_spacetime_map_puts_recorded_spheres_where_they_are(runs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from chainode import plotting
+
+    _, r = runs
+    fig, ax = plotting.new_figure()
+    assert plotting.spacetime(ax, r[7], "stride") is not None
+    lo, hi = ax.get_xlim()  # spheres 1, 8, ..., 400 (every 7th from the striker)
+    assert lo == pytest.approx(1 - 3.5) and hi == pytest.approx(r[7].recorded[-1] + 1 + 3.5)
+    fig2, ax2 = plotting.new_figure()
+    assert plotting.spacetime(ax2, r["none"], "none") is None  # says so on the axes
+    plotting.plt.close("all")
+
+
+def test_run_command_records_none_and_still_plots(tmp_path):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "chainode", "run", "--n", "20", "--t-end",
+                          "2e-4", "--record", "none", "--plot", str(tmp_path), "--quiet"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "along_chain.png", "energy_ledger.png", "spacetime_velocity.png"]

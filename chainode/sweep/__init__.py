@@ -142,7 +142,7 @@ def run_case(case: dict) -> dict:
     ``"failed"``).  Warnings are kept in the record, not printed.
     """
     from ..analysis import leading_pulse, pulse_depth
-    from ..run import UsageError, case_from, summary
+    from ..run import UsageError, _record, case_from, summary
     from ..simulate import simulate
 
     t0 = time.perf_counter()
@@ -153,7 +153,7 @@ def run_case(case: dict) -> dict:
         try:
             chain, t_end, method, n_out, options = case_from(dict(case))
             r = simulate(chain, t_end, method, n_out=n_out, options=options,
-                         record=case.get("record", "auto"))
+                         record=_record(case))
             s = summary(r)
             lp = leading_pulse(r, FLOOR) if r.t.size > 2 and r.recorded.size > 1 else None
             if lp is not None:  # the main wave under the amplitude floor alone, too
