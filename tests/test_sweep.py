@@ -170,3 +170,13 @@ def test_run_case_never_raises_and_prints_nothing(capfd):
     assert rec["status"] == "failed" and "t_end is required" in rec["error"]
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_a_case_listed_twice_runs_once_and_failed_cases_can_be_retried(tmp_path):
+    good = dict(FIXED, mu=0.3, normal_force=4.0)
+    bad = dict(FIXED, mu=0.3, normal_force=4.0, max_events=1)
+    res = cn.sweep([good, good, bad], tmp_path / "s", jobs=1, quiet=True)
+    assert res.computed == 2 and res.records[0] is res.records[1]
+    assert len(list((tmp_path / "s" / "cases").glob("*.json"))) == 2
+    again = cn.sweep([good, bad], tmp_path / "s", jobs=1, quiet=True, retry_failed=True)
+    assert again.computed == 1 and again.reused == 1 and again.failed == 1
