@@ -27,7 +27,7 @@ from .._pool import run_all
 from ..chain import Chain
 from ..result import Result, result_from_arrays, result_to_arrays
 from ..simulate import simulate
-from ..store import Store, atomic_write, remove_stale_temporaries
+from ..store import Store, atomic_write, key_of, remove_stale_temporaries
 
 __all__ = ["Case", "Runner", "remove_stale_temporaries"]
 
@@ -51,9 +51,8 @@ class Case:
                 "frames": list(self.frames), "version": __version__, "source": SOURCE_HASH}
 
     def key(self) -> str:
-        """Cache key: hash of :meth:`params`."""
-        blob = json.dumps(self.params(), sort_keys=True).encode()
-        return hashlib.sha256(blob).hexdigest()[:24]
+        """Cache key: the store's hash of :meth:`params` (:func:`chainode.store.key_of`)."""
+        return key_of(self.params())
 
     def run(self) -> Result:
         """Simulate the case; recorded frames not in ``frames`` are dropped."""
@@ -132,9 +131,10 @@ class Runner:
         self.computed = 0
         self.cached = 0
         self.damaged = 0
-        #: the store (chainode.store): created, checked writable, the temporary
-        #: files of writes killed before their rename removed
-        self.litter = Store(cache_dir, "cache").litter
+        #: the store (chainode.store, as the sweeps'): created, checked writable,
+        #: the temporary files of writes killed before their rename removed
+        self.store = Store(cache_dir, "cache")
+        self.litter = self.store.litter
 
     def say(self, msg: str) -> None:
         """A progress line on stderr (unless quiet), above the bar if one runs."""
@@ -147,7 +147,7 @@ class Runner:
 
     def path(self, case: Case) -> str:
         """Cache file of a case."""
-        return os.path.join(self.cache_dir, case.key() + ".npz")
+        return self.store.path(case.key(), ".npz")
 
     def run(self, cases: list[Case], study: str = "", jobs: int | None = None) -> list[Result]:
         """Results of ``cases`` in order, computing only what the cache lacks.
