@@ -38,13 +38,13 @@ from ._compile import kernel
 from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
 from ._integrals import damping_work_at, integrals_at
 from ._observer import close_segment, observe_step_end, open_segment
-from .physics import at, friction_work, ledger, ledger_residual, shears
+from .physics import LEDGER_ROW, friction_work, ledger_residual, ledger_row, shears
 from .recording import widened
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
            "EXIT_LOG_FULL", "EXIT_WINDOW", "EXIT_TOO_MANY_STEPS", "EXIT_YIELD", "CAPI", "PYTHON",
-           "new_frames", "write_frame", "ROWS", "History", "HISTORY", "GROW_RESIZE",
+           "new_frames", "write_frame", "History", "HISTORY", "GROW_RESIZE",
            "new_history", "push_history"]
 
 CAPI, PYTHON = 0, 1
@@ -111,12 +111,10 @@ EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG
 
 #: Output frames: the recorded spheres' state (``cols``; widened with the
 #: window once it passes ``grow_at``, 0: fixed), the ledger of every frame over
-#: the whole window (``rows``: the terms of :func:`chainode.physics.ledger`,
-#: then the momentum), the time integrals, and scratch room for one state.
+#: the whole window (``rows``: :func:`chainode.physics.ledger_row`), the walls'
+#: impulses, and scratch room for one state.
 Frames = namedtuple("Frames", ["y", "mode", "s", "rows", "wall_impulse", "end_impulse",
-                               "damp_work", "t_frame", "cols", "grow_at", "z", "zs", "zw"])
-#: columns of ``Frames.rows``
-ROWS = 9
+                               "t_frame", "cols", "grow_at", "z", "zs", "zw"])
 
 #: The last step ends (a ring, ``DRIVER.hist_head`` the latest), what a resize
 #: of CVODE needs to rebuild its history at the new size (``resize`` only).
@@ -166,7 +164,7 @@ def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: in
         grow_at = width
     w = cols.size
     f = Frames(np.empty((k, 2 * w)), np.empty((k, w), np.int8), np.zeros((k, w)),
-               np.zeros((k, ROWS)), np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k), cols,
+               np.zeros((k, LEDGER_ROW)), np.zeros(k), np.zeros(k), np.zeros(k), cols,
                np.int64(grow_at), np.zeros(2 * n), np.zeros(n), np.zeros(n))
     f.y[:, 0::2] = y[2 * cols]
     f.y[:, 1::2] = y[2 * cols + 1]
@@ -176,7 +174,7 @@ def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: in
         f.y[:written, 2 * pos + 1] = old.y[:written, 2 * keep + 1]
         f.mode[:written, pos] = old.mode[:written, keep]
         f.s[:written, pos] = old.s[:written, keep]
-        for a, b in zip(old[3:8], f[3:8]):
+        for a, b in zip(old[3:7], f[3:7]):
             b[:written] = a[:written]
     return f
 
@@ -187,25 +185,15 @@ def write_frame(j, z, par, sp, hs, frames):
 
     The recorded spheres' columns, and the ledger summed over the window
     (the spheres beyond are at rest: nothing to add), from the physics'
-    own ``shears``, ``friction_work`` and ``ledger``.
+    own ``shears``, ``friction_work`` and ``ledger_row``.
     """
     k = z.size // 2
     x = z[0::2]
-    v = z[1::2]
     sk = frames.zs[:k]
     wk = frames.zw[:k]
     shears(x, hs.mode, hs.anchor, sp, sk)
     friction_work(x, hs.mode, hs.slip_start, hs.closed_work, sp, wk)
-    work = 0.0
-    p = 0.0
-    for i in range(k):
-        work += wk[i]
-        p += at(sp.mass, i) * v[i]
-    ke, he, ee, se, _, _, lw, res = ledger(x, v, sk, par, sp, work, 0.0)
-    r = frames.rows
-    r[j, 0], r[j, 1], r[j, 2], r[j, 3], r[j, 4], r[j, 5], r[j, 6] = ke, he, ee, se, work, 0.0, lw
-    r[j, 7] = res
-    r[j, 8] = p
+    ledger_row(frames.rows[j], x, z[1::2], sk, wk, par, sp, 0.0)
     for c in range(frames.cols.size):  # element loops: kernels allocate nothing
         i = frames.cols[c]
         if i >= k:  # (cols ascend; beyond the window: the rest state the frames were made with)
@@ -317,12 +305,11 @@ def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
     """
     for j in range(first, d.frame):
         tf = frames.t_frame[j]
-        frames.wall_impulse[j], frames.end_impulse[j], frames.damp_work[j] = integrals_at(tf, tr)
+        frames.wall_impulse[j], frames.end_impulse[j], _ = integrals_at(tf, tr)
         if par.damping > 0.0:
             z = frames.z[:y_now.size]
             dense_output(s, tf, y_now, t, z)
             w = damping_work_at(tf, z, par, sp, hs, tr)
-            frames.damp_work[j] = w
             r = frames.rows
             r[j, 5] = w
             r[j, 7] = ledger_residual(r[j, 0] + r[j, 1] + r[j, 2] + r[j, 3] + r[j, 4] + w,

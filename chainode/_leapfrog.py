@@ -18,6 +18,7 @@ import numpy as np
 
 from ._compile import inline, kernel
 from .physics import (
+    LEDGER_ROW,
     at,
     contact,
     contact_force,
@@ -25,15 +26,15 @@ from .physics import (
     end_overlap,
     in_contact,
     kinetic_energy,
-    ledger,
     ledger_residual,
+    ledger_row,
     shear_energy,
     shear_spring_force,
 )
 from .recording import widened
 
 __all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leapfrog",
-           "final_samples", "recording", "grown", "ROWS"]
+           "final_samples", "recording", "grown"]
 
 #: The scheme's state: positions, whole-step velocities, shear, modes,
 #: accelerations, and what the peak parabolas need (the last two samples).
@@ -42,12 +43,10 @@ LeapfrogState = namedtuple("LeapfrogState", [
     "work_sphere", "first_slip", "f_damp", "v_pred"])
 #: Recorded steps and the frames at them: the spheres ``cols`` (widened by
 #: :func:`grown` once the wave reaches ``grow_at``; 0: fixed), the ledger of each frame
-#: (``rows``: the terms of :func:`chainode.physics.ledger` and the momentum),
-#: the time integrals ``wall_j``, ``end_j`` (impulses) and ``damp`` (damping work).
+#: (``rows``: :func:`chainode.physics.ledger_row`, damping work included) and
+#: the walls' impulses ``wall_j``, ``end_j``.
 Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "wall_j", "end_j",
-                                     "damp", "rows", "cols", "grow_at"])
-#: columns of ``Recording.rows``: the ledger's 8 terms, then the momentum
-ROWS = 9
+                                     "rows", "cols", "grow_at"])
 #: Running maxima: velocity and overlap, with their times.
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
 #: the momentum ledger's residual is checked every this many ledger steps (a
@@ -93,8 +92,8 @@ def _recording(steps, st, cols, grow_at):
     # every column starts in its sphere's state now: the rest state of those
     # the wave has not reached (frames are then written up to the first of them)
     rec = Recording(steps, np.empty((k, w)), np.empty((k, w)), np.empty((k, w)),
-                    np.empty((k, w), np.int8), np.empty(k), np.empty(k), np.empty(k),
-                    np.empty((k, ROWS)), cols, np.int64(grow_at))
+                    np.empty((k, w), np.int8), np.empty(k), np.empty(k),
+                    np.empty((k, LEDGER_ROW)), cols, np.int64(grow_at))
     for a, now in ((rec.x, st.x), (rec.v, st.v), (rec.s, st.s), (rec.mode, st.mode)):
         a[:] = now[cols]
     return rec
@@ -111,7 +110,7 @@ def grown(rec: Recording, st, frames: int, limit: int, cap: int) -> Recording:
     new = _recording(rec.steps, st, cols, limit)
     for a, b in ((rec.x, new.x), (rec.v, new.v), (rec.s, new.s), (rec.mode, new.mode)):
         b[:frames, pos] = a[:frames, keep]
-    for a, b in zip(rec[5:9], new[5:9]):
+    for a, b in zip(rec[5:8], new[5:8]):
         b[:frames] = a[:frames]
     return new
 
@@ -202,8 +201,8 @@ def _log_switch(st, log, nev, i, old, new, tev):
 def _record(k, st, rec, par, sp, na, dwork):
     """Frame ``k``: the recorded spheres' state and the whole chain's ledger.
 
-    The ledger (:func:`chainode.physics.ledger`) over the ``na`` spheres
-    integrated: the rest are at rest, with nothing to add.
+    The ledger (:func:`chainode.physics.ledger_row`) over the ``na``
+    spheres integrated: the rest are at rest, with nothing to add.
     """
     for c in range(rec.cols.size):  # element loops: kernels allocate nothing
         i = rec.cols[c]
@@ -213,15 +212,8 @@ def _record(k, st, rec, par, sp, na, dwork):
         rec.v[k, c] = st.v[i]
         rec.s[k, c] = st.s[i]
         rec.mode[k, c] = st.mode[i]
-    w = 0.0
-    p = 0.0
-    for i in range(na):
-        w += st.work_sphere[i]
-        p += at(sp.mass, i) * st.v[i]
-    row = ledger(st.x[:na], st.v[:na], st.s[:na], par, sp, w, dwork)
-    for q in range(8):
-        rec.rows[k, q] = row[q]
-    rec.rows[k, 8] = p
+    ledger_row(rec.rows[k], st.x[:na], st.v[:na], st.s[:na], st.work_sphere[:na], par, sp,
+               dwork)
 
 
 #: fixed-point passes for the damping force at the new step: the velocity it
@@ -261,10 +253,9 @@ def _damping(x, vh, acc, f_damp, vp, sp, damp, na, dt):
 
 
 @kernel
-def _record_integrals(k, wall_j, end_j, damp, rec):
+def _record_integrals(k, wall_j, end_j, rec):
     rec.wall_j[k] = wall_j
     rec.end_j[k] = end_j
-    rec.damp[k] = damp
 
 
 @kernel
@@ -320,7 +311,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             acc[i] *= at(inv_m, i)
         while krec < rec.steps.size and rec.steps[krec] == 0:
             _record(krec, st, rec, par, sp, na, dwork)
-            _record_integrals(krec, wall_j, end_j, dwork, rec)
+            _record_integrals(krec, wall_j, end_j, rec)
             krec += 1
     step = first
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
@@ -404,7 +395,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
             _record(krec, st, rec, par, sp, na, dwork)
-            _record_integrals(krec, wall_j, end_j, dwork, rec)
+            _record_integrals(krec, wall_j, end_j, rec)
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the
             break  # caller grows the log (or stops: more than max_events)

@@ -110,13 +110,13 @@ class CentralDifferenceIntegrator(Integrator):
         w = int(np.searchsorted(rec.cols, int(pg["active"]))) if rec.grow_at else rec.cols.size
         out = RunRecord(
             t_end=done * dt, t=steps[:k] * dt, x=rec.x[:k, :w], v=rec.v[:k, :w],
-            s=rec.s[:k, :w], mode=rec.mode[:k, :w], work_frames=rec.rows[:k, 4],
-            ledger_rows=rec.rows[:k], columns=rec.cols[:w], energy_residual=max_res,
+            s=rec.s[:k, :w], mode=rec.mode[:k, :w], ledger_rows=rec.rows[:k],
+            columns=rec.cols[:w], energy_residual=max_res,
             work_sphere=st.work_sphere, peak_velocity=pk.vmax, peak_time=pk.tvmax,
             max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
             events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,
             rhs_evals=done + 1, wall_impulse=rec.wall_j[:k], end_impulse=rec.end_j[:k],
-            damp_work=rec.damp[:k], momentum_residual=float(pg["max_p_residual"]))
+            momentum_residual=float(pg["max_p_residual"]))
         self.settings["final_window"] = int(pg["active"])
         if interrupted is not None:
             interrupted.partial = self._result(out, float("nan"))

@@ -277,7 +277,7 @@ class CvodeIntegrator(Integrator):
                 st["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
             stepper.close()
-        rec = self._record(t, y, hs, tr, log, drv[0], frames, counts, cols)
+        rec = self._record(t, y, hs, tr, log, drv[0], frames, counts)
         if failure is not None:  # the result up to the failure goes with the error
             failure.partial = self._result(rec, float("nan"))
             raise failure
@@ -374,7 +374,7 @@ class CvodeIntegrator(Integrator):
         assert flag == SWITCH_LOG_FULL  # cannot happen: room is made before every root
         return IntegrationError(f"event log overflow at t={t:.9e} s", t=t)
 
-    def _record(self, t, y, hs, tr, log, d, frames, counts, cols) -> RunRecord:
+    def _record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
         n = self.chain.n
         sp = self.spheres
         steps, nfev, njev = (int(v) for v in counts)
@@ -394,13 +394,12 @@ class CvodeIntegrator(Integrator):
         return RunRecord(
             t_end=t, t=self.t_eval[:k].copy(), x=frames.y[:k, 0:2 * w:2].copy(),
             v=frames.y[:k, 1:2 * w:2].copy(), s=frames.s[:k, :w].copy(),
-            mode=frames.mode[:k, :w].copy(), work_frames=frames.rows[:k, 4].copy(),
-            ledger_rows=frames.rows[:k].copy(), columns=frames.cols[:w].copy(),
+            mode=frames.mode[:k, :w].copy(), ledger_rows=frames.rows[:k].copy(),
+            columns=frames.cols[:w].copy(),
             energy_residual=float(tr.clock[0]["max_residual"]), work_sphere=work_sphere,
             peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
             max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),
             events=tuple(a[:nev].copy() for a in log), steps=steps, rhs_evals=nfev,
             jac_evals=njev, restarts=int(d["restarts"]),
             wall_impulse=frames.wall_impulse[:k].copy(), end_impulse=frames.end_impulse[:k].copy(),
-            damp_work=frames.damp_work[:k].copy(),
             momentum_residual=float(tr.clock[0]["max_p_residual"]))

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .physics import column_arrays, columns, ledger, pack_model
+from .physics import column_arrays, columns, pack_model
 from .recording import check_record, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
@@ -69,15 +69,17 @@ class SimulationInterrupted(KeyboardInterrupt):
 class RunRecord:
     """The raw outcome of :meth:`Integrator.integrate`.
 
-    Frames (shape ``(k, n)``): ``x``, ``v``, ``s`` and ``mode`` at times
-    ``t``; ``work_frames``: friction work per frame.  Per sphere:
+    Frames (shape ``(k, m)``): ``x``, ``v``, ``s`` and ``mode`` at times
+    ``t`` of the spheres ``columns``; ``ledger_rows`` (shape ``(k, 9)``):
+    each frame's ledger over the whole chain, summed in the run
+    (:func:`chainode.physics.ledger_row`).  Per sphere:
     ``peak_velocity`` / ``peak_time``, ``first_slip_time`` (NaN: never),
     ``work_sphere`` (friction work at the end); per contact ``max_overlap`` /
     ``max_overlap_time``.  ``events``: columns (t, index, from, to) of the
     switch log.  ``steps``, ``rhs_evals``, ``jac_evals``, ``restarts``: cost.
-    Per frame, the time integrals: ``wall_impulse`` and ``end_impulse`` (of
-    the side walls and the far-end wall), ``damp_work`` (damping work);
-    ``momentum_residual``: the momentum ledger's maximum residual.
+    Per frame, the walls' impulses: ``wall_impulse`` and ``end_impulse`` (of
+    the side walls and the far-end wall); ``momentum_residual``: the
+    momentum ledger's maximum residual.
     """
 
     t_end: float
@@ -86,7 +88,8 @@ class RunRecord:
     v: np.ndarray
     s: np.ndarray
     mode: np.ndarray
-    work_frames: np.ndarray
+    ledger_rows: np.ndarray
+    columns: np.ndarray
     energy_residual: float
     work_sphere: np.ndarray
     peak_velocity: np.ndarray
@@ -102,13 +105,7 @@ class RunRecord:
     notes: list = field(default_factory=list)
     wall_impulse: np.ndarray | None = None
     end_impulse: np.ndarray | None = None
-    damp_work: np.ndarray | None = None
     momentum_residual: float = 0.0
-    #: the ledger of every frame, computed in the run over the whole chain
-    #: (terms of physics.ledger, then the momentum); None: from the frames
-    ledger_rows: np.ndarray | None = None
-    #: the spheres of the frames' columns when fixed (None: a prefix 0 .. m-1)
-    columns: np.ndarray | None = None
 
 
 class Integrator(ABC):
@@ -168,31 +165,19 @@ class Integrator(ABC):
         return self._result(rec, wall)
 
     def _result(self, rec: RunRecord, wall: float) -> Result:
-        """The Result of a run record: ledgers of the frames, the columns ``record`` keeps.
-
-        The record's frames hold the spheres ``0 .. m-1`` the wave reached
-        (the rest never moved): the ledgers sum over those.
-        """
-        par, sp, chain = self.params[0], self.spheres, self.chain
-        k, m = rec.x.shape
+        """The Result of a run record: its ledgers, and the columns ``record`` keeps."""
+        par, chain = self.params[0], self.chain
+        k = rec.t.size
         zero = np.zeros(k)
-        damp = zero if rec.damp_work is None else rec.damp_work
-        if rec.ledger_rows is not None:  # summed in the run, over every sphere reached
-            rows = rec.ledger_rows[:, :8]
-            p = rec.ledger_rows[:, 8].copy()
-        else:
-            rows = np.empty((k, 8))
-            for j in range(k):
-                rows[j] = ledger(rec.x[j], rec.v[j], rec.s[j], par, sp,
-                                 float(rec.work_frames[j]), float(damp[j]))
-            p = rec.v @ chain.masses[:m]  # sum m v of every frame
+        rows = rec.ledger_rows[:, :8]
+        p = rec.ledger_rows[:, 8].copy()
         j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
         j_end = zero if rec.end_impulse is None else rec.end_impulse
         j_load = chain.precompression * rec.t
         mom = {"momentum": p, "wall_impulse": j_wall, "end_impulse": j_end,
                "load_impulse": j_load,
                "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
-        cols = np.arange(m) if rec.columns is None else np.asarray(rec.columns, np.int64)
+        cols = np.asarray(rec.columns, np.int64)
         reached = int(self.settings.get("final_window", chain.n))
         idx, note = recorded_spheres(self.record, chain.n, k, cols, reached)
         if idx is cols:  # kept as the run recorded them

@@ -28,7 +28,7 @@ from numba.extending import overload
 from ._compile import inline, kernel
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "SPHERE", "pack_model",
-           "SphereColumns", "columns", "at",
+           "SphereColumns", "columns", "at", "ledger_row", "LEDGER_ROW",
            "damping_force", "end_overlap", "ledger_residual",
            "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
            "contact_stiffness", "contact_energy", "wall_force", "wall_stiffness", "shear",
@@ -336,6 +336,29 @@ def ledger(x, v, s, par, sp, work, damp_work):
     lw = par.load * (x[1] - par.load_x0)
     res = ledger_residual(ke + he + ee + se + work + damp_work, lw, par)
     return ke, he, ee, se, work, damp_work, lw, res
+
+
+#: a frame's ledger row: the 8 terms of :func:`ledger`, then the momentum
+LEDGER_ROW = 9
+
+
+@kernel
+def ledger_row(row, x, v, s, work_sphere, par, sp, damp_work):
+    """A frame's ledger into ``row`` (:data:`LEDGER_ROW` entries).
+
+    :func:`ledger` with the friction work summed over ``work_sphere``, then
+    the momentum ``sum m v``; ``x`` .. ``work_sphere`` may be a prefix of the
+    chain (the spheres beyond at rest add nothing).
+    """
+    w = 0.0
+    p = 0.0
+    for i in range(x.size):
+        w += work_sphere[i]
+        p += at(sp.mass, i) * v[i]
+    terms = ledger(x, v, s, par, sp, w, damp_work)
+    for q in range(8):
+        row[q] = terms[q]
+    row[8] = p
 
 
 @kernel

@@ -78,18 +78,23 @@ def _parser():
     return p
 
 
-def _read_toml(path):
+def load_toml(path) -> dict:
+    """A TOML file as a dict; :class:`UsageError` (one line) if unreadable or invalid."""
     try:
         import tomllib
     except ImportError:  # pragma: no cover - Python 3.10
         raise UsageError("reading a TOML file needs Python 3.11 (tomllib)") from None
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except OSError as exc:
         raise UsageError(f"config: cannot read {path!r}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"config: {path!r} is not valid TOML: {exc}") from None
+
+
+def _read_toml(path):
+    data = load_toml(path)
     nested = [k for k, v in data.items() if isinstance(v, dict)]
     if nested:
         raise UsageError(f"config: keys must be flat, got table(s) {', '.join(nested)}")

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..run import UsageError
 from . import sweep, sweep_grid
 
 
@@ -52,15 +53,9 @@ def _parser():
 
 def read_config(path: str) -> dict:
     """The TOML config, its tables checked by name."""
-    import tomllib
+    from ..run import load_toml
 
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as exc:
-        raise ValueError(f"config: cannot read {path!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"config: {path!r} is not valid TOML: {exc}") from None
+    data = load_toml(path)
     unknown = sorted(set(data) - {"fixed", "axes", "paired", "sweep"})
     if unknown:
         raise ValueError(f"config: unknown table(s) or key(s) {', '.join(unknown)} (tables: "
@@ -103,7 +98,7 @@ def main(argv=None) -> int:
             return 0
         res = sweep(plan, out, jobs=jobs, scheduler=scheduler, quiet=a.quiet,
                     retry_failed=a.retry_failed)
-    except (ValueError, TypeError, ImportError) as exc:
+    except (ValueError, TypeError, ImportError, UsageError) as exc:
         print(f"chainode sweep: error: {exc}", file=sys.stderr)
         return 2
     print(res.summary())
