@@ -54,7 +54,10 @@ def test_stride_and_none(runs):
     np.testing.assert_array_equal(every7.recorded, np.arange(0, LONG.n, 7))
     np.testing.assert_array_equal(every7.v, full.v[:, ::7])
     assert none.v.shape == (31, 0) and none.recorded.size == 0
-    # the depth: frames where they cover the reach, else the per-sphere peaks
+    # Result.depth is the slip front, read from first_slip_time, which record=
+    # does not touch: measured 81 for all four on both integrators.  The
+    # 3-sphere bound is what a frame-based reading (main_wave with frames
+    # against peaks only) would need; here any difference at all is a bug
     assert r["reached"].depth == full.depth
     assert abs(every7.depth - full.depth) <= 3 and abs(none.depth - full.depth) <= 3
 
