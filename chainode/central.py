@@ -26,6 +26,65 @@ CHUNK = None
 FRAME_ROOM = 64
 
 
+def _step_matrices(w2, c, h, passes):
+    """The scheme's step on one linear mode, as matrices on (x, v, a), batched.
+
+    ``w2``: omega^2 (elastic), ``c``: the damping rate (force / mass per
+    unit velocity), ``h``: the step; broadcast together.  The step is
+    :func:`chainode._leapfrog.leapfrog`'s: half kick, drift, elastic force,
+    ``passes`` fixed-point passes for the damping force with the end-of-step
+    velocity (:func:`chainode._leapfrog._damping`), half kick.
+    """
+    w2, c, h = np.broadcast_arrays(*(np.asarray(q, float) for q in (w2, c, h)))
+    state = np.zeros(w2.shape + (3, 3))
+    for j in range(3):  # the image of each unit vector is a column
+        x, v, a = (np.full(w2.shape, float(j == i)) for i in range(3))
+        vh = v + 0.5 * h * a
+        x1 = x + h * vh
+        ae = -w2 * x1
+        vp = vh
+        for it in range(passes):
+            f = c * vp
+            if it < passes - 1:
+                vp = vh + 0.5 * h * (ae - f)
+        a1 = ae - f
+        state[..., 0, j], state[..., 1, j], state[..., 2, j] = x1, vh + 0.5 * h * a1, a1
+    return state
+
+
+def _stable_step(w2_spring, w2_wall, damping, h0, passes):
+    """The largest step below ``h0`` at which every linear mode is stable.
+
+    Modes: Hertz stiffness ``f w2_spring`` for ``f`` in (0, 1] plus the wall's
+    ``w2_wall``, damped at ``c = damping f w2_spring`` (the contact damping
+    is proportional to the contact stiffness, so the chain's modes are the
+    undamped ones).  Stable: spectral radius of the step at most 1 (+1e-9).
+    The steps below ``h0`` are scanned (20 per decade, down to 1e-12 h0)
+    from the smallest up, so that the step returned has every smaller one
+    stable too; then bisected to 1e-3.
+    """
+    f = np.concatenate([np.geomspace(1e-8, 1e-2, 13), np.linspace(0.02, 1.0, 50)])
+    w2, c = f * w2_spring + w2_wall, damping * f * w2_spring
+
+    def stable(h):
+        h = np.atleast_1d(h)[:, None]
+        rho = np.abs(np.linalg.eigvals(_step_matrices(w2, c, h, passes))).max(axis=-1)
+        return np.all(rho <= 1.0 + 1e-9, axis=1)
+
+    grid = h0 * 10.0 ** (-np.arange(240, -1, -1) / 20.0)
+    ok = stable(grid)
+    if ok.all():
+        return h0
+    bad = int(np.argmin(ok))  # the first unstable step from below
+    if bad == 0:
+        return 0.0
+    lo, hi = grid[bad - 1], grid[bad]
+    while hi - lo > 1e-3 * lo:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid)[0] else (lo, mid)
+    return float(lo)
+
+
 def stability_limit(chain, force_scale: float = 2.0) -> float:
     """Estimated stability limit of the central-difference step (s).
 
@@ -36,13 +95,28 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     the chain stays below that).  In a heterogeneous chain the stiffest
     contact, the stiffest wall and the lightest sphere are combined (a
     bound); a precompressed chain adds its static overlap.
+
+    Contact damping (``Chain(damping=A)``) shortens the stable step: its
+    force is ``A k_c`` times the overlap rate, a damping rate ``A omega^2``
+    in each mode, and the scheme takes it explicitly (fixed-point passes
+    from the half-step velocity).  The limit is then the largest step at
+    which the scheme's own step matrix is stable on every mode up to
+    ``omega_max`` (:func:`_stable_step`); roughly ``2 / (A omega_max^2)``
+    once ``A omega_max >> 1``.
     """
     delta = force_scale * chain.overlap_scale + float(chain.static_overlaps.max())
     wall = float(np.max(2.0 * chain.k_t_spheres)) if chain.frictional else 0.0
     kn = max(float(chain.kn_contacts.max()), chain.end_kn)
-    k_c = 1.5 * kn * math.sqrt(delta) + wall
-    omega = math.sqrt(4.0 * k_c / float(chain.masses.min()))
-    return 2.0 / omega
+    k_hertz = 1.5 * kn * math.sqrt(delta)
+    m = float(chain.masses.min())
+    omega = math.sqrt(4.0 * (k_hertz + wall) / m)
+    limit = 2.0 / omega
+    damping = chain.damping or 0.0
+    if damping > 0.0:
+        from ._leapfrog import DAMP_PASSES
+
+        limit = _stable_step(4.0 * k_hertz / m, 4.0 * wall / m, damping, limit, DAMP_PASSES)
+    return limit
 
 
 class CentralDifferenceIntegrator(Integrator):
@@ -62,8 +136,11 @@ class CentralDifferenceIntegrator(Integrator):
             raise ValueError(f"dt={dt} must not exceed t_end={self.t_end}")
         limit = stability_limit(self.chain)
         if dt >= limit:
+            why = (f"of the stiffest Hertz contact with damping={self.chain.damping} s (the "
+                   "scheme's damping is explicit; CVODE has no such limit)"
+                   if self.chain.damping else "of the stiffest Hertz contact")
             raise ValueError(f"dt={dt:.3e} s is beyond the stability limit {limit:.3e} s "
-                             "of the stiffest Hertz contact")
+                             + why)
 
     def estimated_seconds(self) -> float:
         """Steps times spheres at ~4 ns per sphere-step (the window only lowers it)."""

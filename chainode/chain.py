@@ -18,7 +18,11 @@ import numpy as np
 __all__ = ["Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "PAPER_MATERIALS", "PER_SPHERE",
            "FAR_ENDS", "SIDE_WALLS", "KN_MISMATCH"]
 
-#: the paper's rounded Hertz stiffness (Table 1), N/m^1.5
+#: the paper's rounded Hertz stiffness (Table 1), N/m^1.5.  It belongs to the
+#: paper's chain alone: ``Chain(kn=None)`` with exactly the paper's materials
+#: uses it (so the paper's chain is reproduced exactly); any other materials,
+#: and the constructors ``dimer``, ``tapered`` and ``with_striker`` (new
+#: radius or material), use the Hertz formula, continuous in every parameter
 PAPER_KN = 3.3e9
 #: the materials of Table 1 that Kn depends on: with exactly these, the
 #: default ``kn=None`` is PAPER_KN (the formula gives 3.3158e9, 0.48 % more)
@@ -287,9 +291,13 @@ class Chain:
         """Alternating spheres of two kinds (the striker is of the first).
 
         Each of ``radius``, ``density``, ``youngs_modulus``, ``poisson_ratio``
-        is a pair (first kind, second kind) or a scalar for both.
+        is a pair (first kind, second kind) or a scalar for both.  Kn is the
+        Hertz formula's (``kn="hertz"`` unless given): continuous in every
+        parameter, also where a kind has the paper's materials (the paper's
+        rounded Kn belongs to ``Chain()`` alone).
         """
         n = _check_n(n)
+        params.setdefault("kn", "hertz")
         arrays = {}
         for name, value in (("radius", radius), ("density", density),
                             ("youngs_modulus", youngs_modulus),
@@ -307,8 +315,12 @@ class Chain:
         """A tapered chain: sphere ``i`` (striker = 0) has radius ``radius * q**i``.
 
         ``q < 1`` tapers forward (the spheres shrink away from the striker).
+        Kn is the Hertz formula's (``kn="hertz"`` unless given), so the chain
+        is continuous in ``q`` and ``radius`` through ``q = 1`` (where
+        ``Chain()`` has the paper's rounded Kn, 0.48 % below the formula).
         """
         n = _check_n(n)
+        params.setdefault("kn", "hertz")
         q = _check_real("q", q, positive=True)
         radius = _check_real("radius", radius, positive=True)
         return cls(n=n, radius=tuple(radius * q ** np.arange(n)), **params)
@@ -335,6 +347,8 @@ class Chain:
                 arr = list(self.values(name))
                 arr[0] = value
                 kw[name] = arr
+                if kw["kn"] is None and name in PAPER_MATERIALS:  # Kn continuous in them
+                    kw["kn"] = "hertz"
         return Chain(**kw)
 
     # ----------------------------------------------------- per sphere

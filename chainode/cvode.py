@@ -9,11 +9,11 @@ Newton with the band Jacobian), both on the SUNDIALS of the scikit-sundae
 wheel.  This module sets the run up, grows the event log and the active
 window between loop calls, and turns the loop's exits into errors.
 
-A stick -> slip switch restarts CVODE (the time derivative of the wall force
-jumps by ``2 k_t v``).  A slip -> stick switch happens at ``v = 0``, where
-force and force rate are both continuous: the solution is smooth to third
-order and integration continues without a restart (``restart="always"``
-restarts at every switch, for comparison).  With ``window=True`` CVODE sees
+Every switch restarts CVODE by default (``restart="always"``).  A stick ->
+slip switch must (the time derivative of the wall force jumps by ``2 k_t
+v``); a slip -> stick switch happens at ``v = 0``, where force and force
+rate are both continuous, and ``restart="stick_to_slip"`` continues through
+it (fewer steps, but a momentum residual ~1e3 x rtol: docs/chains.md).  With ``window=True`` CVODE sees
 only the first ``K`` spheres, the rest being exactly at rest; ``K`` grows at
 a restart when the edge guard reports motion near the window's end.
 

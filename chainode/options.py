@@ -178,6 +178,12 @@ class _Options:
         return "\n".join(f"{f.name} (default {f.default!r}): {f.doc}" for f in cls.FIELDS)
 
 
+#: the vector operations of ``vector_ops=None`` on the capi backend (the test
+#: suite's ``--vector-ops sundials`` runs the rounding-sensitive tests with
+#: the library's own, a second instruction mix on every machine)
+DEFAULT_VECTOR_OPS = "numba"
+
+
 class CvodeOptions(_Options):
     """Options of the CVODE integrator (``simulate(..., "cvode", **options)``).
 
@@ -203,9 +209,11 @@ class CvodeOptions(_Options):
                     "'capi': compiled callbacks and a compiled loop on CVODE's C API "
                     "(default when available); 'sksundae': scikit-sundae's Python API with "
                     "Newton iteration and the analytic band Jacobian"),
-        OptionField("restart", "stick_to_slip", choice("stick_to_slip", "always"),
-                    "restart CVODE where a slip begins (the force rate jumps there), or at "
-                    "every switch"),
+        OptionField("restart", "always", choice("always", "stick_to_slip"),
+                    "restart CVODE at every switch (default: both ledgers close to the "
+                    "tolerance), or only where a slip begins (the force rate jumps there; "
+                    "fewer steps, but a momentum residual ~1e3 x rtol and a bias of ~1e-9 "
+                    "in the dissipated fraction that no tolerance removes)"),
         OptionField("max_events", 1_000_000, integer(1),
                     "more mode switches than this raise ChatteringError"),
         OptionField("vector_ops", None, optional(choice("numba", "sundials")),
@@ -263,7 +271,7 @@ class CvodeOptions(_Options):
         d.update(
             backend=backend,
             max_step=self.max_step or MAX_STEP_FRACTION * chain.contact_time,
-            vector_ops=(self.vector_ops or "numba") if capi else None,
+            vector_ops=(self.vector_ops or DEFAULT_VECTOR_OPS) if capi else None,
             nonlin_conv_coef=(self.nonlin_conv_coef or NONLIN_CONV_COEF) if capi else None,
             sample_dt=(SAMPLE_FRACTION * chain.contact_time if self.sample_dt is None
                        else self.sample_dt),

@@ -67,8 +67,8 @@ def check_record(record, n: int):
         if record < 1:
             raise ValueError(f"record (a stride) must be >= 1, got {record}")
         return np.arange(0, n, int(record))
-    if isinstance(record, slice):
-        return np.arange(n)[record]
+    if isinstance(record, slice):  # in any order: the spheres it selects, ascending
+        return np.unique(np.arange(n, dtype=np.int64)[record])
     try:
         idx = np.asarray(record)
     except Exception:  # pragma: no cover - asarray takes nearly anything

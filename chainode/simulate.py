@@ -34,6 +34,11 @@ def output_times(t_end: float, t_eval=None, n_out: int = 301) -> np.ndarray:
         raise ValueError("t_eval must be strictly increasing")
     if t_eval[0] < 0.0 or t_eval[-1] > t_end * (1 + 1e-12):
         raise ValueError(f"t_eval must lie within [0, t_end={t_end}]")
+    if t_eval[-1] > t_end:  # a rounding past t_end (np.arange(k) * (T / (k - 1))): t_end
+        t_eval = t_eval.copy()
+        t_eval[-1] = t_end
+        if t_eval.size > 1 and t_eval[-2] >= t_end:
+            raise ValueError(f"t_eval must be strictly increasing within [0, t_end={t_end}]")
     return t_eval
 
 

@@ -17,9 +17,12 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 
-__all__ = ["atomic_write", "remove_stale_temporaries", "key_of", "Store"]
+import numpy as np
+
+__all__ = ["atomic_write", "remove_stale_temporaries", "canonical", "digest", "key_of", "Store"]
 
 
 @contextlib.contextmanager
@@ -62,10 +65,44 @@ def remove_stale_temporaries(folder: str) -> int:
     return removed
 
 
+def canonical(obj):
+    """``obj`` in one JSON form per value: what a key is hashed from.
+
+    Numbers become floats (``1 == 1.0`` and ``np.float32(0.5) == 0.5`` give
+    one key; an integer too large for a float's 53 bits keeps its digits),
+    numpy arrays and tuples become full-precision lists (never numpy's
+    abbreviated text: two arrays that differ anywhere differ here), mapping
+    keys become strings.  Anything else is a ``TypeError`` naming its type
+    (a key must not depend on a ``repr``).
+    """
+    if obj is None or isinstance(obj, (bool, np.bool_, str)):
+        return bool(obj) if isinstance(obj, np.bool_) else obj
+    if isinstance(obj, (int, np.integer)):
+        i = int(obj)
+        return float(i) if abs(i) <= 2**53 else f"int:{i}"
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return x if math.isfinite(x) else f"float:{x!r}"
+    if isinstance(obj, np.ndarray):
+        return [canonical(v) for v in obj.tolist()]
+    if isinstance(obj, (list, tuple)):
+        return [canonical(v) for v in obj]
+    if isinstance(obj, dict):
+        return {str(k): canonical(v) for k, v in obj.items()}
+    if isinstance(obj, slice):
+        return {"slice": [canonical(obj.start), canonical(obj.stop), canonical(obj.step)]}
+    raise TypeError(f"a {type(obj).__name__} cannot be part of a store key")
+
+
+def digest(obj) -> str:
+    """SHA-256 (hex) of :func:`canonical` ``obj`` as sorted JSON (floats by ``repr``: exact)."""
+    blob = json.dumps(canonical(obj), sort_keys=True, allow_nan=False).encode()
+    return hashlib.sha256(blob).hexdigest()
+
+
 def key_of(params: dict, length: int = 24) -> str:
-    """A hash of ``params`` (JSON, keys sorted): the record's file name."""
-    blob = json.dumps(params, sort_keys=True, default=str).encode()
-    return hashlib.sha256(blob).hexdigest()[:length]
+    """A hash of ``params`` in :func:`canonical` form: the record's file name."""
+    return digest(params)[:length]
 
 
 def _plain(obj):
@@ -107,16 +144,32 @@ class Store:
         return {f[:-5] for f in os.listdir(self.folder) if f.endswith(".json")}
 
     def get(self, key: str):
-        """The record, or None if absent or unreadable (a damaged record is recomputed)."""
+        """The record, or None if absent, unreadable or not the one its name says.
+
+        A record is kept only if its checksum (over everything in it, see
+        :meth:`put`) matches and, where it names a key, that key is its file
+        name: a damaged, edited or misplaced record is recomputed.
+        """
         try:
             with open(self.path(key)) as fh:
-                return json.load(fh)
+                rec = json.load(fh)
         except (OSError, ValueError):
             return None
+        if not isinstance(rec, dict) or rec.get("key", key) != key:
+            return None
+        body = {k: v for k, v in rec.items() if k != "checksum"}
+        try:
+            if rec.get("checksum") != digest(body):
+                return None
+        except TypeError:
+            return None
+        return body
 
     def put(self, key: str, record: dict) -> str:
-        """Write a record atomically; returns its path."""
+        """Write a record atomically with a checksum of its content; returns its path."""
+        body = {k: v for k, v in record.items() if k != "checksum"}
+        body = json.loads(json.dumps(body, allow_nan=True, default=_plain))
         path = self.path(key)
         with atomic_write(path, "w") as fh:
-            json.dump(record, fh, allow_nan=True, default=_plain)
+            json.dump(dict(body, checksum=digest(body)), fh, allow_nan=True)
         return path

@@ -17,8 +17,14 @@ from chainode.sweep import case_key, load_table, run_case
 FIXED = {"n": 40, "t_end": 4e-4, "rtol": 1e-8, "n_out": 41}
 AXES = {"mu": [0.3, 0.5], "normal_force": [2.0, 4.0]}
 PAIRED = {"v0": [0.5, 0.88]}
-COMPARED = ("depth_slip", "depth_main_wave", "dissipated_fraction", "energy_residual",
-            "momentum_residual", "events", "steps", "status")
+#: what two runs of one case agree on exactly (switch counts, depths, status)
+EXACT = ("depth_slip", "depth_main_wave", "events", "status")
+#: and to the integration error: the same computation, but a worker may run
+#: code compiled elsewhere (another cache, another CPU), whose last bits move
+#: CVODE's step choices.  At rtol 1e-8 the dissipated fraction's own error is
+#: ~4e-7 (benchmarks/bench_restart.py), the residuals are ~1e-7 and peak
+#: velocities ~1e-7 v0: 1e-6 bounds each difference
+CLOSE = ("dissipated_fraction", "energy_residual", "momentum_residual")
 
 
 def test_plan_is_the_product_of_axes_and_the_zip_of_paired():
@@ -68,16 +74,28 @@ def test_local_processes_and_a_dask_cluster_give_the_same_table(tmp_path):
     assert a.computed == b.computed == 8 and a.failed == b.failed == 0
     for ra, rb in zip(a.records, b.records):
         assert ra["case"] == rb["case"]
-        for k in COMPARED:  # the same computation: the same numbers, exactly
+        for k in EXACT:
             assert ra[k] == rb[k], k
-        assert ra["peak_velocity"] == rb["peak_velocity"]
+        for k in CLOSE:
+            assert ra[k] == pytest.approx(rb[k], rel=0, abs=1e-6), k
+        np.testing.assert_allclose(ra["peak_velocity"], rb["peak_velocity"], rtol=0,
+                                   atol=1e-6 * ra["case"]["v0"])
     xr = pytest.importorskip("xarray")
     with xr.open_dataset(a.table_nc, engine="h5netcdf") as ds:
         assert ds["depth_slip"].dims == ("mu", "normal_force", "paired")
         assert ds["peak_velocity"].shape == (2, 2, 2, 40)
         np.testing.assert_array_equal(ds["mu"].values, AXES["mu"])
-        r = b.records[0]
-        assert float(ds["dissipated_fraction"].values[0, 0, 0]) == r["dissipated_fraction"]
+        np.testing.assert_array_equal(ds["v0"].values, PAIRED["v0"])
+        rows = {row["key"]: row for row in load_table(a.out)}
+        for rec in a.records:  # each case's values at its own coordinates
+            c = rec["case"]
+            at = (AXES["mu"].index(c["mu"]), AXES["normal_force"].index(c["normal_force"]),
+                  PAIRED["v0"].index(c["v0"]))
+            row = rows[rec["key"]]
+            for k in ("depth_slip", "events", "dissipated_fraction", "energy_residual"):
+                assert float(ds[k].values[at]) == rec[k] == float(row[k]), (k, c)
+            np.testing.assert_array_equal(ds["peak_velocity"].values[at], rec["peak_velocity"])
+            assert float(row["mu"]) == c["mu"] and float(row["v0"]) == c["v0"]
 
 
 def _children(pid):

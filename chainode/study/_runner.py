@@ -27,7 +27,7 @@ from .._pool import run_all
 from ..chain import Chain
 from ..result import Result, result_from_arrays, result_to_arrays
 from ..simulate import simulate
-from ..store import Store, atomic_write, key_of, remove_stale_temporaries
+from ..store import Store, atomic_write, canonical, key_of, remove_stale_temporaries
 
 __all__ = ["Case", "Runner", "remove_stale_temporaries"]
 
@@ -65,8 +65,10 @@ class Case:
         return r
 
 
-def _checksum(arrays: dict) -> str:
+def _checksum(arrays: dict, meta: str) -> str:
+    """SHA-256 over every array (name, dtype, bytes) and the metadata's text."""
     h = hashlib.sha256()
+    h.update(meta.encode())
     for k in sorted(arrays):
         a = np.ascontiguousarray(arrays[k])
         h.update(k.encode())
@@ -78,22 +80,26 @@ def _checksum(arrays: dict) -> str:
 def _save(path: str, res: Result, params: dict) -> None:
     arrays, meta = result_to_arrays(res)
     meta["params"] = params
+    text = json.dumps(meta)
     with atomic_write(path) as fh:
-        np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)),
-                            __checksum__=np.array(_checksum(arrays)), **arrays)
+        np.savez_compressed(fh, __meta__=np.array(text),
+                            __checksum__=np.array(_checksum(arrays, text)), **arrays)
 
 
-def _load(path: str):
-    """The cached result, or None if absent or damaged."""
+def _load(path: str, params: dict | None = None):
+    """The cached result, or None if absent, damaged or of other ``params``."""
     if not os.path.exists(path):
         return None
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files if not k.startswith("__")}
-            meta = json.loads(str(z["__meta__"]))
-            ok = str(z["__checksum__"]) == _checksum(arrays)
+            text = str(z["__meta__"])
+            meta = json.loads(text)
+            ok = str(z["__checksum__"]) == _checksum(arrays, text)
         if not ok:
             raise ValueError("checksum mismatch")
+        if params is not None and canonical(meta.get("params")) != canonical(params):
+            raise ValueError("the entry is another case's")
         return result_from_arrays(arrays, meta)
     except Exception:
         return None
@@ -160,7 +166,7 @@ class Runner:
         todo = []
         for i, c in enumerate(cases):
             p = self.path(c)
-            r = _load(p)
+            r = _load(p, c.params())
             if r is None:
                 if os.path.exists(p):
                     self.damaged += 1

@@ -42,7 +42,7 @@ import numpy as np
 from .. import __version__
 from .._compile import SOURCE_HASH
 from .._pool import run_all
-from ..store import Store, atomic_write, key_of
+from ..store import Store, atomic_write, canonical, key_of
 
 __all__ = ["sweep", "sweep_grid", "Plan", "SweepResult", "run_case", "case_key", "METRICS",
            "load_table"]
@@ -269,6 +269,8 @@ def sweep(cases_or_grid, out: str = "chainode-sweep", *, jobs: int | None = None
     todo = []
     for i, k in enumerate(keys):
         rec = store.get(k) if k in have else None
+        if rec is not None and canonical(rec.get("case")) != canonical(cases[i]):
+            rec = None  # a record of another case under this key: recomputed
         if rec is None or (retry_failed and rec["status"] != "ok"):
             todo.append(i)
         else:

@@ -1,0 +1,33 @@
+"""Suite-wide switches: the rounding-sensitive tests, and CVODE's vector operations.
+
+Tests marked ``rounding`` assert a method's behaviour through a quantity that
+moves with the last bits of the arithmetic (an energy residual near the
+tolerance, a ratio of two): each bounds a statistic over perturbed runs whose
+spread was measured.  CI runs them twice more, so that a second instruction
+mix is exercised on every machine::
+
+    NUMBA_CPU_NAME=generic python -m pytest -q -m rounding
+    python -m pytest -q -m rounding --vector-ops sundials
+"""
+
+import pytest
+
+
+def pytest_addoption(parser):
+    parser.addoption("--vector-ops", choices=("numba", "sundials"), default=None,
+                     help="CVODE's default vector operations for this run (capi backend)")
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "rounding: asserts a statistic of a quantity that "
+                                       "moves with rounding (also run by CI with "
+                                       "NUMBA_CPU_NAME=generic and --vector-ops sundials)")
+
+
+@pytest.fixture(autouse=True)
+def _vector_ops(request, monkeypatch):
+    choice = request.config.getoption("--vector-ops")
+    if choice is not None:
+        import chainode.options
+
+        monkeypatch.setattr(chainode.options, "DEFAULT_VECTOR_OPS", choice)
