@@ -221,3 +221,33 @@ def test_constructors_are_continuous_through_the_papers_values():
     # the paper's chain alone keeps the paper's rounded Kn
     assert cn.Chain().kn == cn.PAPER_KN == 3.3e9
     assert canonical(cn.Chain.tapered(4, 1.0).as_dict()["kn"]) == "hertz"
+
+
+# ---------------------------------------------------------------- depth_map fits
+
+
+def test_depth_map_fits_recover_known_exponents_from_synthetic_depths():
+    from chainode.study.depth_map import _global_fit, collapse
+
+    rng = np.random.default_rng(7)
+    c = np.repeat(np.geomspace(0.05, 5.0, 12), 4)
+    v = np.tile([0.3, 0.6, 1.2, 2.4], 12)
+    b, g, a = -0.95, 1.17, 40.0
+    noise = np.exp(rng.normal(0.0, 0.01, c.size))  # 1 % scatter
+    d = a * c**b * v**g * noise
+    fit = _global_fit(c, v, d)
+    # the least-squares standard error at 1 % scatter over 48 points is ~3e-3
+    assert fit["exponent_c"] == pytest.approx(b, abs=0.01)
+    assert fit["exponent_v0"] == pytest.approx(g, abs=0.01)
+    assert fit["prefactor"] == pytest.approx(a, rel=0.05)
+    assert fit["r2"] > 0.999 and fit["points"] == 48
+    # its standard error: sigma / sqrt(sum (log C - mean)^2) (the design is
+    # balanced, log C and log V0 uncorrelated); the estimate of sigma from 45
+    # residual degrees of freedom is within ~10 % (one sigma) of 0.01
+    lc = np.log(c)
+    want = 0.01 / math.sqrt(np.sum((lc - lc.mean()) ** 2))
+    assert fit["exponent_c_stderr"] == pytest.approx(want, rel=0.35)
+    ratio, x, f = collapse(c, v, d, fit)
+    assert ratio == pytest.approx(g / -b, rel=0.02)
+    np.testing.assert_allclose(x, v**ratio / c)
+    assert f["exponent"] == pytest.approx(-b, abs=0.01) and f["r2"] > 0.999

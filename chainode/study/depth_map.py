@@ -128,6 +128,18 @@ def _global_fit(c, v, d):
             "scatter": float(np.std(r)), "points": int(y.size)}
 
 
+def collapse(c, v, d, fit):
+    """The one-variable collapse of a global fit: ``X = V0^(g/|b|) / C``.
+
+    ``fit``: :func:`_global_fit`'s ``d = a C^b V0^g`` (b < 0).  Returns the
+    ratio ``g / |b|``, ``X`` and the power-law fit of ``d`` against ``X``
+    (exponent ``|b|`` where the global fit holds).
+    """
+    ratio = fit["exponent_v0"] / -fit["exponent_c"]
+    x = np.asarray(v, float) ** ratio / np.asarray(c, float)
+    return ratio, x, power_law_fit(x, d)
+
+
 def run(ctx):
     """Run the study; returns its summary."""
     if ctx.method != "cvode":
@@ -195,10 +207,8 @@ def run(ctx):
     spread_c = [gq[k]["exponent_c"] for k in gq]
     spread_v = [gq[k]["exponent_v0"] for k in gq]
     # the collapse: one variable X = V0^(g/|b|) / C; against E0 / C (g/|b| = 2)
-    ratio = g1["exponent_v0"] / -g1["exponent_c"]
-    x_best = v ** ratio / c
+    ratio, x_best, f_best = collapse(c, v, arr("depth_main_wave"), g1)
     x_e0 = arr("e0") / c
-    f_best = power_law_fit(x_best, arr("depth_main_wave"))
     f_e0 = power_law_fit(x_e0, arr("depth_main_wave"))
     gaps = arr("crest_gap_min")
     gap_med = arr("crest_gap_median")

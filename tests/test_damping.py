@@ -1,0 +1,67 @@
+"""Contact damping against a reference integration written here (scipy DOP853).
+
+The restitution coefficient of two equal viscoelastic spheres (Brilliantov et
+al. 1996: ``F = Kn (delta^1.5 + 1.5 A delta^0.5 delta')``, never tensile),
+integrated as one ODE in the overlap by scipy with the contact's opening as a
+terminal event: a reference that shares no code with chainode.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import chainode as cn
+
+A, V0, KN = 2e-8, 0.88, 3.3e9
+M_EFF = 2200 * 4 / 3 * math.pi * 9e-3**3 / 2
+
+
+def _reference_restitution(a=A, v0=V0):
+    def rhs(t, y):
+        d, dd = y
+        if d <= 0.0:
+            return [dd, 0.0]
+        return [dd, -max(KN * (d**1.5 + 1.5 * a * math.sqrt(d) * dd), 0.0) / M_EFF]
+
+    def opens(t, y):
+        return y[0] if t > 0.0 else 1.0
+
+    opens.terminal, opens.direction = True, -1
+    sol = solve_ivp(rhs, [0.0, 1e-3], [0.0, v0], method="DOP853", rtol=1e-13, atol=1e-20,
+                    events=opens)
+    return -sol.y_events[0][0][1] / v0
+
+
+@pytest.fixture(scope="module")
+def pair():
+    ch = cn.Chain(n=2, mu=0.0, v0=V0, damping=A)
+    return ch, _reference_restitution()
+
+
+def _restitution(r):
+    return (r.v[-1, 1] - r.v[-1, 0]) / V0
+
+
+def test_cvode_restitution_equals_the_reference(pair):
+    ch, e_ref = pair
+    r = cn.simulate(ch, 3 * ch.contact_time, rtol=1e-12, n_out=3)
+    # measured 7e-13 at rtol 1e-12; 1e-10 leaves the tolerance's own scale
+    assert _restitution(r) == pytest.approx(e_ref, abs=1e-10)
+    assert 0.99 < e_ref < 1.0
+
+
+def test_central_difference_damping_converges_at_order_1p5_on_the_restitution(pair):
+    # measured errors 2.1e-8, 3.0e-9, 3.5e-10 at t_c/2000, /8000, /32000:
+    # slope 1.48.  The order is 1.5, not 2: the damping force grows like
+    # sqrt(delta) from the contact's closing and is clipped to zero before it
+    # opens, two kinks that a fixed step straddles (docs/chains.md).  One
+    # fixed-point pass instead of two makes it first order.
+    ch, e_ref = pair
+    dts = ch.contact_time / np.array([2000.0, 8000.0, 32000.0])
+    errs = [abs(_restitution(cn.simulate(ch, 3 * ch.contact_time, "central_difference",
+                                         dt=dt, n_out=3)) - e_ref) for dt in dts]
+    slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
+    assert 1.3 < slope < 1.8, (slope, errs)
+    assert errs[-1] < 1e-9
