@@ -18,6 +18,7 @@ from .integrators import (
     ChatteringError,
     IntegrationError,
     Integrator,
+    LargeResultWarning,
     LongRunWarning,
     SimulationInterrupted,
 )
@@ -34,7 +35,8 @@ __all__ = [
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
     "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
-    "CentralDifferenceIntegrator", "SimulationInterrupted", "LongRunWarning", "load",
+    "CentralDifferenceIntegrator", "SimulationInterrupted", "LongRunWarning", "LargeResultWarning",
+    "load",
     "ResultFileError", "PER_SPHERE", "FAR_ENDS", "SIDE_WALLS", "ENERGY_TERMS", "MOMENTUM_TERMS",
     "RECORD_CHOICES", "sweep", "sweep_grid", "Plan", "SweepResult", "__version__",
 ]

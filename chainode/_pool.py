@@ -17,6 +17,7 @@ outcome as it arrives, so a run that dies keeps everything finished.
 
 from __future__ import annotations
 
+import asyncio
 import ctypes
 import functools
 import math
@@ -26,11 +27,14 @@ import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 
-__all__ = ["run_all", "die_with_parent", "TASKS_PER_THREAD"]
+__all__ = ["run_all", "die_with_parent", "TASKS_PER_THREAD", "WORKER_WAIT", "WorkerDied"]
 
 #: on Dask, the items go in chunks: about this many per worker thread
 TASKS_PER_THREAD = 4
+#: seconds to wait for a Dask scheduler's first worker before giving up
+WORKER_WAIT = 60.0
 
 
 def _apply(fn, chunk):
@@ -58,8 +62,14 @@ def die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="chainode-parent-watch").start()
 
 
-def run_all(fn, items, jobs: int = 1, client=None, scheduler: str | None = None):
-    """Yield ``(index, fn(items[index]))`` as each finishes (see the module docstring)."""
+def run_all(fn, items, jobs: int = 1, client=None, scheduler: str | None = None,
+            on_crash=None):
+    """Yield ``(index, fn(items[index]))`` as each finishes (see the module docstring).
+
+    ``on_crash(item, message)``: the outcome of an item whose worker process
+    died while running it (SIGKILL, the out-of-memory killer); the others
+    go on in a new pool.  None: such a death raises :class:`WorkerDied`.
+    """
     items = list(items)
     if not items:
         return
@@ -69,15 +79,78 @@ def run_all(fn, items, jobs: int = 1, client=None, scheduler: str | None = None)
         for i, it in enumerate(items):
             yield i, fn(it)
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(items)), initializer=die_with_parent,
-                                 initargs=(os.getpid(),)) as ex:
-            futs = {ex.submit(fn, it): i for i, it in enumerate(items)}
+        yield from _in_processes(fn, items, jobs, on_crash)
+
+
+class WorkerDied(RuntimeError):
+    """A worker process died while running an item (killed, out of memory)."""
+
+
+def _pool(jobs):
+    return ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
+                               initargs=(os.getpid(),))
+
+
+def _stop(ex):
+    """Shut a pool down now: nothing queued starts, running workers are ended."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except (OSError, AttributeError):  # pragma: no cover - already gone
+            pass
+
+
+def _in_processes(fn, items, jobs, on_crash):
+    """Local worker processes; a pool broken by a dead worker is replaced.
+
+    The items that may have been running when a worker died (the first
+    ``jobs + 1`` unfinished ones: a pool starts items in order) are run
+    again one at a time, each in a pool of its own: the one whose worker
+    dies alone is the cause (``on_crash``); the rest go on as before.
+    """
+    todo = list(range(len(items)))
+    alone = []  # suspects of the last crash
+    while todo or alone:
+        if alone:
+            i = alone.pop(0)
+            ex = _pool(1)
             try:
-                for f in as_completed(futs):
-                    yield futs[f], f.result()
-            finally:  # an interrupted consumer: drop what has not started
-                for f in futs:
-                    f.cancel()
+                out = ex.submit(fn, items[i]).result()
+            except BrokenProcessPool:
+                msg = "the worker process died running this case (killed, or out of memory)"
+                if on_crash is None:
+                    raise WorkerDied(msg) from None
+                out = on_crash(items[i], msg)
+            except BaseException:
+                _stop(ex)
+                raise
+            else:
+                ex.shutdown(wait=True)
+            yield i, out
+            continue
+        ex = _pool(min(jobs, len(todo)))
+        futs = {ex.submit(fn, items[i]): i for i in todo}
+        done = set()
+        try:
+            for f in as_completed(futs):
+                try:
+                    out = f.result()
+                except BrokenProcessPool:
+                    break
+                done.add(futs[f])
+                yield futs[f], out
+        except BaseException:  # an interrupted consumer (Ctrl-C): stop now
+            _stop(ex)
+            raise
+        left = [i for i in todo if i not in done]
+        if left:  # the pool broke
+            _stop(ex)
+            alone, todo = left[:jobs + 1], left[jobs + 1:]
+        else:
+            ex.shutdown(wait=True)
+            todo = []
 
 
 def _on_dask(fn, items, client, scheduler):
@@ -95,6 +168,11 @@ def _on_dask(fn, items, client, scheduler):
             raise ValueError(f"scheduler: cannot reach the Dask scheduler at {scheduler!r} "
                              f"({exc})") from None
     try:
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT)
+        except (TimeoutError, asyncio.TimeoutError):
+            raise ValueError(f"scheduler: no Dask worker joined {scheduler or client} within "
+                             f"{WORKER_WAIT:g} s (start workers: dask worker ADDRESS)") from None
         # a few chunks per worker thread: Dask costs a few ms per task, more
         # than a short case; the records still come back chunk by chunk
         threads = max(1, sum(client.nthreads().values()))

@@ -134,6 +134,9 @@ class CentralDifferenceIntegrator(Integrator):
         dt = self.options.dt
         if dt > self.t_end:
             raise ValueError(f"dt={dt} must not exceed t_end={self.t_end}")
+        if self.t_end / dt > 1e12:
+            raise ValueError(f"dt={dt:.3g} s asks for {self.t_end / dt:.3g} steps to "
+                             f"t_end={self.t_end:g} s (more than 1e12): a larger dt")
         limit = stability_limit(self.chain)
         if dt >= limit:
             why = (f"of the stiffest Hertz contact with damping={self.chain.damping} s (the "
@@ -143,8 +146,8 @@ class CentralDifferenceIntegrator(Integrator):
                              + why)
 
     def estimated_seconds(self) -> float:
-        """Steps times spheres at ~4 ns per sphere-step (the window only lowers it)."""
-        return self.t_end / self.options.dt * self.chain.n * 4e-9
+        """Steps times spheres at ~4 ns per sphere-step, over the spheres the wave may reach."""
+        return self.t_end / self.options.dt * self.reach() * 4e-9
 
     def integrate(self) -> RunRecord:
         """Run the fixed-step scheme (see :mod:`chainode._leapfrog`)."""

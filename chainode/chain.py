@@ -59,10 +59,22 @@ def hertz_kn(radius: float, youngs_modulus: float, poisson_ratio: float) -> floa
     return math.sqrt(radius / 2.0) / (2.0 * theta)
 
 
+def _scalar(value):
+    """A 0-d numpy array as the scalar it holds (anything else as it is)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value.item()
+    return value
+
+
 def _check_real(name: str, value, *, positive: bool = False, nonneg: bool = False):
+    value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int beyond any float
+        raise ValueError(f"{name} must be finite, got an integer of "
+                         f"{len(str(abs(int(value))))} digits") from None
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value}")
     if positive and value <= 0.0:
@@ -72,6 +84,8 @@ def _check_real(name: str, value, *, positive: bool = False, nonneg: bool = Fals
     return value
 
 
+#: the most spheres a chain may have (n = 10^8 takes ~20 GB in its state alone)
+MAX_N = 10**8
 #: the constructor parameters that take a scalar or one value per sphere
 PER_SPHERE = ("radius", "density", "youngs_modulus", "poisson_ratio", "mu", "normal_force")
 #: what the last sphere faces: nothing, or a fixed rigid wall (Hertz sphere-on-plane)
@@ -85,15 +99,20 @@ _PLURAL = {"mass": "masses", "theta": "thetas", "wall_overlap": "wall_overlaps",
 
 def _check_n(n) -> int:
     """The sphere count as an int (numpy integers too), or the error naming ``n``."""
+    n = _scalar(n)
     if isinstance(n, (bool, np.bool_)) or not isinstance(n, numbers.Integral):
         raise TypeError(f"n must be an int, got {type(n).__name__}")
     if n < 2:
         raise ValueError(f"n must be >= 2 (a striker and one walled sphere), got {n}")
+    if n > MAX_N:
+        raise ValueError(f"n must be at most {MAX_N:,} (the per-sphere arrays alone would "
+                         f"not fit in memory beyond), got {n:,}")
     return int(n)
 
 
 def _check_values(name: str, value, n: int, **kw):
     """A scalar, or a sequence of ``n`` values (returned as a tuple), each checked."""
+    value = _scalar(value)
     if isinstance(value, (list, tuple, np.ndarray)):
         arr = np.asarray(value, dtype=object)
         if arr.ndim != 1 or arr.size != n:
@@ -271,6 +290,42 @@ class Chain:
         self._derived["kn_contacts"] = kn
         object.__setattr__(self, "kn", float(kn[0]) if np.all(kn == kn[0]) else math.nan)
         object.__setattr__(self, "notes", notes)
+        self._check_derived()
+
+    def _check_derived(self):
+        """The quantities the integrators divide by: finite and > 0, or the error naming them.
+
+        Absurd but finite inputs (``radius=1e-200``, ``Chain.tapered(40,
+        0.02)``, a striker of 1e-300 kg) give masses, stiffnesses or contact
+        scales that underflow to 0 or overflow to inf; each is refused here
+        with the parameters it comes from.
+        """
+        with np.errstate(all="ignore"):
+            checks = [
+                ("the sphere masses", self.masses, "radius, density"),
+                ("the inverse masses", 1.0 / self.masses, "radius, density"),
+                ("the contact stiffnesses Kn", self.kn_contacts,
+                 "radius, youngs_modulus, poisson_ratio, kn"),
+                ("the head-on overlap scale", np.array([self.overlap_scale]),
+                 "v0, radius, density (mass), youngs_modulus"),
+                ("the contact time", np.array([self.contact_time]),
+                 "v0, radius, density (mass), youngs_modulus"),
+            ]
+            if self.frictional:
+                w = self.walled
+                checks += [("the wall stick stiffnesses k_t", self.k_t_spheres[w],
+                            "kt_ratio, normal_force, radius, youngs_modulus"),
+                           ("the stick limits s_max", self.s_max_spheres[w],
+                            "mu, normal_force, kt_ratio")]
+        for what, arr, params in checks:
+            arr = np.asarray(arr, float)
+            bad = ~(np.isfinite(arr) & (arr > 0.0))
+            if bad.any():
+                i = int(np.argmax(bad))
+                where = f" (entry {i})" if arr.size > 1 else ""
+                raise ValueError(f"{params}: {what} must be finite and > 0, got "
+                                 f"{float(arr[i])!r}{where}: the values are out of any "
+                                 "physical range")
 
     # ------------------------------------------------------- constructors
     @classmethod
@@ -396,8 +451,9 @@ class Chain:
         """Kn of each contact from the two spheres' materials, shape (n - 1,)."""
         def make():
             r, th = self.values("radius"), self.thetas
-            r_eff = r[:-1] * r[1:] / (r[:-1] + r[1:])
-            return np.sqrt(r_eff) / (th[:-1] + th[1:])
+            with np.errstate(all="ignore"):  # absurd sizes: refused by _check_derived
+                r_eff = r[:-1] * r[1:] / (r[:-1] + r[1:])
+                return np.sqrt(r_eff) / (th[:-1] + th[1:])
         return self._cached("implied_kn", make)
 
     @property

@@ -118,6 +118,9 @@ CVODE_FLAGS = {
 }
 
 
+#: a max_step that asks for more steps than this to t_end is refused
+MAX_STEP_COUNT = 1e12
+
 def default_atol(chain, rtol: float) -> np.ndarray:
     """Per-component absolute tolerances, interleaved like the state.
 
@@ -144,7 +147,12 @@ class CvodeIntegrator(Integrator):
     _table = None  # the spheres for the C callbacks (made at the first stepper)
 
     def check(self):
-        """The atol array, when given, must match the state's length."""
+        """The atol array must match the state's length; max_step must leave a finite run."""
+        steps = self.t_end / self.settings["max_step"]
+        if steps > MAX_STEP_COUNT:
+            raise ValueError(f"max_step={self.settings['max_step']:.3g} s asks for at least "
+                             f"{steps:.3g} steps to t_end={self.t_end:g} s (more than "
+                             f"{MAX_STEP_COUNT:.0e}): a larger max_step")
         self._can_resize()  # window_growth='resize' where it cannot: say so now
         atol = self.options.atol
         if isinstance(atol, tuple) and len(atol) != 2 * self.chain.n:
@@ -153,7 +161,7 @@ class CvodeIntegrator(Integrator):
 
     def estimated_seconds(self) -> float:
         """At least t_end / max_step steps at ~1.5 us per step for 80 spheres (a floor)."""
-        return self.t_end / self.settings["max_step"] * 1.5e-6 * max(1.0, self.chain.n / 80)
+        return self.t_end / self.settings["max_step"] * 1.5e-6 * max(1.0, self.reach() / 80)
 
     def _stepper(self, k, atol):
         """A new CVODE instance for a window of ``k`` spheres."""

@@ -20,6 +20,7 @@ KeyboardInterrupt) with the same ``partial``.
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from abc import ABC, abstractmethod
@@ -28,11 +29,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .physics import column_arrays, columns, pack_model
-from .recording import check_record, recorded_spheres, select_columns
+from .recording import RECORD_BUDGET, check_record, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
 __all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
-           "SimulationInterrupted", "LongRunWarning", "LONG_RUN"]
+           "SimulationInterrupted", "LongRunWarning", "LargeResultWarning", "LONG_RUN"]
 
 
 class IntegrationError(RuntimeError):
@@ -55,6 +56,31 @@ class LongRunWarning(UserWarning):
 
 #: warn when a run is estimated to take longer than this (s)
 LONG_RUN = 600.0
+#: spheres a wave front passes per shortest contact time, at most: measured
+#: about 1.3 on the paper's chain (80 spheres in 3 ms, t_c = 48 us) and on
+#: precompressed and heterogeneous chains below 2; the estimates take 4
+REACH_PER_CONTACT = 4.0
+#: bytes of one recorded value of a frame (x, v, s as float64, mode as int8)
+FRAME_VALUE_BYTES = 25
+#: the frames of a run may take at most this share of the machine's memory
+#: (refused beyond it, naming n_out / t_eval and record)
+FRAME_MEMORY_SHARE = 0.5
+#: frames larger than this are warned about (LargeResultWarning) before the run
+FRAME_MEMORY_WARN = 2 * 2**30
+
+
+class LargeResultWarning(UserWarning):
+    """The frames a run will keep are large (more than FRAME_MEMORY_WARN bytes)."""
+
+
+def physical_memory() -> int:
+    """Bytes of physical memory (0 when the system does not say)."""
+    try:
+        import os
+
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 0
 
 
 class SimulationInterrupted(KeyboardInterrupt):
@@ -131,10 +157,51 @@ class Integrator(ABC):
         self.settings = options.resolved(chain)
         self.params, self.sphere_records, self.spheres, self.sphere_columns = _model(chain)
         self.check()
+        self.check_memory()
         self.warn_if_long()
 
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
+
+    def reach(self) -> int:
+        """How many spheres the run may set moving (an upper estimate).
+
+        The whole chain without the window; with it, the wave front passes
+        at most :data:`REACH_PER_CONTACT` spheres per shortest contact time.
+        """
+        if not self.settings.get("window", True):
+            return self.chain.n
+        front = REACH_PER_CONTACT * self.t_end / self.chain.contact_time + 16
+        return int(min(self.chain.n, front))
+
+    def frame_columns_estimate(self) -> int:
+        """Spheres the frames will hold at the end (``record`` and the reach)."""
+        n, rec, frames = self.chain.n, self.record, self.t_eval.size
+        if isinstance(rec, str):
+            if rec == "none":
+                return 0
+            if rec == "all" or (rec == "auto" and n * frames <= RECORD_BUDGET):
+                return n
+            if rec == "auto":
+                return min(self.reach(), max(1, RECORD_BUDGET // frames))
+            return self.reach()  # "reached"
+        return int(len(rec))
+
+    def check_memory(self):
+        """Refuse frames larger than :data:`FRAME_MEMORY_SHARE` of the memory, before the run."""
+        need = self.t_eval.size * self.frame_columns_estimate() * FRAME_VALUE_BYTES
+        have = physical_memory()
+        if need > FRAME_MEMORY_WARN and not (have and need > FRAME_MEMORY_SHARE * have):
+            warnings.warn(f"the frames will take {need / 2**30:.1f} GiB ({self.t_eval.size} "
+                          f"output times x {self.frame_columns_estimate()} spheres; record= "
+                          "or n_out make them smaller)", LargeResultWarning, stacklevel=4)
+        if have and need > FRAME_MEMORY_SHARE * have:
+            raise ValueError(
+                f"the frames would take {need / 2**30:.1f} GiB ({self.t_eval.size} output "
+                f"times x {self.frame_columns_estimate()} spheres), more than "
+                f"{FRAME_MEMORY_SHARE:.0%} of this machine's {have / 2**30:.1f} GiB: fewer "
+                "output times (n_out, t_eval) or fewer spheres (record=, e.g. 'auto' or a "
+                "stride)")
 
     def estimated_seconds(self) -> float:
         """A rough lower bound of the run's cost (subclasses; 0: no estimate)."""
@@ -194,16 +261,24 @@ class Integrator(ABC):
             jac_evals=int(rec.jac_evals), events=int(rec.events[0].size),
             restarts=int(rec.restarts), wall_time=wall, settings=_plain(self.settings))
         notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
-        return Result(
+        if float(rec.t_end) < self.t_end * (1 - 1e-12):
+            notes.append(f"partial result: the run stopped at t = {float(rec.t_end):.9g} s, "
+                         f"before t_end = {self.t_end:.9g} s (the error it came with says why)")
+        res = Result(
             chain=chain, t_end=float(rec.t_end), t=rec.t, x=x, v=v, s=s,
             mode=mode, energy=energy_series(rows),
             energy_residual=float(rec.energy_residual), momentum=mom,
             momentum_residual=float(rec.momentum_residual),
-            friction_work=float(work_sphere.sum()), friction_work_sphere=work_sphere,
+            # exactly rounded: the same total whatever the chain's length beyond the wave
+            friction_work=math.fsum(work_sphere), friction_work_sphere=work_sphere,
             peak_velocity=rec.peak_velocity, peak_time=rec.peak_time,
             max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,
             first_slip_time=rec.first_slip_time, events=event_log(*rec.events),
             stats=stats, notes=notes, recorded=idx)
+        if chain.frictional and res.depth == chain.n:
+            res.notes.append(f"the slip front reached the far end (depth = n = {chain.n}): the "
+                         "depth is a lower bound; a longer chain gives the true depth")
+        return res
 
 
 def _model(chain):

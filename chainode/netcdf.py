@@ -24,6 +24,7 @@ import tempfile
 import numpy as np
 
 from .result import ENERGY_TERMS, MOMENTUM_TERMS
+from .store import file_mode
 
 __all__ = ["to_xarray", "from_xarray", "save", "load", "ResultFileError", "FORMAT"]
 
@@ -128,8 +129,16 @@ def from_xarray(ds):
     for k in _EVENTS:
         events[k] = ds[f"event_{k}"].values
     meta = ds.attrs
+    chain = Chain(**json.loads(meta["chain"]))
+    n = chain.n
+    for k in _SPHERES:  # the arrays must be the chain's (a file edited or mixed up)
+        if ds[k].shape != (n,):
+            raise ValueError(f"{k} has shape {ds[k].shape}, but the chain has n = {n} spheres")
+    for k in _CONTACTS:
+        if ds[k].shape != (n - 1,):
+            raise ValueError(f"{k} has shape {ds[k].shape}, but the chain has {n - 1} contacts")
     return Result(
-        chain=Chain(**json.loads(meta["chain"])), t_end=float(meta["t_end"]),
+        chain=chain, t_end=float(meta["t_end"]),
         t=ds["time"].values, **{k: ds[k].values for k in _FRAMES},
         energy={k: ds[f"energy_{k}"].values for k in _ENERGY},
         energy_residual=float(meta["energy_residual"]),
@@ -153,6 +162,7 @@ def save(result, path) -> str:
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="h5netcdf")
+        os.chmod(tmp, file_mode())  # mkstemp's 0600 -> what open() would give
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -91,6 +91,9 @@ def load_toml(path) -> dict:
         raise UsageError(f"config: cannot read {path!r}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"config: {path!r} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"config: {path!r} is not UTF-8 text (byte {exc.start}): not a "
+                         "TOML file") from None
 
 
 def _read_toml(path):
@@ -133,6 +136,7 @@ def summary(r) -> dict:
     first, last = (10, 70) if n >= 70 else (max(1, n // 8), max(2, n - n // 8))
     speed = r.wave_speed(first, last)
     return {"method": r.stats.method, "t_end": r.t_end, "depth": r.depth,
+            "depth_is_lower_bound": bool(r.chain.frictional and r.depth == n),
             "dissipated_fraction": r.dissipated_fraction, "energy_residual": r.energy_residual,
             "momentum_residual": r.momentum_residual,
             "wave_speed": None if speed != speed else speed, "wave_speed_spheres": [first, last],
@@ -145,7 +149,9 @@ def _print(s, as_json):
         print(json.dumps(s))
         return
     ws = "-" if s["wave_speed"] is None else f"{s['wave_speed']:.1f} m/s"
-    print(f"{s['method']} to t = {s['t_end']:.4g} s: depth {s['depth']}, dissipated fraction "
+    depth = (f">= {s['depth']} (the slip front reached the far end)"
+             if s.get("depth_is_lower_bound") else f"{s['depth']}")
+    print(f"{s['method']} to t = {s['t_end']:.4g} s: depth {depth}, dissipated fraction "
           f"{s['dissipated_fraction']:.6f}, energy residual {s['energy_residual']:.2e}, "
           f"momentum residual {s['momentum_residual']:.2e}, "
           f"wave speed {ws} (spheres {s['wave_speed_spheres'][0]}-{s['wave_speed_spheres'][1]}),"
@@ -176,6 +182,33 @@ def plot(r, folder) -> list:
     return out
 
 
+def check_output_file(path, name: str = "save") -> None:
+    """A file path that a run can write at its end: checked before the run (UsageError)."""
+    full = os.path.abspath(path)
+    folder = os.path.dirname(full)
+    if os.path.isdir(full):
+        raise UsageError(f"{name}: {path!r} is a directory, not a file name")
+    if not os.path.isdir(folder):
+        raise UsageError(f"{name}: the directory of {path!r} does not exist")
+    if os.path.exists(full) and not os.access(full, os.W_OK):
+        raise UsageError(f"{name}: {path!r} exists and is not writable")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UsageError(f"{name}: the directory of {path!r} is not writable")
+
+
+def check_output_folder(path, name: str = "plot") -> None:
+    """A directory that a run can write into at its end: checked before the run."""
+    full = os.path.abspath(path)
+    if os.path.exists(full) and not os.path.isdir(full):
+        raise UsageError(f"{name}: {path!r} is a file, not a directory")
+    probe = full
+    while not os.path.exists(probe):  # the nearest existing ancestor must be writable
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(f"{name}: cannot write into {path!r} ({probe!r} is not a writable "
+                         "directory)")
+
+
 def main(argv=None) -> int:
     """Run the command; returns the exit status."""
     from . import ChatteringError, IntegrationError, SimulationInterrupted, simulate
@@ -185,8 +218,10 @@ def main(argv=None) -> int:
         values = _read_toml(a.config) if a.config else {}
         values.update({k: v for k, v in vars(a).items() if k in ALL_KEYS})
         chain, t_end, method, n_out, record = case_from(values)
-        if a.save and not os.path.isdir(os.path.dirname(os.path.abspath(a.save))):
-            raise UsageError(f"save: the directory of {a.save!r} does not exist")
+        if a.save:  # the outputs first: a run must not be computed and then lost
+            check_output_file(a.save, "save")
+        if a.plot:
+            check_output_folder(a.plot, "plot")
         try:
             r = simulate(chain, t_end, method, n_out=n_out, options=record,
                          record=_record(values), progress=not a.quiet)
@@ -202,9 +237,14 @@ def main(argv=None) -> int:
             saved = f"; the partial result is in {a.save}"
         print(f"chainode run: {type(exc).__name__}: {exc}{saved}", file=sys.stderr)
         return 1
-    if a.save:
-        r.save(a.save)
-    if a.plot:
-        plot(r, a.plot)
-    _print(summary(r), a.json)
+    _print(summary(r), a.json)  # the numbers first: a failed write below loses nothing
+    try:
+        if a.save:
+            r.save(a.save)
+        if a.plot:
+            plot(r, a.plot)
+    except OSError as exc:
+        print(f"chainode run: error: cannot write {exc.filename or a.save or a.plot!r}: "
+              f"{exc.strerror}", file=sys.stderr)
+        return 1
     return 0

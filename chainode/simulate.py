@@ -18,11 +18,18 @@ INTEGRATORS = {cls.name: cls for cls in (CvodeIntegrator, CentralDifferenceInteg
 METHODS = tuple(INTEGRATORS)
 
 
+#: the most output times a run takes (the times alone are 0.8 GB)
+MAX_OUTPUTS = 10**8
+
+
 def output_times(t_end: float, t_eval=None, n_out: int = 301) -> np.ndarray:
     """The output times: ``t_eval`` checked, or ``n_out`` equally spaced in [0, t_end]."""
     if t_eval is None:
         if isinstance(n_out, bool) or not isinstance(n_out, numbers.Integral) or n_out < 2:
             raise ValueError(f"n_out must be an int >= 2, got {n_out!r}")
+        if n_out > MAX_OUTPUTS:
+            raise ValueError(f"n_out must be at most {MAX_OUTPUTS:,} (frames of every sphere "
+                             f"at each output time), got {n_out:,}")
         return np.linspace(0.0, t_end, int(n_out))
     try:
         t_eval = np.asarray(t_eval, dtype=float).ravel()

@@ -41,6 +41,13 @@ def atomic_write(path: str, mode: str = "wb"):
         raise
 
 
+def file_mode() -> int:
+    """The mode a new file gets from ``open()``: 0o666 less the process's umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

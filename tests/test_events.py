@@ -76,12 +76,13 @@ def test_event_log_is_consistent(base):
 
 def test_restart_policy_does_not_change_the_answer(base):
     # a slip -> stick switch leaves force and force rate continuous, so not
-    # restarting there must agree with restarting at every switch to ~rtol
-    every = cn.simulate(CHAIN, 3e-3, rtol=1e-10, n_out=11, restart="always")
-    assert np.array_equal(base.events[KEYS], every.events[KEYS])
-    assert every.stats.restarts > base.stats.restarts
-    assert every.dissipated_fraction == pytest.approx(base.dissipated_fraction, rel=1e-7)
-    np.testing.assert_allclose(every.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
+    # restarting there (restart="stick_to_slip") must agree with the default,
+    # restarting at every switch, to ~rtol (its bias measured 7.7e-10)
+    fewer = cn.simulate(CHAIN, 3e-3, rtol=1e-10, n_out=11, restart="stick_to_slip")
+    assert np.array_equal(base.events[KEYS], fewer.events[KEYS])
+    assert base.stats.restarts > fewer.stats.restarts
+    assert fewer.dissipated_fraction == pytest.approx(base.dissipated_fraction, rel=1e-7)
+    np.testing.assert_allclose(fewer.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
 
 
 def test_window_does_not_change_the_answer(base):

@@ -42,7 +42,7 @@ import numpy as np
 from .. import __version__
 from .._compile import SOURCE_HASH
 from .._pool import run_all
-from ..store import Store, atomic_write, canonical, key_of
+from ..store import Store, atomic_write, canonical, key_of, remove_stale_temporaries
 
 __all__ = ["sweep", "sweep_grid", "Plan", "SweepResult", "run_case", "case_key", "METRICS",
            "load_table"]
@@ -185,6 +185,12 @@ def run_case(case: dict) -> dict:
     return rec
 
 
+def _crashed(case: dict, message: str) -> dict:
+    """The record of a case whose worker process died (run_all's ``on_crash``)."""
+    return {"case": case, "key": case_key(case), "version": __version__, "status": "failed",
+            "error": f"WorkerDied: {message}", "warnings": [], "wall_time": None}
+
+
 @dataclass
 class SweepResult:
     """What :func:`sweep` did and where the table is."""
@@ -263,6 +269,7 @@ def sweep(cases_or_grid, out: str = "chainode-sweep", *, jobs: int | None = None
     if os.path.exists(out) and not os.path.isdir(out):
         raise ValueError(f"out: {out!r} is a file, not a directory")
     store = Store(os.path.join(out, "cases"), "out")
+    remove_stale_temporaries(out)  # table.csv / table.nc writes killed before their rename
     keys = [case_key(c) for c in cases]
     records: list = [None] * len(cases)
     have = store.keys()
@@ -287,7 +294,8 @@ def sweep(cases_or_grid, out: str = "chainode-sweep", *, jobs: int | None = None
     with tqdm(total=len(unique), desc="sweep", unit="case", disable=True if quiet else None,
               leave=False, file=sys.stderr) as bar:
         failed_now = 0
-        for j, rec in run_all(run_case, [cases[i] for i in unique], jobs, client, scheduler):
+        for j, rec in run_all(run_case, [cases[i] for i in unique], jobs, client, scheduler,
+                              on_crash=_crashed):
             store.put(rec["key"], rec)
             records[unique[j]] = rec
             failed_now += rec["status"] != "ok"

@@ -71,7 +71,6 @@ def read_config(path: str) -> dict:
 
 def main(argv=None) -> int:
     """Run the command; returns the exit status."""
-    from ..store import Store
     from . import case_key
 
     try:
@@ -87,8 +86,9 @@ def main(argv=None) -> int:
         cases = plan.cases()
         if a.dry_run:
             import os
-            folder = os.path.join(out, "cases")
-            have = Store(folder, "out").keys() if os.path.isdir(folder) else set()
+            folder = os.path.join(out, "cases")  # read only: a dry run writes nothing
+            have = ({f[:-5] for f in os.listdir(folder) if f.endswith(".json")}
+                    if os.path.isdir(folder) else set())
             done = sum(case_key(c) in have for c in cases)
             dims = " x ".join(f"{d} ({s})" for d, s in plan.dims) or "one case"
             print(f"{len(cases)} cases ({dims}); {done} in {out}, {len(cases) - done} to run")
@@ -101,6 +101,10 @@ def main(argv=None) -> int:
     except (ValueError, TypeError, ImportError, UsageError) as exc:
         print(f"chainode sweep: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("chainode sweep: interrupted; the cases that finished are in the store (run "
+              "the same command again to go on)", file=sys.stderr)
+        return 130
     print(res.summary())
     return 3 if a.strict and res.failed else 0
 
