@@ -13,9 +13,10 @@ Every switch restarts CVODE by default (``restart="always"``).  A stick ->
 slip switch must (the time derivative of the wall force jumps by ``2 k_t
 v``); a slip -> stick switch happens at ``v = 0``, where force and force
 rate are both continuous, and ``restart="stick_to_slip"`` continues through
-it (fewer steps, but a momentum residual ~1e3 x rtol: docs/chains.md).  With ``window=True`` CVODE sees
-only the first ``K`` spheres, the rest being exactly at rest; ``K`` grows at
-a restart when the edge guard reports motion near the window's end.
+it (fewer steps, but a momentum residual ~1e3 x rtol: docs/chains.md).
+With ``window=True`` CVODE sees only the first ``K`` spheres, the rest being
+exactly at rest; ``K`` grows at a restart when the edge guard reports motion
+near the window's end.
 
 Pitfalls handled: a guard that just fired is never left at exactly zero
 (:func:`chainode.physics.stick_limit`), so CVODE never prints "root functions
