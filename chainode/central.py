@@ -61,7 +61,7 @@ def _stable_step(w2_spring, w2_wall, damping, h0, passes):
     undamped ones).  Stable: spectral radius of the step at most 1 (+1e-9).
     The steps below ``h0`` are scanned (20 per decade, down to 1e-12 h0)
     from the smallest up, so that the step returned has every smaller one
-    stable too; then bisected to 1e-3.
+    stable too; then bisected to 1e-5 and rounded down to three digits.
     """
     f = np.concatenate([np.geomspace(1e-8, 1e-2, 13), np.linspace(0.02, 1.0, 50)])
     w2, c = f * w2_spring + w2_wall, damping * f * w2_spring
@@ -79,10 +79,13 @@ def _stable_step(w2_spring, w2_wall, damping, h0, passes):
     if bad == 0:
         return 0.0
     lo, hi = grid[bad - 1], grid[bad]
-    while hi - lo > 1e-3 * lo:
+    while hi - lo > 1e-5 * lo:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if stable(mid)[0] else (lo, mid)
-    return float(lo)
+    # rounded down to three significant digits: the same number on every
+    # machine (an eigenvalue's last bits may move the bisection by 1e-5)
+    scale = 10.0 ** (math.floor(math.log10(lo)) - 2)
+    return math.floor(lo / scale) * scale
 
 
 def stability_limit(chain, force_scale: float = 2.0) -> float:

@@ -98,7 +98,7 @@ def canonical(obj):
         return {str(k): canonical(v) for k, v in obj.items()}
     if isinstance(obj, slice):
         return {"slice": [canonical(obj.start), canonical(obj.stop), canonical(obj.step)]}
-    raise TypeError(f"a {type(obj).__name__} cannot be part of a store key")
+    raise TypeError(f"values of type {type(obj).__name__} cannot be part of a store key")
 
 
 def digest(obj) -> str:

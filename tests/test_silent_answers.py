@@ -75,7 +75,7 @@ def test_keys_see_every_value_of_an_array_and_numbers_not_their_type():
     assert key_of({"radius": a}) != key_of({"radius": c})
     assert key_of({"v0": 1}) == key_of({"v0": 1.0}) == key_of({"v0": np.float64(1.0)})
     assert key_of({"n": np.int64(40)}) == key_of({"n": 40})
-    with pytest.raises(TypeError, match="object"):
+    with pytest.raises(TypeError, match="type object"):
         key_of({"x": object()})
 
 
