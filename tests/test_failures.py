@@ -28,8 +28,10 @@ def test_too_many_switches_carry_the_result_so_far(method):
     # the same run as far as it went: its frames equal the complete run's
     full = cn.simulate(CHAIN, 2e-3, method, n_out=201)
     np.testing.assert_array_equal(p.x, full.x[:p.t.size])
-    # and its ledger closes as the complete run's does (measured < 1.1e-7)
-    assert np.max(np.abs(p.energy["residual"])) < 2e-7
+    # and its ledger is the complete run's (the same arithmetic in this
+    # process: a bound on its size would be a single sample of a residual
+    # that moves with rounding, measured 2.5e-8 .. 1.9e-7 at nearby rtols)
+    np.testing.assert_array_equal(p.energy["residual"], full.energy["residual"][:p.t.size])
 
 
 def test_a_hang_like_run_stops_with_its_partial_result():

@@ -33,10 +33,18 @@ def test_dissipated_fraction_agrees(pair):
     assert 0.0 < a.dissipated_fraction < 1.0
 
 
+@pytest.mark.rounding
 def test_energy_residual(pair):
-    _, a, b = pair
-    # measured on these cases: CVODE 1e-10 below 1e-8; CD 2e-8 ~1e-7
-    assert a.energy_residual < 1.5e-8
+    c, a, b = pair
+    # CVODE's residual near its tolerance moves with rounding: measured at
+    # seven tolerances 1e-10 x 0.7 .. 1.4 on these cases 2.2e-9 .. 7.2e-9
+    # (max / median up to 2.3); the median of five is bounded, 3x its
+    # largest measured value (5.1e-9)
+    res = [a.energy_residual] + [cn.simulate(c, 3e-3, rtol=r, n_out=2).energy_residual
+                                 for r in 1e-10 * np.array([0.8, 0.9, 1.1, 1.25])]
+    assert np.median(res) < 1.5e-8, res
+    # the central difference's fixed step: its truncation error, not
+    # rounding (measured ~1e-7 at dt 2e-8; order 2, test_frictionless)
     assert b.energy_residual < 2e-7
 
 

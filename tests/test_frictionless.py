@@ -51,6 +51,8 @@ def test_energy_residual_bounds(runs):
     # with window=False (the whole chain: the error norm over 160 unknowns,
     # most at rest, is looser), 5e-8 when each growth restarted CVODE at
     # order 1 (window_growth="restart").  The bound is 2x the whole chain's.
+    # (the CVODE bound is 6x the measured value, which moves with rounding
+    # by up to ~2x at nearby tolerances: a single sample suffices here)
     assert runs["cvode"].energy_residual < 3e-8
     assert runs["cd"].energy_residual < 1.6e-7
     # the ledger time series carries the same information

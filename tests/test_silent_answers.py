@@ -131,6 +131,12 @@ def test_a_record_is_used_only_under_its_own_key_for_its_own_case(tmp_path):
     (folder / f"{k2}.json").write_text((folder / f"{k1}.json").read_text())
     again = cn.sweep([c1, c2], out, jobs=1, quiet=True)
     assert again.computed == 1 and again.records[1]["case"]["mu"] == 0.5
+    # ... even a well-formed one: c1's record re-keyed as c2's, checksum and all
+    rec = json.loads((folder / f"{k1}.json").read_text())
+    rec.pop("checksum")
+    rec["key"] = k2
+    Store(folder).put(k2, rec)
+    assert cn.sweep([c1, c2], out, jobs=1, quiet=True).records[1]["case"]["mu"] == 0.5
     # a record with an edited number: its checksum fails, recomputed
     rec = json.loads((folder / f"{k1}.json").read_text())
     true = rec["dissipated_fraction"]

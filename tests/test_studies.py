@@ -80,9 +80,12 @@ def test_energy_balance_ledger(out):
     s = json.loads((out / "energy_balance" / "summary.json").read_text())
     # the study reports the run it made: the same chain simulated here (the
     # quick study: N = 30, mu = 0.3, F_y = 6 N, 3 ms, rtol 1e-10)
+    # (in a worker process: code compiled elsewhere may take other steps, so
+    # the fraction to its integration error at rtol 1e-10, ~1e-9, and the
+    # residual, which moves with rounding, to its size)
     r = cn.simulate(cn.Chain(n=30, mu=0.3, normal_force=6.0), 3e-3, rtol=1e-10, n_out=601)
-    assert s["dissipated_fraction"] == pytest.approx(r.dissipated_fraction, rel=1e-12)
-    assert s["energy_residual"] == pytest.approx(r.energy_residual, rel=1e-12)
+    assert s["dissipated_fraction"] == pytest.approx(r.dissipated_fraction, rel=1e-8)
+    assert 0.2 < s["energy_residual"] / r.energy_residual < 5.0
     # and most of the input goes to friction (Fig. 12): 0.979 in the full study
     assert 0.9 < s["dissipated_fraction"] < 1.0
     shares = s["final_shares"]
