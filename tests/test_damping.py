@@ -14,7 +14,10 @@ from scipy.integrate import solve_ivp
 
 import chainode as cn
 
-A, V0, KN = 2e-8, 0.88, 3.3e9
+# A = 1e-6 s: strong enough that the damping dominates the scheme's error
+# (at 2e-8 s the elastic part does, and one fixed-point pass instead of two
+# converged as well: slope 1.64 against 1.62)
+A, V0, KN = 1e-6, 0.88, 3.3e9
 M_EFF = 2200 * 4 / 3 * math.pi * 9e-3**3 / 2
 
 
@@ -47,21 +50,22 @@ def _restitution(r):
 def test_cvode_restitution_equals_the_reference(pair):
     ch, e_ref = pair
     r = cn.simulate(ch, 3 * ch.contact_time, rtol=1e-12, n_out=3)
-    # measured 7e-13 at rtol 1e-12; 1e-10 leaves the tolerance's own scale
+    # measured 7e-13 at rtol 1e-12 (A = 2e-8 s); 1e-10 leaves the
+    # tolerance's own scale
     assert _restitution(r) == pytest.approx(e_ref, abs=1e-10)
-    assert 0.99 < e_ref < 1.0
+    assert 0.9 < e_ref < 1.0
 
 
 def test_central_difference_damping_converges_at_order_1p5_on_the_restitution(pair):
-    # measured errors 2.1e-8, 3.0e-9, 3.5e-10 at t_c/2000, /8000, /32000:
-    # slope 1.48.  The order is 1.5, not 2: the damping force grows like
+    # measured errors 9.2e-7, 1.18e-7, 1.49e-8 at t_c/2000, /8000, /32000:
+    # slope 1.49.  The order is 1.5, not 2: the damping force grows like
     # sqrt(delta) from the contact's closing and is clipped to zero before it
     # opens, two kinks that a fixed step straddles (docs/chains.md).  One
-    # fixed-point pass instead of two makes it first order.
+    # fixed-point pass instead of two: 5.7e-7, 2.6e-7, 7.9e-8, slope 0.72.
     ch, e_ref = pair
     dts = ch.contact_time / np.array([2000.0, 8000.0, 32000.0])
     errs = [abs(_restitution(cn.simulate(ch, 3 * ch.contact_time, "central_difference",
                                          dt=dt, n_out=3)) - e_ref) for dt in dts]
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert 1.3 < slope < 1.8, (slope, errs)
-    assert errs[-1] < 1e-9
+    assert errs[-1] < 3e-8

@@ -241,3 +241,26 @@ def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
     p = subprocess.run([sys.executable, "-m", "chainode.sweep", str(cfg), "--out", str(out),
                         "--dry-run"], capture_output=True, text=True, timeout=600)
     assert f"{len(kept)} in" in p.stdout
+
+
+def test_ctrl_c_stops_a_study_at_once_and_keeps_what_finished(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "chainode.study", "depth_map", "--quick",
+                             "--jobs", "2", "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cache = out / ".cache"
+
+    def kept():
+        return [p for p in cache.rglob("*") if p.suffix in (".json", ".npz")] \
+            if cache.is_dir() else []
+
+    deadline = time.time() + 300
+    while time.time() < deadline and not kept() and proc.poll() is None:
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert time.time() - t0 < 10, err
+    assert proc.returncode == 130 and "interrupted" in err and err.strip().count("\n") == 0
+    assert kept()
