@@ -69,3 +69,22 @@ def test_central_difference_damping_converges_at_order_1p5_on_the_restitution(pa
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert 1.3 < slope < 1.8, (slope, errs)
     assert errs[-1] < 3e-8
+
+
+def test_central_difference_damping_work_is_second_order_and_the_references(pair):
+    # the work the damping did: (1 - e^2) of the relative kinetic energy
+    # m_eff v0^2 / 2 (the reference's e); the ledger closes with it at second
+    # order (trapezoid rule on whole-step powers: measured 2.47e-6, 1.56e-7,
+    # 9.83e-9 at t_c/500, /2000, /8000, slope 1.99; a rectangle rule would
+    # leave first order)
+    ch, e_ref = pair
+    lost = (1 - e_ref**2) * M_EFF * V0**2 / 2
+    ks = np.array([500.0, 2000.0, 8000.0])
+    runs = [cn.simulate(ch, 3 * ch.contact_time, "central_difference",
+                        dt=ch.contact_time / k, n_out=3) for k in ks]
+    res = [r.energy_residual for r in runs]
+    slope = -np.polyfit(np.log(ks), np.log(res), 1)[0]
+    assert 1.8 < slope < 2.2, (slope, res)
+    # the damping work at t_c/8000 against the reference's loss: the
+    # restitution error there (1.2e-7) over 1 - e (~0.1): ~1e-6 relative
+    assert runs[-1].energy["damping"][-1] == pytest.approx(lost, rel=1e-5)
