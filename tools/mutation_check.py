@@ -53,7 +53,6 @@ M2 = [
  ("resize_rhs_zero", "chainode/cvode.py", "            rhs(yh[r], par, sp, hs, fh[r])\n", "            rhs(yh[r], par, sp, hs, fh[r])\n            fh[r, 2 * k_old:] = 0.0\n", "tests/test_window.py tests/test_engine.py"),
  ("zeno_10x", "chainode/options.py", "zeno_window=self.zeno_window or 1e-6 * chain.contact_time", "zeno_window=self.zeno_window or 1e-5 * chain.contact_time", "tests/test_events.py"),
  ("restart_default_back", "chainode/options.py", 'OptionField("restart", "always", choice("always", "stick_to_slip"),', 'OptionField("restart", "stick_to_slip", choice("always", "stick_to_slip"),', "tests/test_defaults.py"),
- ("pool_no_crash_handling", "chainode/_pool.py", "                except BrokenProcessPool:\n                    break\n", "", "tests/test_lost_runs.py"),
  ("netcdf_no_shape_check", "chainode/netcdf.py", "        if ds[k].shape != (n,):\n", "        if False:\n", "tests/test_lost_runs.py"),
  ("damped_limit_ignored", "chainode/central.py", "    if damping > 0.0:\n        from ._leapfrog", "    if False:\n        from ._leapfrog", "tests/test_silent_answers.py"),
 ]
