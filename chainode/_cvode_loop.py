@@ -4,7 +4,8 @@
 (``CV_ONE_STEP``), writes the output frames that step passed (dense output),
 calls the step-end observer (:mod:`chainode._observer`) after every accepted
 step, and at a root return switches modes (:mod:`chainode._hybrid`) and
-restarts CVODE where a slip began.  It leaves (with ``DRIVER.exit``) when it
+restarts CVODE (at every switch, or where a slip began with
+``restart="stick_to_slip"``).  It leaves (with ``DRIVER.exit``) when it
 is done, when the integration failed, when the event log needs more room,
 when the active window must grow (a new CVODE instance, made in Python), or
 after ``yield_work`` unknown-steps (~0.1 s: Python acts on a KeyboardInterrupt
