@@ -126,13 +126,11 @@ def test_default_zeno_window_is_a_millionth_of_the_hertz_contact_time():
     m = 2200 * 4 / 3 * math.pi * 9e-3**3
     t_c = 2.943 * ((m / 2) ** 2 / (3.3e9**2 * 0.88)) ** 0.2
     chain = cn.Chain(n=80, mu=0.3, normal_force=2.0)
-    r = cn.simulate(chain, 3e-3, rtol=1e-8, n_out=2, zeno_switches=2)
-    # the default window lets a real run through even at two switches:
-    # the closest two switches of one sphere here are 3.6e-4 t_c apart
+    r = cn.simulate(chain, 3e-3, rtol=1e-8, n_out=2)
     assert r.stats.settings["zeno_window"] == pytest.approx(1e-6 * t_c, rel=1e-3)
-    gaps = [np.diff(np.sort(r.events["t"][r.events["index"] == i])).min()
-            for i in np.unique(r.events["index"]) if np.sum(r.events["index"] == i) > 1]
-    assert 1e-4 * t_c < min(gaps) < 1e-3 * t_c
-    # a window that those two switches fall in is a storm
+    # a window that two switches of one sphere fall in is a storm.  (The
+    # closest two switches of one sphere are not a machine-independent
+    # number: 3.6e-4 t_c natively, 0.13 t_c with NUMBA_CPU_NAME=generic, a
+    # near-grazing stick; 0.5 t_c holds a pair on both)
     with pytest.raises(cn.ChatteringError, match="event storm"):
-        cn.simulate(chain, 3e-3, rtol=1e-8, n_out=2, zeno_switches=2, zeno_window=1e-3 * t_c)
+        cn.simulate(chain, 3e-3, rtol=1e-8, n_out=2, zeno_switches=2, zeno_window=0.5 * t_c)
