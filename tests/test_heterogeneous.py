@@ -56,7 +56,7 @@ def test_head_on_collision_of_unlike_spheres(first, second):
     t_c = 2 * d_max / v0 * quad(lambda x: 1 / math.sqrt(1 - x**2.5), 0, 1)[0]
     f_max = 4 / 3 * e_star * math.sqrt(r_star) * d_max**1.5
     ch = _chain([first, second], v0=v0)
-    near = np.linspace(0.999 * t_c, 1.001 * t_c, 201)  # frames 1e-5 t_c apart
+    near = np.linspace(0.999 * t_c, 1.001 * t_c, 200)  # 1e-5 t_c apart, none at t_c
     r = cn.simulate(ch, 1.5 * t_c, rtol=1e-12, t_eval=np.r_[0.0, near, 1.5 * t_c])
     # the peak force is tracked inside the steps, to the integration error
     # (rtol 1e-12 on the overlap: ~1e-10 on the force); 1e-8 bounds it
@@ -64,7 +64,7 @@ def test_head_on_collision_of_unlike_spheres(first, second):
     # the contact opens at t_c: the last frame in contact is within one frame
     overlap = r.x[1:-1, 0] - r.x[1:-1, 1]
     t_open = near[np.flatnonzero(overlap > 0)[-1]]
-    assert abs(t_open - t_c) <= 1.5e-5 * t_c
+    assert abs(t_open - t_c) <= 1.5e-5 * t_c  # (measured: the frame just before t_c)
     # elastic collision of two free masses
     v1 = (m[0] - m[1]) / (m[0] + m[1]) * v0
     v2 = 2 * m[0] / (m[0] + m[1]) * v0
