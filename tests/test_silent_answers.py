@@ -24,8 +24,8 @@ def test_damped_chain_outside_its_stable_step_is_refused_and_inside_it_agrees():
     ref = cn.simulate(ch, 5e-4, rtol=1e-10)
     r = cn.simulate(ch, 5e-4, "central_difference", dt=0.9 * limit)
     assert r.depth == ref.depth == 16
-    # measured 1.1e-6 / 0.0639 relative at 0.9 x the limit (the scheme's
-    # damping error at this very large A); 1e-4 is ~100x that
+    # measured 1.7e-5 relative at 0.9 x the limit (the scheme's
+    # damping error at this very large A); 1e-4 is ~6x that
     assert r.dissipated_fraction == pytest.approx(ref.dissipated_fraction, rel=1e-4)
 
 
