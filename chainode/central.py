@@ -7,7 +7,16 @@ import math
 import numpy as np
 
 from ._hybrid import grow_event_log, new_event_log
-from ._leapfrog import PROGRESS, Peaks, final_samples, grown, leapfrog, new_state, recording
+from ._leapfrog import (
+    DAMP_PASSES,
+    PROGRESS,
+    Peaks,
+    final_samples,
+    grown,
+    leapfrog,
+    new_state,
+    recording,
+)
 from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
 from .options import DEFAULT_DT, CentralDifferenceOptions
 from .physics import MODE_NAMES
@@ -116,8 +125,6 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     limit = 2.0 / omega
     damping = chain.damping or 0.0
     if damping > 0.0:
-        from ._leapfrog import DAMP_PASSES
-
         limit = _stable_step(4.0 * k_hertz / m, 4.0 * wall / m, damping, limit, DAMP_PASSES)
     return limit
 
@@ -137,9 +144,7 @@ class CentralDifferenceIntegrator(Integrator):
         dt = self.options.dt
         if dt > self.t_end:
             raise ValueError(f"dt={dt} must not exceed t_end={self.t_end}")
-        if self.t_end / dt > 1e12:
-            raise ValueError(f"dt={dt:.3g} s asks for {self.t_end / dt:.3g} steps to "
-                             f"t_end={self.t_end:g} s (more than 1e12): a larger dt")
+        self.check_step_count("dt", dt)
         limit = stability_limit(self.chain)
         if dt >= limit:
             why = (f"of the stiffest Hertz contact with damping={self.chain.damping} s (the "

@@ -119,9 +119,6 @@ CVODE_FLAGS = {
 }
 
 
-#: a max_step that asks for more steps than this to t_end is refused
-MAX_STEP_COUNT = 1e12
-
 def default_atol(chain, rtol: float) -> np.ndarray:
     """Per-component absolute tolerances, interleaved like the state.
 
@@ -149,11 +146,7 @@ class CvodeIntegrator(Integrator):
 
     def check(self):
         """The atol array must match the state's length; max_step must leave a finite run."""
-        steps = self.t_end / self.settings["max_step"]
-        if steps > MAX_STEP_COUNT:
-            raise ValueError(f"max_step={self.settings['max_step']:.3g} s asks for at least "
-                             f"{steps:.3g} steps to t_end={self.t_end:g} s (more than "
-                             f"{MAX_STEP_COUNT:.0e}): a larger max_step")
+        self.check_step_count("max_step", self.settings["max_step"])
         self._can_resize()  # window_growth='resize' where it cannot: say so now
         atol = self.options.atol
         if isinstance(atol, tuple) and len(atol) != 2 * self.chain.n:

@@ -21,6 +21,7 @@ KeyboardInterrupt) with the same ``partial``.
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 from abc import ABC, abstractmethod
@@ -67,6 +68,8 @@ FRAME_VALUE_BYTES = 25
 FRAME_MEMORY_SHARE = 0.5
 #: frames larger than this are warned about (LargeResultWarning) before the run
 FRAME_MEMORY_WARN = 2 * 2**30
+#: a run that asks for more steps than this to t_end (its dt or max_step) is refused
+MAX_STEP_COUNT = 1e12
 
 
 class LargeResultWarning(UserWarning):
@@ -76,8 +79,6 @@ class LargeResultWarning(UserWarning):
 def physical_memory() -> int:
     """Bytes of physical memory (0 when the system does not say)."""
     try:
-        import os
-
         return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
         return 0
@@ -189,19 +190,26 @@ class Integrator(ABC):
 
     def check_memory(self):
         """Refuse frames larger than :data:`FRAME_MEMORY_SHARE` of the memory, before the run."""
-        need = self.t_eval.size * self.frame_columns_estimate() * FRAME_VALUE_BYTES
+        cols = self.frame_columns_estimate()
+        need = self.t_eval.size * cols * FRAME_VALUE_BYTES
         have = physical_memory()
-        if need > FRAME_MEMORY_WARN and not (have and need > FRAME_MEMORY_SHARE * have):
-            warnings.warn(f"the frames will take {need / 2**30:.1f} GiB ({self.t_eval.size} "
-                          f"output times x {self.frame_columns_estimate()} spheres; record= "
-                          "or n_out make them smaller)", LargeResultWarning, stacklevel=4)
+        size = f"{need / 2**30:.1f} GiB ({self.t_eval.size} output times x {cols} spheres"
         if have and need > FRAME_MEMORY_SHARE * have:
             raise ValueError(
-                f"the frames would take {need / 2**30:.1f} GiB ({self.t_eval.size} output "
-                f"times x {self.frame_columns_estimate()} spheres), more than "
-                f"{FRAME_MEMORY_SHARE:.0%} of this machine's {have / 2**30:.1f} GiB: fewer "
-                "output times (n_out, t_eval) or fewer spheres (record=, e.g. 'auto' or a "
-                "stride)")
+                f"the frames would take {size}), more than {FRAME_MEMORY_SHARE:.0%} of this "
+                f"machine's {have / 2**30:.1f} GiB: fewer output times (n_out, t_eval) or "
+                "fewer spheres (record=, e.g. 'auto' or a stride)")
+        if need > FRAME_MEMORY_WARN:
+            warnings.warn(f"the frames will take {size}; record= or n_out make them smaller)",
+                          LargeResultWarning, stacklevel=4)
+
+    def check_step_count(self, name: str, step: float):
+        """Refuse a step (``dt`` or ``max_step``) that needs more than MAX_STEP_COUNT steps."""
+        steps = self.t_end / step
+        if steps > MAX_STEP_COUNT:
+            raise ValueError(f"{name}={step:.3g} s asks for {steps:.3g} steps to "
+                             f"t_end={self.t_end:g} s (more than {MAX_STEP_COUNT:.0e}): a "
+                             f"larger {name}")
 
     def estimated_seconds(self) -> float:
         """A rough lower bound of the run's cost (subclasses; 0: no estimate)."""

@@ -99,10 +99,11 @@ def test_zero_dimensional_arrays_are_scalars():
 def test_frames_are_estimated_before_they_are_allocated(monkeypatch):
     monkeypatch.setattr(integrators, "physical_memory", lambda: 2**30)  # a 1 GiB machine
     big = cn.Chain(n=100_000)
-    t0 = time.perf_counter()
+    # refused before the run, not after: the integration itself must not start
+    monkeypatch.setattr(cn.CvodeIntegrator, "integrate",
+                        lambda self: pytest.fail("the run started"))
     with pytest.raises(ValueError, match="record="):  # 1000 x 1e5 x 25 B = 2.3 GiB
         cn.simulate(big, 1e-4, record="all", n_out=1000)
-    assert time.perf_counter() - t0 < 5  # refused before the run, not after
     monkeypatch.setattr(integrators, "physical_memory", lambda: 64 * 2**30)
     with pytest.warns(cn.LargeResultWarning, match="GiB"):
         integ = cn.CvodeIntegrator(big, 1e-4, np.linspace(0, 1e-4, 1000),
@@ -116,6 +117,7 @@ def test_run_time_estimates_count_the_spheres_the_wave_may_reach():
     chain = cn.Chain(n=10**6)
     t = np.linspace(0, 1e-3, 3)
     cd = cn.CentralDifferenceIntegrator(chain, 1e-3, t, cn.CentralDifferenceOptions())
+    # (a formula, not a timing: reach 99, estimate 0.02 s)
     assert cd.reach() < 200 and cd.estimated_seconds() < 10
     full = cn.CentralDifferenceIntegrator(chain, 1e-3, t, cn.CentralDifferenceOptions(
         window=False))
@@ -213,7 +215,7 @@ def test_a_scheduler_without_workers_times_out_with_a_message(monkeypatch, tmp_p
         with pytest.raises(ValueError, match="no Dask worker joined"):
             cn.sweep([{"n": 10, "t_end": 5e-5}], tmp_path / "s",
                      scheduler=cluster.scheduler_address, quiet=True)
-        assert time.perf_counter() - t0 < 30
+        assert time.perf_counter() - t0 < 30  # waits 1 s: 30 says only that it does not hang
 
 
 def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
@@ -233,7 +235,7 @@ def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
     t0 = time.time()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert time.time() - t0 < 10
+    assert time.time() - t0 < 10  # the "a few seconds" (was 49 s); a shared machine
     assert proc.returncode == 130 and err.strip().count("\n") == 0, err
     assert "interrupted" in err
     kept = list(folder.glob("*.json"))
@@ -261,6 +263,6 @@ def test_ctrl_c_stops_a_study_at_once_and_keeps_what_finished(tmp_path):
     t0 = time.time()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert time.time() - t0 < 10, err
+    assert time.time() - t0 < 10, err  # as for the sweep above
     assert proc.returncode == 130 and "interrupted" in err and err.strip().count("\n") == 0
     assert kept()

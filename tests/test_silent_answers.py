@@ -43,9 +43,10 @@ def test_damped_stability_limit_against_the_undamped_bound_and_its_asymptote():
     assert cn.stability_limit(base) == pytest.approx(2 / omega, rel=1e-12)
     for a in (1e-3, 1e-4):
         lim = cn.stability_limit(cn.Chain(n=20, mu=0.0, damping=a))
+        # measured 0.993 for both; the asymptote is an order-of-magnitude law
         assert 0.5 < lim / (2 / (a * omega**2)) < 2.0
     assert cn.stability_limit(cn.Chain(n=20, damping=1e-3)) == pytest.approx(
-        0.1 * cn.stability_limit(cn.Chain(n=20, damping=1e-4)), rel=2e-3)
+        0.1 * cn.stability_limit(cn.Chain(n=20, damping=1e-4)), rel=2e-3)  # measured equal
     # light damping (A omega << 1) leaves the undamped limit
     assert cn.stability_limit(cn.Chain(n=20, mu=0.0, damping=1e-8)) == \
         cn.stability_limit(base)
