@@ -24,7 +24,7 @@ from numba import carray, types
 from . import _nvector
 from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
-from ._cvode_loop import CAPI, STEPPER, add_counters
+from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
 from .physics import PARAMS, SPHERE, SphereColumns
 
@@ -81,6 +81,8 @@ def _declare(lib):
         "CVodeGetDky": (C.c_int, [_vp, C.c_double, C.c_int, _vp]),
         "CVodeGetNumSteps": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeGetNumRhsEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
+        "CVodeGetCurrentOrder": (C.c_int, [_vp, C.POINTER(C.c_int)]),
+        "CVodeGetLastOrder": (C.c_int, [_vp, C.POINTER(C.c_int)]),
         "CVodeFree": (None, [C.POINTER(_vp)]),
         # SUNDIALS >= 7.3 (the wheel's 7.x has it; None where absent: no resize)
         "CVodeResizeHistory": (C.c_int, [_vp, C.POINTER(C.c_double), C.POINTER(_vp),
@@ -333,7 +335,7 @@ class CApiStepper:
     name = "capi"
 
     def __init__(self, params, spheres, hs, neq, ng, options, atol, max_step, max_num_steps,
-                 t_end, resizable=False):
+                 t_end, resizable=False, rebuild=False):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
@@ -399,6 +401,22 @@ class CApiStepper:
         r["nv_offset"] = L["_offset"]
         r["tret"] = self._scalars.ctypes.data
         r["counter"] = self._scalars.ctypes.data + 8
+        self._hist = None
+        if rebuild:  # room for a history rebuilt at a switch (see _cvode_loop.rebuild_history)
+            self._hist = [L["N_VNew_Serial"](neq, self._ctx) for _ in range(2 * HISTORY)]
+            if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
+                _nvector.install(L["_nvec"], self._hist[0], L["_offset"],
+                                 scratch_vector(L, self._ctx))
+            self._hist_t = np.zeros(HISTORY)
+            self._hist_p = np.array(self._hist, np.int64)  # (N_Vector pointers: 8 bytes)
+            r["hist_t"] = self._hist_t.ctypes.data
+            r["hist_y"] = self._hist_p.ctypes.data
+            r["hist_f"] = self._hist_p.ctypes.data + 8 * HISTORY
+            r["hist_room"] = HISTORY
+            for field, name in (("f_resize", "CVodeResizeHistory"),
+                                ("f_order", "CVodeGetCurrentOrder"),
+                                ("f_last_order", "CVodeGetLastOrder")):
+                r[field] = C.cast(L[name], _vp).value
         for field, name in (("f_cvode", "CVode"), ("f_get_dky", "CVodeGetDky"),
                             ("f_reinit", "CVodeReInit"), ("f_set_stop_time", "CVodeSetStopTime"),
                             ("f_num_steps", "CVodeGetNumSteps"),
@@ -480,7 +498,7 @@ class CApiStepper:
         if self._mem is not None:
             L["CVodeFree"](C.byref(self._mem))
             L["SUNNonlinSolFree"](self._nls)
-            for v in (self._yv, self._av, self._dky):
+            for v in (self._yv, self._av, self._dky, *(self._hist or ())):
                 L["N_VDestroy"](v)
             L["SUNContext_Free"](C.byref(self._ctx))
             self._mem = None

@@ -15,7 +15,7 @@ from numba.extending import intrinsic
 from ._compile import inline
 
 __all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky",
-           "c_reinit", "c_set_stop_time", "c_get_counter"]
+           "c_reinit", "c_set_stop_time", "c_get_counter", "c_resize_history"]
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -119,5 +119,20 @@ def c_set_stop_time(typingctx, fn, mem, t):
     def codegen(context, builder, signature, args):
         f = _fn(builder, args[0], ir.IntType(32), [_I8P, ir.DoubleType()])
         return builder.call(f, [builder.inttoptr(args[1], _I8P), args[2]])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_resize_history(typingctx, fn, mem, t_hist, y_hist, f_hist, num_y, num_f):
+    """``CVodeResizeHistory(mem, t_hist, y_hist, f_hist, num_y, num_f)`` (arrays by address)."""
+    sig = types.int32(types.int64, types.int64, types.int64, types.int64, types.int64,
+                      types.int32, types.int32)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32),
+                [_I8P, _I8P, _I8P, _I8P, ir.IntType(32), ir.IntType(32)])
+        return builder.call(f, [builder.inttoptr(a, _I8P) for a in args[1:5]] +
+                            [args[5], args[6]])
 
     return sig, codegen

@@ -4,7 +4,9 @@
 (``CV_ONE_STEP``), writes the output frames that step passed (dense output),
 calls the step-end observer (:mod:`chainode._observer`) after every accepted
 step, and at a root return switches modes (:mod:`chainode._hybrid`) and
-restarts CVODE (at every switch, or where a slip began with
+goes on from the switch with CVODE's history rebuilt in the new modes
+(:func:`rebuild_history`, ``restart="rebuild"``) or restarts CVODE (at every
+switch with ``restart="always"``, where a slip began with
 ``restart="stick_to_slip"``).  It leaves (with ``DRIVER.exit``) when it
 is done, when the integration failed, when the event log needs more room,
 when the active window must grow (a new CVODE instance, made in Python), or
@@ -30,13 +32,14 @@ from ._cinterop import (
     c_get_counter,
     c_get_dky,
     c_reinit,
+    c_resize_history,
     c_set_stop_time,
     f64_array,
     i64_array,
     nvector_data,
 )
 from ._compile import kernel
-from ._hybrid import SWITCH_OK, edge_guard, switch_modes, window_size
+from ._hybrid import SWITCH_OK, edge_guard, rhs, switch_modes, window_size
 from ._integrals import damping_work_at, integrals_at
 from ._observer import close_segment, observe_step_end, open_segment
 from .physics import LEDGER_ROW, friction_work, ledger_residual, ledger_row, shears
@@ -70,6 +73,13 @@ STEPPER = np.dtype([
     ("f_num_rhs", "i8"),
     ("steps", "i8"),        # counters of CVODE instances already restarted
     ("rhs_evals", "i8"),
+    ("f_resize", "i8"),     # CVodeResizeHistory (0: none), CVodeGetCurrentOrder, ...
+    ("f_order", "i8"),
+    ("f_last_order", "i8"),  # ... CVodeGetLastOrder
+    ("hist_t", "i8"),       # address of HISTORY doubles: the times of a rebuilt history
+    ("hist_y", "i8"),       # addresses of HISTORY N_Vector pointers: its states, ...
+    ("hist_f", "i8"),       # ... and their right-hand sides
+    ("hist_room", "i8"),    # entries in those (0: this stepper cannot rebuild)
 ])
 
 #: The loop's settings (one record, from :class:`chainode.CvodeOptions`).
@@ -87,6 +97,7 @@ LOOP = np.dtype([
     ("max_steps", "i8"),       # more accepted steps than this: EXIT_TOO_MANY_STEPS
     ("yield_work", "i8"),      # return to Python (EXIT_YIELD) after this many unknown-steps
     ("resize", "i8"),          # grow the window at a step end by resizing CVODE's history
+    ("rebuild", "i8"),         # at a switch, rebuild CVODE's history instead of a restart
 ])
 
 #: The loop's status, carried over between calls (one record).
@@ -105,6 +116,7 @@ DRIVER = np.dtype([
     ("t", "f8"),            # the last time reached
     ("hist_n", "i8"),       # (resize) step ends held in the history ring, ...
     ("hist_head", "i8"),    # ... and where the latest is
+    ("rebuilds", "i8"),     # switches at which CVODE's history was rebuilt (no restart)
 ])
 
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
@@ -118,12 +130,18 @@ Frames = namedtuple("Frames", ["y", "mode", "s", "rows", "wall_impulse", "end_im
                                "t_frame", "cols", "grow_at", "z", "zs", "zw"])
 
 #: The last step ends (a ring, ``DRIVER.hist_head`` the latest), what a resize
-#: of CVODE needs to rebuild its history at the new size (``resize`` only).
+#: of CVODE needs to rebuild its history at the new size (``resize``) or at a
+#: switch (``rebuild``).
 History = namedtuple("History", ["t", "y"])
 #: step ends kept: the highest Adams order (12) plus one
 HISTORY = 13
 #: DRIVER.flag of an EXIT_WINDOW that asks for a resize (not a new instance)
 GROW_RESIZE = 1
+#: a step end closer to the switch than this fraction of the step before it is
+#: left out of a rebuilt history (its divided differences would lose digits)
+REBUILD_GAP = 1e-3
+#: :func:`rebuild_history`: too few step ends in the ring (the caller restarts)
+TOO_LITTLE_HISTORY = 1
 
 
 def new_history(width: int) -> History:
@@ -274,6 +292,59 @@ def add_counters(s):
     s.rhs_evals += cnt[0]
 
 
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+def _order(s, f):
+    """An order CVODE reports (CVodeGetCurrentOrder or CVodeGetLastOrder)."""
+    cnt = i64_array(s.counter, 1)
+    cnt[0] = 0  # (an int is written into the low half of this C long)
+    c_get_counter(f, s.mem, s.counter)
+    return cnt[0]
+
+
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+def rebuild_history(s, hist, d, t, ya, par, sp, hs):
+    """CVODE continued from a switch at ``t`` with its order and step (no restart).
+
+    CVodeResizeHistory at the same size: the history is the state at ``t``
+    and the last step ends before it (from ``hist``), their right-hand sides
+    evaluated in the modes after the switch, so that CVODE's Nordsieck
+    array interpolates the motion that follows the switch, not the part of
+    the step it took past the root in the old modes.  Returns CVODE's flag,
+    or TOO_LITTLE_HISTORY where the ring holds fewer step ends than the
+    order needs (the caller restarts instead).
+    """
+    if s.hist_room == 0:
+        return np.int64(TOO_LITTLE_HISTORY)
+    q = max(_order(s, s.f_order), _order(s, s.f_last_order))
+    need = q + 1  # CVODE asks for min(q + 1, q_max) right-hand sides
+    m, head, size = d.hist_n, d.hist_head, hist.t.size
+    skip = 0
+    if m >= 2:
+        t1 = hist.t[head]
+        if t - t1 < REBUILD_GAP * (t1 - hist.t[(head - 1 + size) % size]):
+            skip = 1  # (a step end all but at the switch)
+    if need > s.hist_room or 1 + m - skip < need:
+        return np.int64(TOO_LITTLE_HISTORY)
+    th = f64_array(s.hist_t, need)
+    yp = i64_array(s.hist_y, need)
+    fp = i64_array(s.hist_f, need)
+    n = ya.size
+    for j in range(need):
+        yv = nvector_data(as_pointer(yp[j]), s.nv_offset, n)
+        if j == 0:
+            th[0] = t
+            for q in range(n):
+                yv[q] = ya[q]
+        else:
+            r = (head - (j - 1 + skip) + size) % size
+            th[j] = hist.t[r]
+            for q in range(n):
+                yv[q] = hist.y[r, q]
+        rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), s.nv_offset, n))
+    return np.int64(c_resize_history(s.f_resize, s.mem, s.hist_t, s.hist_y, s.hist_f,
+                                     np.int32(need), np.int32(need)))
+
+
 # ------------------------------------------------------------------- the loop
 @kernel
 def _emit_frames(s, t, y_now, targets, outputs, frames, par, sp, hs, d):
@@ -318,7 +389,7 @@ def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
 
 
 @kernel
-def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
+def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first, hist):
     """A root at ``t``: switch, decide on a restart or a longer window. False: leave.
 
     The next segment is opened only where this loop goes on (a longer window
@@ -351,9 +422,22 @@ def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
             d.new_window = k_new
             return False
     open_segment(t, ya, par, sp, hs, tr)
+    if c.rebuild and not grow:
+        flag = rebuild_history(s, hist, d, t, ya, par, sp, hs)
+        if flag < 0:
+            d.exit = EXIT_CVODE_FAILED
+            d.flag = flag
+            return False
+        if flag != TOO_LITTLE_HISTORY:
+            d.rebuilds += 1
+            push_history(hist, d, t, ya)
+            return True
     if restart:
         reinit(s, t, ya, c.t_end)
         d.restarts += 1
+        if c.rebuild:  # the history starts again here
+            d.hist_n = 0
+            push_history(hist, d, t, ya)
     return True
 
 
@@ -395,16 +479,17 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
                                                        par, sp, hs, d):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first):
+            if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first, hist):
                 break
             continue
         d.steps += 1
         observe_step_end(t, ya, par, sp, hs, tr)
         if d.frame > first:
             _frame_integrals(s, ya, t, first, par, sp, hs, tr, frames, d)
-        if c.resize:
+        if c.resize or c.rebuild:
             push_history(hist, d, t, ya)
-            if d.window < c.n and edge_guard(ya) <= 0.0:  # the wave nears the window's edge
+            # the wave nears the window's edge
+            if c.resize and d.window < c.n and edge_guard(ya) <= 0.0:
                 d.exit = EXIT_WINDOW
                 d.flag = GROW_RESIZE
                 d.new_window = window_size(ya, d.window, c.n, True, c.window_margin,

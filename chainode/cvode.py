@@ -9,11 +9,15 @@ Newton with the band Jacobian), both on the SUNDIALS of the scikit-sundae
 wheel.  This module sets the run up, grows the event log and the active
 window between loop calls, and turns the loop's exits into errors.
 
-Every switch restarts CVODE by default (``restart="always"``).  A stick ->
-slip switch must (the time derivative of the wall force jumps by ``2 k_t
-v``); a slip -> stick switch happens at ``v = 0``, where force and force
-rate are both continuous, and ``restart="stick_to_slip"`` continues through
-it (fewer steps, but a momentum residual ~1e3 x rtol: docs/chains.md).
+At a switch CVODE has already stepped past the root in the old modes.  By
+default (``restart="rebuild"``) it goes on from the root with its order and
+step, its history rebuilt there by CVodeResizeHistory from the last step
+ends, their right-hand sides evaluated in the new modes
+(:func:`chainode._cvode_loop.rebuild_history`); ``restart="always"``
+restarts it at order 1 instead (CVodeReInit), and ``"stick_to_slip"``
+restarts only where a slip begins and steps on through slip -> stick from
+the end of the step it took (a momentum residual ~1e3 x rtol:
+docs/chains.md).
 With ``window=True`` CVODE sees only the first ``K`` spheres, the rest being
 exactly at rest; ``K`` grows at a restart when the edge guard reports motion
 near the window's end.
@@ -167,9 +171,10 @@ class CvodeIntegrator(Integrator):
         max_num_steps = int(10 * self.t_end / st["max_step"]) + 100_000
         if self._table is None:
             self._table = _capi.column_table(self.sphere_columns)
-        if self._resize:
+        if self._resize or self._rebuild:  # (error weights from a callback: see _capi)
             return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st, atol,
-                       st["max_step"], max_num_steps, self.t_end, resizable=True)
+                       st["max_step"], max_num_steps, self.t_end, resizable=True,
+                       rebuild=self._rebuild)
         return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st,
                    atol[:2 * k],
                    st["max_step"], max_num_steps, self.t_end)
@@ -195,6 +200,9 @@ class CvodeIntegrator(Integrator):
             st["window"] = False
         self._resize = st["window"] and self._can_resize()
         st["window_growth"] = "resize" if self._resize else "restart"
+        self._rebuild = self._rebuild_mode()
+        if st["restart"] == "rebuild" and chain.frictional and not self._rebuild:
+            st["restart"] = "always"  # (what this backend or SUNDIALS does instead)
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
         self.tracker = tr = new_tracker(n, st["sample_dt"])
@@ -226,9 +234,10 @@ class CvodeIntegrator(Integrator):
         stepper = self._stepper(k, atol)
         counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
         t = 0.0
-        hist = new_history(2 * min(n, max(FRAME_ROOM, 2 * k)) if self._resize else 1)
+        keep = self._resize or self._rebuild  # a ring of the last step ends
+        hist = new_history(2 * min(n, max(FRAME_ROOM, 2 * k)) if keep else 1)
         ya = self._start(stepper, t, y, k)
-        if self._resize:
+        if keep:
             push_history(hist, drv[0], t, ya)
         resizes = 0
         failure = None
@@ -264,6 +273,10 @@ class CvodeIntegrator(Integrator):
                         stepper = self._stepper(k, atol)
                         ya = self._start(stepper, t, y, k)
                         d["restarts"] += 1
+                        if keep:  # the ring starts again, at the new width
+                            hist = new_history(2 * min(n, max(FRAME_ROOM, 2 * k)))
+                            d["hist_n"] = 0
+                            push_history(hist, d, t, ya)
                 else:
                     failure = self._failure(code, d, hs, y[:2 * k])
                     break
@@ -326,12 +339,18 @@ class CvodeIntegrator(Integrator):
             hist = wide
         return hist, ya
 
+    def _rebuild_mode(self) -> bool:
+        """Whether switches rebuild CVODE's history (``restart="rebuild"`` where it can)."""
+        st = self.settings
+        if not (st["backend"] == "capi" and _capi.can_resize() and self.chain.frictional):
+            return False
+        return st["restart"] == "rebuild"
+
     def _loop_record(self):
         st, chain = self.settings, self.chain
         loop = np.zeros(1, LOOP)
         r = loop[0]
         r["n"], r["t_end"], r["frictional"] = chain.n, self.t_end, chain.frictional
-        r["restart_always"] = st["restart"] == "always"
         r["window"] = st["window"]
         r["window_margin"], r["window_slack"] = WINDOW_MARGIN, WINDOW_SLACK
         r["max_events"], r["zeno_window"] = st["max_events"], st["zeno_window"]
@@ -339,6 +358,8 @@ class CvodeIntegrator(Integrator):
         r["max_steps"] = self.options.step_budget(st, self.t_end)
         r["yield_work"] = YIELD_WORK
         r["resize"] = self._resize
+        r["rebuild"] = self._rebuild
+        r["restart_always"] = st["restart"] != "stick_to_slip"
         return loop
 
     def _failure(self, code, d, hs, y):
@@ -402,6 +423,6 @@ class CvodeIntegrator(Integrator):
             peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
             max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),
             events=tuple(a[:nev].copy() for a in log), steps=steps, rhs_evals=nfev,
-            jac_evals=njev, restarts=int(d["restarts"]),
+            jac_evals=njev, restarts=int(d["restarts"]), rebuilds=int(d["rebuilds"]),
             wall_impulse=frames.wall_impulse[:k].copy(), end_impulse=frames.end_impulse[:k].copy(),
             momentum_residual=float(tr.clock[0]["max_p_residual"]))

@@ -103,7 +103,7 @@ class RunRecord:
     ``peak_velocity`` / ``peak_time``, ``first_slip_time`` (NaN: never),
     ``work_sphere`` (friction work at the end); per contact ``max_overlap`` /
     ``max_overlap_time``.  ``events``: columns (t, index, from, to) of the
-    switch log.  ``steps``, ``rhs_evals``, ``jac_evals``, ``restarts``: cost.
+    switch log.  ``steps``, ``rhs_evals``, ``jac_evals``, ``restarts``, ``rebuilds``: cost.
     Per frame, the walls' impulses: ``wall_impulse`` and ``end_impulse`` (of
     the side walls and the far-end wall); ``momentum_residual``: the
     momentum ledger's maximum residual.
@@ -129,6 +129,7 @@ class RunRecord:
     rhs_evals: int
     jac_evals: int = 0
     restarts: int = 0
+    rebuilds: int = 0
     notes: list = field(default_factory=list)
     wall_impulse: np.ndarray | None = None
     end_impulse: np.ndarray | None = None
@@ -267,7 +268,8 @@ class Integrator(ABC):
         stats = SolverStats(
             method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),
             jac_evals=int(rec.jac_evals), events=int(rec.events[0].size),
-            restarts=int(rec.restarts), wall_time=wall, settings=_plain(self.settings))
+            restarts=int(rec.restarts), rebuilds=int(rec.rebuilds), wall_time=wall,
+            settings=_plain(self.settings))
         notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
         if float(rec.t_end) < self.t_end * (1 - 1e-12):
             notes.append(f"partial result: the run stopped at t = {float(rec.t_end):.9g} s, "

@@ -209,11 +209,14 @@ class CvodeOptions(_Options):
                     "'capi': compiled callbacks and a compiled loop on CVODE's C API "
                     "(default when available); 'sksundae': scikit-sundae's Python API with "
                     "Newton iteration and the analytic band Jacobian"),
-        OptionField("restart", "always", choice("always", "stick_to_slip"),
-                    "restart CVODE at every switch (default: both ledgers close to the "
-                    "tolerance), or only where a slip begins (the force rate jumps there; "
-                    "fewer steps, but a momentum residual ~1e3 x rtol and a bias of ~1e-9 "
-                    "in the dissipated fraction that no tolerance removes)"),
+        OptionField("restart", "rebuild", choice("rebuild", "always", "stick_to_slip"),
+                    "what CVODE does at a switch: 'rebuild' (default) goes on with its "
+                    "order and step, its history rebuilt in the new modes "
+                    "(CVodeResizeHistory; capi backend; elsewhere 'always'); 'always' "
+                    "restarts it at order 1 (CVodeReInit); 'stick_to_slip' restarts only "
+                    "where a slip begins and steps on through slip -> stick (a momentum "
+                    "residual ~1e3 x rtol and a bias of ~1e-9 in the dissipated fraction "
+                    "that no tolerance removes)"),
         OptionField("max_events", 1_000_000, integer(1),
                     "more mode switches than this raise ChatteringError"),
         OptionField("vector_ops", None, optional(choice("numba", "sundials")),

@@ -37,9 +37,12 @@ class SolverStats:
     events : int
         Mode switches.
     restarts : int
-        Integrator restarts (CVODE only: one per root return).
+        Integrator restarts (CVODE only: at order 1, with a new history).
     wall_time : float
         Seconds spent in :func:`~chainode.simulate`.
+    rebuilds : int
+        Switches at which CVODE went on with its order and step, its history
+        rebuilt in the new modes (``restart="rebuild"``; CVODE only).
     settings : dict
         The integrator settings used (``rtol``/``atol``/``max_step`` or ``dt``).
     """
@@ -51,6 +54,7 @@ class SolverStats:
     events: int
     restarts: int
     wall_time: float
+    rebuilds: int = 0
     settings: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
