@@ -31,3 +31,40 @@ def test_default_run_converges_to_the_answer_independent_codes_give():
     got = [cn.simulate(chain, 3e-3, rtol=r, n_out=2).dissipated_fraction
            for r in 1e-12 * np.array([0.8, 1.0, 1.25])]
     assert abs(np.median(got) - best) <= 1e-10, np.array(got) - best
+
+
+@pytest.mark.rounding
+def test_switches_rebuild_the_history_instead_of_restarting_at_order_1():
+    # restart="rebuild" (the default) goes on through every switch with
+    # CVODE's order and step: restarts happen only where the window grows
+    # (5-6 per run against 267-324 rebuilds), and it reaches the accuracy of
+    # restart="always" (which independent codes agree with, issue 16) in
+    # fewer steps.  Measured over five tolerances around 1e-8, F_y = 4 and
+    # 8 N: steps 0.67-0.74 x; the geometric mean of |fraction error| ratios
+    # 0.67 / 0.85 (one sample's ratio 0.54 .. 1.19, so a single pair is not
+    # bounded; the mean of ten log-ratios has a spread of about 0.15, and
+    # the bound 2 is about four of them above the measured 0.76).  The
+    # reference is the rtol-1e-13 run restarted at every switch.
+    ratios, steps = [], []
+    for fy, best in ((4.0, 0.9537788897527), (8.0, 0.9397988836895)):
+        chain = cn.Chain(n=80, mu=0.3, normal_force=fy)
+        for rtol in 1e-8 * np.geomspace(0.8, 1.25, 5):
+            a = cn.simulate(chain, 3e-3, rtol=rtol, n_out=2, restart="always")
+            b = cn.simulate(chain, 3e-3, rtol=rtol, n_out=2)
+            assert b.stats.settings["restart"] == "rebuild"
+            assert b.stats.restarts < 0.05 * b.stats.events  # only the window's growth
+            assert b.stats.rebuilds > 0.5 * b.stats.events
+            assert b.depth == a.depth
+            ratios.append(abs(b.dissipated_fraction - best) / abs(a.dissipated_fraction - best))
+            steps.append(b.stats.steps / a.stats.steps)
+    assert np.exp(np.mean(np.log(ratios))) < 2.0, ratios
+    assert np.median(steps) < 0.9, steps  # measured 0.67-0.74
+
+
+def test_a_backend_that_cannot_rebuild_restarts_and_says_so():
+    # scikit-sundae's API has no CVodeResizeHistory: every switch restarts,
+    # and the run's settings name what was done
+    chain = cn.Chain(n=12, mu=0.3, normal_force=4.0)
+    r = cn.simulate(chain, 2e-4, rtol=1e-8, n_out=2, backend="sksundae")
+    assert r.stats.settings["restart"] == "always"
+    assert r.stats.rebuilds == 0 and r.stats.restarts > 0 and r.stats.events > 0

@@ -38,8 +38,10 @@ def test_a_hang_like_run_stops_with_its_partial_result():
     with pytest.raises(cn.IntegrationError, match="max_steps=300.*hang-like") as info:
         cn.simulate(CHAIN, 2e-3, max_steps=300)
     e = info.value
-    # CVODE's count also has the steps past a root that a restart discarded
-    assert e.partial.stats.steps <= 300 + e.partial.stats.restarts
+    # CVODE's count also has the steps past a root that a restart or a
+    # rebuild discarded
+    st = e.partial.stats
+    assert st.steps <= 300 + st.restarts + st.rebuilds
     assert 0.0 < e.partial.t_end == e.t < 2e-3
     assert e.sphere is not None and e.mode in ("stick", "slip+", "slip-")
 
