@@ -154,8 +154,21 @@ MUTATIONS = {
         'chainode/options.py', 'zeno_window=self.zeno_window or 1e-6 * chain.contact_time',
         'zeno_window=self.zeno_window or 1e-5 * chain.contact_time', ['tests/test_events.py']),
     'default restart back to stick_to_slip': (
-        'chainode/options.py', 'OptionField("restart", "always", choice("always", "stick_to_slip"),',
-        'OptionField("restart", "stick_to_slip", choice("always", "stick_to_slip"),', ['tests/test_defaults.py']),
+        'chainode/options.py', 'OptionField("restart", "rebuild", choice(',
+        'OptionField("restart", "stick_to_slip", choice(', ['tests/test_defaults.py']),
+    'rebuild: history from the step end before the root (not the root)': (
+        'chainode/_cvode_loop.py', '            th[0] = t\n            for q in range(n):\n                yv[q] = ya[q]',
+        '            th[0] = hist.t[head]\n            for q in range(n):\n                yv[q] = hist.y[head, q]',
+        ['tests/test_defaults.py']),
+    'rebuild: history rows oldest first': (
+        'chainode/_cvode_loop.py', 'r = (head - (j - 1 + skip) + size) % size',
+        'r = (head - (need - 1 - j + skip) + size) % size', ['tests/test_defaults.py']),
+    'rebuild: one step end fewer than the order needs': (
+        'chainode/_cvode_loop.py', '    need = q + 1  # CVODE asks',
+        '    need = q  # CVODE asks', ['tests/test_defaults.py']),
+    'rebuild: ring not reset at a restart': (
+        'chainode/_cvode_loop.py', '        if c.rebuild:  # the history starts again here\n            d.hist_n = 0\n',
+        '        if c.rebuild:  # the history starts again here\n', ['tests/test_defaults.py', 'tests/test_events.py']),
     'load: arrays not checked against n': (
         'chainode/netcdf.py', '        if ds[k].shape != (n,):\n',
         '        if False:\n', ['tests/test_lost_runs.py']),

@@ -85,10 +85,11 @@ only in the dissipated fraction, still at order about 2 and below the
 residual.  A variant that locates the switches inside the step was therefore
 not built: it could not move the residual at all, and on the dissipated
 fraction it would change the constant of a term that is already second order
-and smaller.  CVODE is limited by its restarts
-(one per stick -> slip switch: the order ramps up again from 1; each costs
-about {restart_cost if restart_cost else float('nan'):.1f} steps, from the reference, restarted at every
-switch, against the run at the same rtol restarted at stick -> slip only) and by the
+and smaller.  CVODE does not restart at the switches: it goes on with
+its order and step, its history rebuilt at the root in the new modes (a
+restart at order 1 would cost about
+{restart_cost if restart_cost else float('nan'):.1f} steps each: the reference, restarted at every switch,
+against the run at the same rtol).  It is limited by the
 weak non-smoothness of the Hertz force where contacts open and close, which
 keeps its steps small in the vibrating tail; its energy error is a drift
 that depends on the step/order path.  Its cost per step (about 2.7 us on 160

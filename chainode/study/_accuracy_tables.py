@@ -191,7 +191,8 @@ def steps_per_restart(rows, ref, ref_rtol):
     """What a CVODE restart costs in steps.
 
     The reference (restarted at every switch) against the sweep's run at the
-    same rtol (restarted at stick -> slip only).
+    same rtol (the default: the history rebuilt at the switches, restarts
+    only where the window grows).
     """
     same = next((r for r in main_rows(rows) if r["integrator"] == "adams"
                  and r["setting"] == ref_rtol), None)

@@ -164,11 +164,7 @@ impulse beyond holding the static load (F_0 t) over the striker's momentum p0.
 How to read it.  Every variant closes both ledgers (energy: kinetic, Hertz,
 far-end wall, wall shear, friction, damping, load work; momentum: side walls'
 friction impulse, far-end wall's impulse, load impulse: the last two columns),
-so the differences between the rows are physics, not integration error (the
-momentum residual of CVODE is larger than its energy residual because a
-slip -> stick switch does not restart CVODE: the rest of that step is
-integrated with the slip force, an error the energy ledger hardly sees since
-the velocity is zero there; `restart="always"` brings it to ~1e-10).
+so the differences between the rows are physics, not integration error.
 Against the paper's chain ({p['dissipated_fraction']:.4f} of E0 taken by
 friction, decay length {p['decay_length_spheres']:.1f} spheres):
 {_comparison(rows)}
