@@ -7,7 +7,7 @@ SUNDIALS CVODE with exact switch times, with the paper's fixed-step
 central-difference scheme as a reference.
 """
 
-__version__ = "0.6.0"  # (first: the submodules read it)
+__version__ = "0.7.0"  # (first: the submodules read it)
 
 from .analysis import nesterenko_speed, wave_speed_check
 from .central import CentralDifferenceIntegrator, stability_limit
