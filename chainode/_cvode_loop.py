@@ -87,7 +87,7 @@ LOOP = np.dtype([
     ("n", "i8"),               # spheres in the chain
     ("t_end", "f8"),
     ("frictional", "i8"),
-    ("restart_always", "i8"),  # restart at every switch, not only stick -> slip
+    ("restart_always", "i8"),  # restart at every switch not rebuilt, not only stick -> slip
     ("window", "i8"),          # integrate only the spheres that move
     ("window_margin", "i8"),
     ("window_slack", "i8"),
@@ -114,7 +114,7 @@ DRIVER = np.dtype([
     ("new_window", "i8"),   # EXIT_WINDOW: the window wanted
     ("work", "i8"),         # unknowns times steps since the last return to Python
     ("t", "f8"),            # the last time reached
-    ("hist_n", "i8"),       # (resize) step ends held in the history ring, ...
+    ("hist_n", "i8"),       # (resize, rebuild) step ends held in the history ring, ...
     ("hist_head", "i8"),    # ... and where the latest is
     ("rebuilds", "i8"),     # switches at which CVODE's history was rebuilt (no restart)
 ])
@@ -333,13 +333,11 @@ def rebuild_history(s, hist, d, t, ya, par, sp, hs):
         yv = nvector_data(as_pointer(yp[j]), s.nv_offset, n)
         if j == 0:
             th[0] = t
-            for q in range(n):
-                yv[q] = ya[q]
+            yv[:] = ya
         else:
             r = (head - (j - 1 + skip) + size) % size
             th[j] = hist.t[r]
-            for q in range(n):
-                yv[q] = hist.y[r, q]
+            yv[:] = hist.y[r, :n]
         rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), s.nv_offset, n))
     return np.int64(c_resize_history(s.f_resize, s.mem, s.hist_t, s.hist_y, s.hist_f,
                                      np.int32(need), np.int32(need)))

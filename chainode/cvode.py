@@ -234,11 +234,8 @@ class CvodeIntegrator(Integrator):
         stepper = self._stepper(k, atol)
         counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
         t = 0.0
-        keep = self._resize or self._rebuild  # a ring of the last step ends
-        hist = new_history(2 * min(n, max(FRAME_ROOM, 2 * k)) if keep else 1)
         ya = self._start(stepper, t, y, k)
-        if keep:
-            push_history(hist, drv[0], t, ya)
+        hist = self._ring(drv[0], t, ya, k)
         resizes = 0
         failure = None
         try:
@@ -273,10 +270,7 @@ class CvodeIntegrator(Integrator):
                         stepper = self._stepper(k, atol)
                         ya = self._start(stepper, t, y, k)
                         d["restarts"] += 1
-                        if keep:  # the ring starts again, at the new width
-                            hist = new_history(2 * min(n, max(FRAME_ROOM, 2 * k)))
-                            d["hist_n"] = 0
-                            push_history(hist, d, t, ya)
+                        hist = self._ring(d, t, ya, k)  # (at the new width)
                 else:
                     failure = self._failure(code, d, hs, y[:2 * k])
                     break
@@ -338,6 +332,15 @@ class CvodeIntegrator(Integrator):
             wide.y[:, :hist.y.shape[1]] = hist.y
             hist = wide
         return hist, ya
+
+    def _ring(self, d, t, ya, k):
+        """A new ring of step ends holding (``t``, ``ya``), where a resize or rebuild needs one."""
+        d["hist_n"] = 0
+        if not (self._resize or self._rebuild):
+            return new_history(1)
+        hist = new_history(2 * min(self.chain.n, max(FRAME_ROOM, 2 * k)))
+        push_history(hist, d, t, ya)
+        return hist
 
     def _rebuild_mode(self) -> bool:
         """Whether switches rebuild CVODE's history (``restart="rebuild"`` where it can)."""

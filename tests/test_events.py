@@ -24,10 +24,11 @@ def test_no_switch_missed_with_a_much_smaller_step_bound(base):
     # Marginal slips aside (see _without_marginal_slips): with the history
     # rebuilt at the switches, the fine run finds sphere 2 slipping for
     # 1.1e-10 s at t = 0.429 ms, right at its cap (restart="always" finds it
-    # in neither run); at most two such pairs are allowed
+    # in neither run).  One pair measured; whether such a slip shows is
+    # rounding, so up to two pairs (four events) are allowed on any CPU
     fine = cn.simulate(CHAIN, 3e-3, rtol=1e-10, n_out=11, max_step=CHAIN.contact_time / 2000)
     a, b = _without_marginal_slips(base.events), _without_marginal_slips(fine.events)
-    assert base.events.size - a.size <= 2 and fine.events.size - b.size <= 2
+    assert base.events.size - a.size <= 4 and fine.events.size - b.size <= 4
     assert np.array_equal(a[KEYS], b[KEYS])
     np.testing.assert_allclose(a["t"], b["t"], rtol=0, atol=1e-9)
 
