@@ -1,11 +1,16 @@
 """The model is written once, and compiled kernels never outlive the sources they came from.
 
-A copy of the package gets a variant force law, edited in one place
+A copy of the package, given a copy of this package's compile cache, must
+load its kernels from it (the cache is keyed on the sources, not on where
+they live).  Then the copy gets a variant force law, edited in one place
 (``physics.py``: a linear term added to the Hertz contact, with its energy
-and stiffness); with the compile cache of the unedited copy still on disk,
-both integrators must change, agree with each other, and close their ledger.
-Running the unedited copy a second time (before the edit) must load its
-kernels from the cache.
+and stiffness); with the compile cache of the unedited sources still on
+disk, both integrators must change, agree with each other, and close their
+ledger.
+
+(The unedited copy loads the kernels this suite has compiled instead of
+compiling them a second time: one full compile of the package less, about
+a minute of the suite.)
 """
 
 import json
@@ -17,6 +22,7 @@ import sys
 import pytest
 
 import chainode
+from chainode import _compile
 
 RUN = """
 import json, chainode as cn
@@ -49,6 +55,18 @@ def _run(pkg_parent, cache):
     return json.loads(out.stdout)
 
 
+def _warm_cache():
+    """This package's compile-cache directory with the kernels RUN needs (None: no cache)."""
+    if _compile.CACHE_DIR is None:
+        return None
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["PYTHONPATH"] = os.path.dirname(os.path.dirname(chainode.__file__))
+    out = subprocess.run([sys.executable, "-c", RUN], capture_output=True, text=True,
+                         timeout=900, env=env)
+    assert out.returncode == 0, out.stderr
+    return _compile.CACHE_DIR
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("pkg")
@@ -56,8 +74,11 @@ def runs(tmp_path_factory):
     dst = root / "chainode"
     shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
     cache = root / "cache"
-    base = _run(root, cache)
-    again = _run(root, cache)
+    warm = _warm_cache()
+    if warm is not None:  # the copy's cache: NUMBA_CACHE_DIR/chainode (see _compile)
+        shutil.copytree(warm, cache / "chainode")
+    base = _run(root, cache)  # with a copy of the warm cache: loaded from it
+    again = base if warm is not None else _run(root, cache)
     phys = dst / "physics.py"
     text = phys.read_text()
     for old, new in EDITS:
@@ -90,7 +111,6 @@ def test_a_force_law_edited_in_one_place_changes_both_integrators(runs):
 
 def test_an_unchanged_package_loads_its_kernels_from_the_cache(runs):
     base, variant, again, _ = runs
-    assert base["hits"] == 0  # a fresh cache
     assert again["hits"] == 2  # unchanged sources: both loops loaded from the cache
     assert variant["hits"] == 0  # the edit to physics.py recompiled both loops
     assert again["cvode"] == base["cvode"] and again["cd"] == base["cd"]

@@ -192,16 +192,20 @@ def test_both_integrators_against_an_independent_model():
 
 # ----------------------------------------------------- read-only installations
 def test_no_writable_cache_directory_compiles_in_memory():
+    # The import compiles the C callbacks (``callback``) and the central
+    # difference its kernels (``kernel``, ``inline``): every decorator of
+    # _compile without a cache.  (The CVODE loop is made by the same
+    # decorators; compiling it here too cost a minute of the suite.)
     code = ("import tempfile\n"
             "def no(*a, **k):\n"
             "    raise OSError('read-only file system')\n"
             "tempfile.TemporaryFile = no\n"
             "import chainode as cn\n"
-            "from chainode import _compile\n"
+            "from chainode import _compile, _capi\n"
             "assert _compile.CACHE_DIR is None\n"
-            "r = cn.simulate(cn.Chain(n=10), 1e-4)\n"
-            "cn.simulate(cn.Chain(n=10), 1e-4, 'central_difference')\n"
-            "print(r.stats.events >= 0)\n")
+            "assert _capi._rhs_uniform_c.address and _capi._root_c.address\n"
+            "r = cn.simulate(cn.Chain(n=10), 1e-4, 'central_difference')\n"
+            "print(r.stats.events >= 0 and r.energy_residual < 1e-6)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr
