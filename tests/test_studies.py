@@ -39,7 +39,9 @@ def _finite(x):
 @pytest.fixture(scope="module")
 def out(tmp_path_factory):
     d = tmp_path_factory.mktemp("studies")
-    assert main(["all", "--quick", "--out", str(d), "--jobs", "2", "--quiet"]) == 0
+    # in this process (--jobs 1): its kernels are compiled once, here, not again in
+    # each worker of a pool (the studies' pool is tested by test_lost_runs)
+    assert main(["all", "--quick", "--out", str(d), "--jobs", "1", "--quiet"]) == 0
     return d
 
 
