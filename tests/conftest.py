@@ -31,3 +31,20 @@ def _vector_ops(request, monkeypatch):
         import chainode.options
 
         monkeypatch.setattr(chainode.options, "DEFAULT_VECTOR_OPS", choice)
+
+
+# The files that take longest, first (each runs in one worker, pytest-xdist
+# --dist loadfile): a long file started last would leave the other cores idle
+# at the end.  Durations in a fresh clone, 2 workers (s): compile_cache 55-60,
+# studies 56-60, engine 75-80, run_command 25, lost_runs 21, sweep 19,
+# failures 11; every other file under 10.
+LONGEST_FIRST = ["test_engine.py", "test_compile_cache.py", "test_studies.py",
+                 "test_run_command.py", "test_lost_runs.py", "test_sweep.py",
+                 "test_failures.py"]
+
+
+def pytest_collection_modifyitems(session, config, items):
+    def rank(item):
+        name = item.path.name
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+    items.sort(key=rank)  # stable: the order inside a file, and of the rest, kept
