@@ -88,6 +88,7 @@ class _PackageLocator(_CacheLocator):
 
     def __init__(self, py_func, py_file):
         self._lineno = py_func.__code__.co_firstlineno
+        self._py_file = py_file  # (numba's warning that a kernel cannot be cached names it)
         self._path = os.path.join(CACHE_DIR, os.path.relpath(os.path.dirname(py_file), _PKG))
 
     def get_cache_path(self):

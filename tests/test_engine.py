@@ -1,6 +1,7 @@
 """The engine room: option records, the Jacobian, small wall forces, an independent model."""
 
 import math
+import os
 import subprocess
 import sys
 
@@ -210,6 +211,19 @@ def test_no_writable_cache_directory_compiles_in_memory():
                          timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True" and out.stderr == ""
+
+
+def test_a_kernel_numba_cannot_cache_is_compiled_in_memory(tmp_path):
+    # numba declines to cache a function with dynamic globals (at NUMBA_OPT=0
+    # the C callbacks have them) and warns naming its file: chainode's cache
+    # locator must carry that file (it did not: AttributeError at import)
+    env = {**os.environ, "NUMBA_OPT": "0", "NUMBA_CACHE_DIR": str(tmp_path)}
+    code = "import chainode\nprint(chainode._capi._rhs_c.address != 0)\n"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True"
+    assert "Cannot cache compiled function" in out.stderr  # the path this test is about
 
 
 # ------------------------------------------------ central difference: what moves
