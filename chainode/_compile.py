@@ -26,7 +26,7 @@ from numba import cfunc, njit
 from numba.core import config
 from numba.core.caching import CacheImpl, _CacheLocator
 
-__all__ = ["kernel", "inline", "callback", "SOURCE_HASH", "CACHE_DIR", "source_files"]
+__all__ = ["kernel", "inline", "callback", "Callback", "SOURCE_HASH", "CACHE_DIR", "source_files"]
 
 _PKG = os.path.dirname(os.path.abspath(__file__))
 
@@ -145,6 +145,34 @@ def inline(fn):
     return njit(cache=_CACHE, inline="always")(fn)
 
 
+class Callback:
+    """A C callback for SUNDIALS: ``numba.cfunc`` with chainode's cache, made at first use.
+
+    Compiled (or loaded from the cache) when its :attr:`address` is first
+    asked for, not at import: a process that never runs CVODE, or runs only
+    one kind of chain, compiles or loads none of the others' callbacks.
+    """
+
+    def __init__(self, signature, fn):
+        self.signature = signature
+        self.py_func = fn
+        self.__doc__ = fn.__doc__
+        self.__name__ = fn.__name__
+        self._made = None
+
+    @property
+    def cfunc(self):
+        """The compiled ``numba.cfunc``."""
+        if self._made is None:
+            self._made = cfunc(self.signature, cache=_CACHE)(self.py_func)
+        return self._made
+
+    @property
+    def address(self) -> int:
+        """The address of the compiled C function."""
+        return self.cfunc.address
+
+
 def callback(signature):
-    """``numba.cfunc`` with chainode's cache (a C callback for SUNDIALS)."""
-    return cfunc(signature, cache=_CACHE)
+    """Decorator: a :class:`Callback` of this C signature."""
+    return lambda fn: Callback(signature, fn)

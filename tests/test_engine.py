@@ -215,10 +215,10 @@ def test_no_writable_cache_directory_compiles_in_memory():
 
 def test_a_kernel_numba_cannot_cache_is_compiled_in_memory(tmp_path):
     # numba declines to cache a function with dynamic globals (at NUMBA_OPT=0
-    # the C callbacks have them) and warns naming its file: chainode's cache
-    # locator must carry that file (it did not: AttributeError at import)
+    # _ewt_c has them) and warns naming its file: chainode's cache locator
+    # must carry that file (it did not: AttributeError where it was compiled)
     env = {**os.environ, "NUMBA_OPT": "0", "NUMBA_CACHE_DIR": str(tmp_path)}
-    code = "import chainode\nprint(chainode._capi._rhs_c.address != 0)\n"
+    code = "import chainode\nprint(chainode._capi._ewt_c.address != 0)\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600, env=env)
     assert out.returncode == 0, out.stderr
