@@ -210,7 +210,7 @@ def test_dry_run_writes_nothing(tmp_path):
 def test_a_scheduler_without_workers_times_out_with_a_message(monkeypatch, tmp_path):
     distributed = pytest.importorskip("distributed")
     monkeypatch.setattr(_pool, "WORKER_WAIT", 1.0)
-    with distributed.LocalCluster(n_workers=0, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=0, dashboard_address=":0") as cluster:
         t0 = time.perf_counter()
         with pytest.raises(ValueError, match="no Dask worker joined"):
             cn.sweep([{"n": 10, "t_end": 5e-5}], tmp_path / "s",

@@ -68,7 +68,7 @@ def test_local_processes_and_a_dask_cluster_give_the_same_table(tmp_path):
     plan = cn.sweep_grid(FIXED, AXES, PAIRED)
     a = cn.sweep(plan, tmp_path / "local", jobs=2, quiet=True)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
         b = cn.sweep(plan, tmp_path / "dask", client=client, quiet=True)
     assert a.computed == b.computed == 8 and a.failed == b.failed == 0
