@@ -379,7 +379,7 @@ def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
         if par.damping > 0.0:
             z = frames.z[:y_now.size]
             dense_output(s, tf, y_now, t, z)
-            w = damping_work_at(tf, z, par, sp, hs, tr)
+            w = damping_work_at(tr.damp, tf, z, par, sp, hs, tr)
             r = frames.rows
             r[j, 5] = w
             r[j, 7] = ledger_residual(r[j, 0] + r[j, 1] + r[j, 2] + r[j, 3] + r[j, 4] + w,

@@ -170,7 +170,29 @@ def _damping_power(y, par, sp, hs, tr, h):
 
 
 @kernel
-def damping_work_at(t, y, par, sp, hs, tr):
+def damping_power(damp, y, par, sp, hs, tr, h):
+    """:func:`_damping_power`; 0 where the chain has no damping.
+
+    ``damp`` is ``tr.damp``, None for a chain without damping
+    (:func:`chainode._observer.new_tracker`): numba then prunes the call,
+    and none of the damping-work rule is compiled (a quarter of the CVODE
+    loop's compile time).
+    """
+    if damp is None:
+        return 0.0
+    return _damping_power(y, par, sp, hs, tr, h)
+
+
+@kernel
+def damping_work_at(damp, t, y, par, sp, hs, tr):
+    """:func:`_damping_work_at`; 0 where the chain has no damping (see :func:`damping_power`)."""
+    if damp is None:
+        return 0.0
+    return _damping_work_at(t, y, par, sp, hs, tr)
+
+
+@kernel
+def _damping_work_at(t, y, par, sp, hs, tr):
     """The damping work at ``t`` inside the last quadrature interval (state ``y`` there).
 
     The rule of :func:`_damping_power` from the interval's start to ``t``:
@@ -212,7 +234,7 @@ def advance_integrals(t, y, par, sp, hs, tr, f, df):
     fe, dfe = end_wall_force(y, par)
     h = _advance_impulses(tr.clock, t, f, df, fe, dfe)
     if par.damping > 0.0:
-        tr.clock[0].w_qb += _damping_power(y, par, sp, hs, tr, h)
+        tr.clock[0].w_qb += damping_power(tr.damp, y, par, sp, hs, tr, h)
 
 
 @kernel
@@ -236,7 +258,7 @@ def restart_integrals(t, y, par, sp, hs, tr, f, df):
     c.fe_qb, c.dfe_qb = end_wall_force(y, par)
     c.t_qb = t
     if par.damping > 0.0:
-        _damping_power(y, par, sp, hs, tr, 0.0)
+        damping_power(tr.damp, y, par, sp, hs, tr, 0.0)
 
 
 @kernel

@@ -83,13 +83,18 @@ PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dm
                                          "acc", "damp", "sums"])
 
 
-def new_tracker(n: int, sample_dt: float) -> PeakTracker:
-    """A tracker for ``n`` spheres with no maxima yet."""
+def new_tracker(n: int, sample_dt: float, damped: bool) -> PeakTracker:
+    """A tracker for ``n`` spheres with no maxima yet.
+
+    ``damped``: the chain has contact damping; without, ``damp`` is None and
+    the kernels compile none of the damping's code (see
+    :func:`chainode._integrals.damping_power`).
+    """
     clock = np.zeros(1, CLOCK)
     clock[0]["sample_dt"] = sample_dt
     return PeakTracker(clock, Sample(*np.zeros((6, n))), Sample(*np.zeros((6, n))),
                        np.full(n, -np.inf), np.zeros(n), np.full(n, -np.inf), np.zeros(n),
-                       np.zeros(2 * n), np.zeros((3, 5, n)), np.zeros(5))
+                       np.zeros(2 * n), np.zeros((3, 5, n)) if damped else None, np.zeros(5))
 
 
 @kernel
@@ -161,15 +166,17 @@ def _mass_sums(smp, sp, n):
 
 
 @kernel
-def _fill_extras(y, par, sp, smp, he):
+def _fill_extras(y, par, sp, smp, he, damped):
     """What :func:`fill_sample` adds for damping, the far-end wall and the load.
 
     (A kernel of its own: inside the sample loop's kernel these measured
     +80 % of the call even where unused.)  Returns (Hertz energy, load work).
+    ``damped``: the tracker's ``damp`` (None: no damping, none of its code
+    compiled).
     """
     n = y.size // 2
     damp = par.damping
-    if damp > 0.0:  # (a pass of its own: the elastic loop stays as tight as without)
+    if damped is not None and damp > 0.0:  # (a pass of its own: the elastic loop stays tight)
         for i in range(n - 1):
             d = y[2 * i] - y[2 * i + 2]
             if in_contact(d):
@@ -255,7 +262,7 @@ def _fill(y, par, sp, hs, tr, smp):
     fill_sample(y, par, sp, hs, smp, sums)
     lw = 0.0
     if par.damping > 0.0 or (n == par.n and (par.end_k > 0.0 or par.load != 0.0)):
-        he, lw = _fill_extras(y, par, sp, smp, 0.0)
+        he, lw = _fill_extras(y, par, sp, smp, 0.0, tr.damp)
         sums[SUM_TOTAL] += he
     p, fw, dfw = _mass_sums(smp, sp, n)
     fe, dfe = end_wall_force(y, par)

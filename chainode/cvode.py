@@ -205,7 +205,7 @@ class CvodeIntegrator(Integrator):
             st["restart"] = "always"  # (what this backend or SUNDIALS does instead)
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
-        self.tracker = tr = new_tracker(n, st["sample_dt"])
+        self.tracker = tr = new_tracker(n, st["sample_dt"], self.params[0]["damping"] > 0.0)
         log = new_event_log(EVENT_LOG_START)
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
         y[0::2] = x0
