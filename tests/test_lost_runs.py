@@ -220,9 +220,11 @@ def test_a_scheduler_without_workers_times_out_with_a_message(monkeypatch, tmp_p
 
 def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
     cfg = tmp_path / "plan.toml"
-    # 16 cases of ~0.1-0.3 s each on 2 workers
-    cfg.write_text('[fixed]\nn = 40\nt_end = 1e-3\nrtol = 1e-10\n[axes]\n'
-                   'mu = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]\nnormal_force = [2.0, 4.0]\n')
+    # 48 cases of 0.15-0.2 s each (compiled) on 2 workers: seconds of work left when
+    # the first is in (16 cases of 40 spheres finished before the signal came)
+    cfg.write_text('[fixed]\nn = 200\nt_end = 5e-3\nrtol = 1e-10\n[axes]\n'
+                   'mu = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]\n'
+                   'normal_force = [2.0, 4.0, 6.0, 8.0, 10.0, 12.0]\n')
     out = tmp_path / "s"
     proc = subprocess.Popen([sys.executable, "-m", "chainode.sweep", str(cfg), "--out",
                              str(out), "--jobs", "2", "--quiet"], stdout=subprocess.PIPE,
@@ -247,7 +249,9 @@ def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
 
 def test_ctrl_c_stops_a_study_at_once_and_keeps_what_finished(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "chainode.study", "depth_map", "--quick",
+    # every study (tens of seconds): work left when the first case is in (the quick
+    # depth_map alone could finish before the signal came); two groups in a pool
+    proc = subprocess.Popen([sys.executable, "-m", "chainode.study", "all", "--quick",
                              "--jobs", "2", "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     cache = out / ".cache"

@@ -12,8 +12,8 @@ from __future__ import annotations
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 
+from .._pool import _pool, _stop
 from ._output import StudyOutput
 
 DESCRIPTION = "every study, with an index report"
@@ -44,10 +44,17 @@ def run_all(ctx, names):
     solo = [n for n in names if n in SOLO]
     rest = [n for n in names if n not in SOLO]
     if r.jobs > 1 and solo and rest:
-        with ProcessPoolExecutor(max_workers=2) as ex:
+        # the pool of the sweeps (workers die with this process); stopped at once
+        # on Ctrl-C or an error (a `with` block would wait for both groups to end)
+        ex = _pool(2)
+        try:
             futs = [ex.submit(_run_group, *args, solo, 1),
                     ex.submit(_run_group, *args, rest, max(1, r.jobs - 1))]
             parts = [f.result() for f in futs]
+        except BaseException:
+            _stop(ex)
+            raise
+        ex.shutdown()
     else:
         parts = [_run_group(*args, names, r.jobs)]
     times = dict(row for rows, _ in parts for row in rows)
