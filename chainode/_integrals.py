@@ -175,8 +175,8 @@ def damping_power(damp, y, par, sp, hs, tr, h):
 
     ``damp`` is ``tr.damp``, None for a chain without damping
     (:func:`chainode._observer.new_tracker`): numba then prunes the call,
-    and none of the damping-work rule is compiled (a quarter of the CVODE
-    loop's compile time).
+    and none of the damping-work rule is compiled (about a tenth of the
+    CVODE loop's compile time).
     """
     if damp is None:
         return 0.0
