@@ -7,8 +7,7 @@ SUNDIALS CVODE with exact switch times, with the paper's fixed-step
 central-difference scheme as a reference.
 """
 
-__version__ = "0.7.0"  # (first: the submodules read it)
-
+from ._version import __version__
 from .analysis import nesterenko_speed, wave_speed_check
 from .central import CentralDifferenceIntegrator, stability_limit
 from .chain import FAR_ENDS, PAPER_KN, PER_SPHERE, SIDE_WALLS, Chain, KnMismatchWarning, hertz_kn

@@ -19,112 +19,37 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 
 import numpy as np
 
-from .result import ENERGY_TERMS, MOMENTUM_TERMS
-from .store import file_mode
+from ._dataset import (
+    _CONTACTS,
+    _ENERGY,
+    _EVENTS,
+    _FRAMES,
+    _MOMENTUM,
+    _SPHERES,
+    FORMAT,
+    _xr,
+    save,
+    to_xarray,
+)
+from .chain import Chain
+from .result import EVENT_DTYPE, Result, SolverStats
 
 __all__ = ["to_xarray", "from_xarray", "save", "load", "ResultFileError", "FORMAT"]
 
-#: the format's name and version, written into every file
-FORMAT = "chainode-result-3"
 #: formats read (2: every trajectory on the ``sphere`` dimension; 3 adds
 #: ``recorded_sphere`` when ``record=`` kept a subset)
 READABLE = ("chainode-result-2", FORMAT)
-
-_FRAMES = {  # name: (long name, units)
-    "x": ("displacement from the touching start position", "m"),
-    "v": ("velocity", "m/s"),
-    "s": ("wall shear displacement", "m"),
-    "mode": ("wall contact mode (0 stick, +1 slip+, -1 slip-)", "1"),
-}
-_SPHERES = {
-    "peak_velocity": ("maximum velocity over the run", "m/s"),
-    "peak_time": ("time of the maximum velocity", "s"),
-    "first_slip_time": ("time of the first slip (NaN: never)", "s"),
-    "friction_work_sphere": ("friction work at the end of the run", "J"),
-}
-_CONTACTS = {
-    "max_overlap": ("maximum Hertz overlap", "m"),
-    "max_overlap_time": ("time of the maximum overlap", "s"),
-}
-# the ledgers' terms as result.py names them, with units
-_ENERGY = {**{k: "J" for k in ENERGY_TERMS}, "residual": "1"}
-_MOMENTUM = {**{k: "kg m/s" if k == "momentum" else "N s" for k in MOMENTUM_TERMS},
-             "residual": "1"}
-_EVENTS = {"t": ("switch time", "s"), "index": ("array index (striker = 0)", "1"),
-           "sphere": ("sphere number (striker = 1)", "1"),
-           "from_mode": ("mode before", "1"), "to_mode": ("mode after", "1")}
 
 
 class ResultFileError(ValueError):
     """A file that is not a complete chainode result (the message names the file)."""
 
 
-def _xr():
-    try:
-        import xarray
-    except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise ImportError("saving and loading results needs xarray and h5netcdf: "
-                          "pip install 'chainode[io]'") from exc
-    return xarray
-
-
-def _versions() -> dict:
-    import numba
-    import scipy
-    import sksundae
-
-    from . import __version__
-    return {"chainode": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "numba": numba.__version__, "scikit-sundae": sksundae.__version__}
-
-
-def to_xarray(result):
-    """The result as an :class:`xarray.Dataset` (everything in it; see the module docstring)."""
-    xr = _xr()
-    n = result.chain.n
-    data = {}
-    everyone = result.recorded.size == n and result.recorded_prefix == n
-    frame_dim = "sphere" if everyone else "recorded_sphere"  # (record= kept a subset)
-    for k, (name, unit) in _FRAMES.items():
-        data[k] = (("time", frame_dim), getattr(result, k), {"long_name": name, "units": unit})
-    for k, (name, unit) in _SPHERES.items():
-        data[k] = (("sphere",), getattr(result, k), {"long_name": name, "units": unit})
-    for k, (name, unit) in _CONTACTS.items():
-        data[k] = (("contact",), getattr(result, k), {"long_name": name, "units": unit})
-    for k, unit in _ENERGY.items():
-        data[f"energy_{k}"] = (("time",), result.energy[k],
-                               {"long_name": f"energy ledger: {k}", "units": unit})
-    for k, unit in _MOMENTUM.items():
-        data[f"momentum_{k}"] = (("time",), result.momentum[k],
-                                 {"long_name": f"momentum ledger: {k}", "units": unit})
-    for k, (name, unit) in _EVENTS.items():
-        data[f"event_{k}"] = (("event",), result.events[k], {"long_name": name, "units": unit})
-    coords = {"time": ("time", result.t, {"long_name": "output time", "units": "s"}),
-              "sphere": ("sphere", np.arange(1, n + 1), {"long_name": "sphere (striker = 1)"}),
-              "contact": ("contact", np.arange(1, n), {"long_name": "contact between "
-                                                       "spheres k and k + 1"})}
-    if not everyone:
-        coords["recorded_sphere"] = ("recorded_sphere", result.recorded + 1,
-                                     {"long_name": "sphere of the recorded trajectories "
-                                                   "(striker = 1)"})
-    attrs = {"format": FORMAT, "t_end": result.t_end,
-             "energy_residual": result.energy_residual, "friction_work": result.friction_work,
-             "momentum_residual": result.momentum_residual,
-             "chain": json.dumps(result.chain.as_dict()),
-             "stats": json.dumps(result.stats.as_dict()), "notes": json.dumps(result.notes),
-             "versions": json.dumps(_versions()), "complete": 1}
-    return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
 def from_xarray(ds):
     """The :class:`~chainode.Result` of a dataset made by :func:`to_xarray`."""
-    from .chain import Chain
-    from .result import EVENT_DTYPE, Result, SolverStats
-
     events = np.empty(ds.sizes["event"], EVENT_DTYPE)
     for k in _EVENTS:
         events[k] = ds[f"event_{k}"].values
@@ -149,26 +74,6 @@ def from_xarray(ds):
         stats=SolverStats(**json.loads(meta["stats"])), notes=json.loads(meta["notes"]),
         recorded=(ds["recorded_sphere"].values - 1 if "recorded_sphere" in ds.dims
                   else np.arange(ds.sizes["sphere"])))
-
-
-def save(result, path) -> str:
-    """Write the result to ``path`` (NetCDF-4), atomically; returns the path."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise FileNotFoundError(f"path: the directory {folder!r} does not exist")
-    ds = to_xarray(result)
-    fd, tmp = tempfile.mkstemp(prefix=os.path.basename(path) + ".", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="h5netcdf")
-        os.chmod(tmp, file_mode())  # mkstemp's 0600 -> what open() would give
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
 
 
 def load(path):

@@ -27,7 +27,8 @@ from numba.extending import overload
 
 from ._compile import inline, kernel
 
-__all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "SPHERE", "pack_model",
+__all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "ENERGY_TERMS", "MOMENTUM_TERMS",
+           "PARAMS", "SPHERE", "pack_model",
            "SphereColumns", "columns", "at", "ledger_row", "LEDGER_ROW",
            "damping_force", "end_overlap", "ledger_residual",
            "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
@@ -37,6 +38,11 @@ __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "PARAMS", "SPHERE", "p
 
 STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
+
+#: the energy ledger's terms, in the order of :func:`ledger`'s row
+ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "damping", "load")
+#: the momentum ledger's terms
+MOMENTUM_TERMS = ("momentum", "wall_impulse", "end_impulse", "load_impulse")
 
 #: The model's constants of the whole chain, one record (``pack_model(chain)[0]``).
 PARAMS = np.dtype([

@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .chain import Chain
-from .physics import MODE_NAMES
+from .physics import ENERGY_TERMS, MODE_NAMES, MOMENTUM_TERMS
 
-__all__ = ["Result", "SolverStats", "EVENT_DTYPE"]
+__all__ = ["Result", "SolverStats", "EVENT_DTYPE", "ENERGY_TERMS", "MOMENTUM_TERMS"]
 
 #: dtype of the event log: time, array index (striker = 0), sphere number
 #: (striker = 1, the paper's numbering), mode before and after (0 stick,
@@ -208,12 +208,12 @@ class Result:
 
     def to_xarray(self):
         """The result as an :class:`xarray.Dataset` (see :mod:`chainode.netcdf`)."""
-        from .netcdf import to_xarray
+        from ._dataset import to_xarray
         return to_xarray(self)
 
     def save(self, path) -> str:
         """Save to a NetCDF-4 file, atomically (see :mod:`chainode.netcdf`); returns the path."""
-        from .netcdf import save
+        from ._dataset import save
         return save(self, path)
 
     def summary(self) -> dict:
@@ -240,12 +240,6 @@ def event_log(t, index, from_mode, to_mode) -> np.ndarray:
     ev["from_mode"] = from_mode
     ev["to_mode"] = to_mode
     return ev
-
-
-#: the energy ledger's terms, in the order of :func:`chainode.physics.ledger`
-ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "damping", "load")
-#: the momentum ledger's terms
-MOMENTUM_TERMS = ("momentum", "wall_impulse", "end_impulse", "load_impulse")
 
 
 def energy_series(rows: np.ndarray) -> dict:

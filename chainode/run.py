@@ -211,7 +211,8 @@ def check_output_folder(path, name: str = "plot") -> None:
 
 def main(argv=None) -> int:
     """Run the command; returns the exit status."""
-    from . import ChatteringError, IntegrationError, SimulationInterrupted, simulate
+    from .integrators import ChatteringError, IntegrationError, SimulationInterrupted
+    from .simulate import simulate
 
     try:
         a = _parser().parse_args(argv)

@@ -7,41 +7,16 @@ Each study module exposes ``DESCRIPTION`` and ``run(ctx)`` where ``ctx`` is a
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
+from ._context import STUDIES, Context, study_module
 from ._runner import Case, Runner
 
 __all__ = ["STUDIES", "Context", "run_study", "Case", "Runner"]
 
-STUDIES = ["verification", "normal_force", "friction_coefficient", "depth", "wave_law",
-           "energy_balance", "accuracy", "extensions", "depth_map"]
-
-
-@dataclass
-class Context:
-    """What a study gets: where to write, how to run cases, and the options."""
-
-    out: str
-    runner: Runner
-    quick: bool = False
-    method: str = "cvode"
-
-    def options(self, rtol: float = 1e-9) -> tuple:
-        """Integrator options for this context's method."""
-        if self.method == "cvode":
-            return (("rtol", rtol),)
-        return (("dt", 2e-8),)
-
-
-def _module(name):
-    import importlib
-
-    return importlib.import_module(f"chainode.study.{name}")
-
 
 def describe(name: str) -> str:
     """One-line description of a study."""
-    return _module(name).DESCRIPTION
+    return study_module(name).DESCRIPTION
 
 
 def run_study(name: str, out: str = "chainode-out", *, quick: bool = False, jobs: int = 1,
@@ -53,4 +28,4 @@ def run_study(name: str, out: str = "chainode-out", *, quick: bool = False, jobs
         from . import index
 
         return index.run_all(ctx, STUDIES)
-    return _module(name).run(ctx)
+    return study_module(name).run(ctx)

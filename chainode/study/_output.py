@@ -6,28 +6,13 @@ import csv
 import json
 import math
 import os
-import platform
 import time
 
 import numpy as np
 
-from .. import __version__
+from .._version import versions
 
 __all__ = ["StudyOutput", "versions"]
-
-
-def versions() -> dict:
-    """Versions of chainode and its dependencies, and the machine."""
-    out = {"chainode": __version__}
-    for mod in ("numpy", "scipy", "sksundae", "numba", "matplotlib"):
-        try:
-            m = __import__(mod)
-            out[mod] = getattr(m, "__version__", "?")
-        except Exception:  # pragma: no cover
-            out[mod] = None
-    out["python"] = platform.python_version()
-    out["machine"] = f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores"
-    return out
 
 
 def _tmp_name(path: str) -> str:

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import __version__
 from .._compile import SOURCE_HASH
 from .._pool import run_all
+from .._version import __version__
 from ..chain import Chain
 from ..result import Result, result_from_arrays, result_to_arrays
 from ..simulate import simulate

@@ -14,7 +14,9 @@ import os
 import time
 
 from .._pool import _pool, _stop
+from ._context import Context, study_module
 from ._output import StudyOutput
+from ._runner import Runner
 
 DESCRIPTION = "every study, with an index report"
 
@@ -22,22 +24,18 @@ SOLO = ("accuracy",)
 
 
 def _run_group(out, cache, quick, method, quiet, names, jobs):
-    from . import Context, Runner, _module
-
     runner = Runner(cache, jobs=jobs, quiet=quiet)
     ctx = Context(out=out, runner=runner, quick=quick, method=method)
     rows = []
     for name in names:
         t = time.perf_counter()
-        _module(name).run(ctx)
+        study_module(name).run(ctx)
         rows.append((name, time.perf_counter() - t))
     return rows, (runner.computed, runner.cached, runner.damaged)
 
 
 def run_all(ctx, names):
     """Run the studies in ``names`` and write ``OUT/report.md``."""
-    from . import _module
-
     t0 = time.perf_counter()
     r = ctx.runner
     args = (ctx.out, r.cache_dir, ctx.quick, ctx.method, r.quiet)
@@ -66,7 +64,7 @@ def run_all(ctx, names):
              + (" (two worker processes)." if len(parts) > 1 else "."), "",
              "| study | what | time (s) |", "| --- | --- | --- |"]
     for name in names:
-        lines.append(f"| [{name}]({name}/report.md) | {_module(name).DESCRIPTION} | "
+        lines.append(f"| [{name}]({name}/report.md) | {study_module(name).DESCRIPTION} | "
                      f"{times[name]:.1f} |")
     lines += ["", f"Total: {total:.1f} s wall; cases computed {counts[0]}, from the cache "
               f"{counts[1]}, damaged entries recomputed {counts[2]}.", ""]

@@ -39,9 +39,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import __version__
 from .._compile import SOURCE_HASH
 from .._pool import run_all
+from .._version import __version__
 from ..store import Store, atomic_write, canonical, key_of, remove_stale_temporaries
 
 __all__ = ["sweep", "sweep_grid", "Plan", "SweepResult", "run_case", "case_key", "METRICS",
