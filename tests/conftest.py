@@ -36,9 +36,12 @@ def _vector_ops(request, monkeypatch):
 # The files that take longest, first (each runs in one worker, pytest-xdist
 # --dist loadfile): a long file started last would leave the other cores idle
 # at the end.  Durations in a fresh clone, 2 workers (s): compile_cache 55-60,
-# studies 56-60, engine 75-80, run_command 25, lost_runs 21, sweep 19,
-# failures 11; every other file under 10.
-LONGEST_FIRST = ["test_engine.py", "test_compile_cache.py", "test_studies.py",
+# studies 37-60, engine 75-80, run_command 25, lost_runs 21, sweep 19,
+# failures 11; every other file under 10.  The studies before the compile
+# cache: by the time that file copies the suite's cache, the two first files
+# have compiled the kernels into it (first, its warm-up compiled them a
+# third time, in a process of its own).
+LONGEST_FIRST = ["test_engine.py", "test_studies.py", "test_compile_cache.py",
                  "test_run_command.py", "test_lost_runs.py", "test_sweep.py",
                  "test_failures.py"]
 
