@@ -423,11 +423,6 @@ class CApiStepper:
                             ("f_num_rhs", "CVodeGetNumRhsEvals")):
             r[field] = C.cast(L[name], _vp).value
 
-    @property
-    def can_resize(self) -> bool:
-        """True when this SUNDIALS has CVodeResizeHistory."""
-        return self._lib["CVodeResizeHistory"] is not None
-
     def resize(self, t_hist, y_hist, f_hist):
         """Give CVODE a longer state without a restart: CVodeResizeHistory.
 

@@ -375,7 +375,7 @@ def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
     """
     for j in range(first, d.frame):
         tf = frames.t_frame[j]
-        frames.wall_impulse[j], frames.end_impulse[j], _ = integrals_at(tf, tr)
+        frames.wall_impulse[j], frames.end_impulse[j] = integrals_at(tf, tr)
         if par.damping > 0.0:
             z = frames.z[:y_now.size]
             dense_output(s, tf, y_now, t, z)

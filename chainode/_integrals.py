@@ -263,16 +263,15 @@ def restart_integrals(t, y, par, sp, hs, tr, f, df):
 
 @kernel
 def integrals_at(t, tr):
-    """(side-wall impulse, far-end impulse, damping work) at ``t`` in the last interval.
+    """(side-wall impulse, far-end impulse) at ``t`` in the last interval.
 
-    The impulses on the cubic Hermite of the force through both ends (the
-    rule of :func:`quadrature_step`); the damping work interpolated linearly.
+    On the cubic Hermite of the force through both ends (the rule of
+    :func:`advance_integrals`).  (The frames' damping work: :func:`damping_work_at`.)
     """
     c = tr.clock[0]
     h = c.t_qb - c.t_qa
     if h <= 0.0 or t >= c.t_qb:
-        return c.j_qb, c.je_qb, c.w_qb
+        return c.j_qb, c.je_qb
     s = (t - c.t_qa) / h
     return (c.j_qa + _hermite_area(c.f_qa, c.df_qa, c.f_qb, c.df_qb, h, s),
-            c.je_qa + _hermite_area(c.fe_qa, c.dfe_qa, c.fe_qb, c.dfe_qb, h, s),
-            c.w_qa + s * (c.w_qb - c.w_qa))
+            c.je_qa + _hermite_area(c.fe_qa, c.dfe_qa, c.fe_qb, c.dfe_qb, h, s))

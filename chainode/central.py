@@ -17,22 +17,25 @@ from ._leapfrog import (
     new_state,
     recording,
 )
-from .integrators import ChatteringError, Integrator, RunRecord, SimulationInterrupted
+from .integrators import (
+    EVENT_LOG_START,
+    FRAME_ROOM,
+    ChatteringError,
+    Integrator,
+    RunRecord,
+    SimulationInterrupted,
+)
 from .options import DEFAULT_DT, CentralDifferenceOptions
 from .physics import MODE_NAMES
 from .recording import frame_columns
 
 __all__ = ["CentralDifferenceIntegrator", "DEFAULT_DT", "stability_limit", "CHUNK"]
 
-#: initial room in the event log (it grows as needed, up to max_events + n)
-EVENT_LOG_START = 4096
 #: sphere-steps per call of the compiled loop (~0.3 s): between calls Python
 #: acts on a KeyboardInterrupt and shows progress
 CHUNK_WORK = 1 << 26
 #: steps per call (None: CHUNK_WORK / the frames' width)
 CHUNK = None
-#: frames start with room for this many spheres (doubled as the wave moves on)
-FRAME_ROOM = 64
 
 
 def _step_matrices(w2, c, h, passes):

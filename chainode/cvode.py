@@ -66,6 +66,8 @@ from ._hybrid import (
 from ._observer import close_segment, new_tracker, open_segment
 from ._sksundae import SksundaeStepper
 from .integrators import (
+    EVENT_LOG_START,
+    FRAME_ROOM,
     ChatteringError,
     IntegrationError,
     Integrator,
@@ -85,10 +87,6 @@ ATOL_FACTOR = 1e-2
 WINDOW_MARGIN = 12
 #: the window grows (at a restart) once fewer than this many are left
 WINDOW_SLACK = 4
-#: frames start with room for this many spheres (widened as the window grows)
-FRAME_ROOM = 64
-#: initial room in the event log (it grows as needed)
-EVENT_LOG_START = 4096
 #: the compiled loop returns to Python after this many unknowns times steps
 #: (~0.1 s whatever the window), where a pending KeyboardInterrupt is raised,
 #: progress is shown, and the run resumes

@@ -57,6 +57,10 @@ class LongRunWarning(UserWarning):
 
 #: warn when a run is estimated to take longer than this (s)
 LONG_RUN = 600.0
+#: frames start with room for this many spheres (widened as the wave moves on)
+FRAME_ROOM = 64
+#: initial room in the event log (it grows as needed)
+EVENT_LOG_START = 4096
 #: spheres a wave front passes per shortest contact time, at most: measured
 #: about 1.3 on the paper's chain (80 spheres in 3 ms, t_c = 48 us) and on
 #: precompressed and heterogeneous chains below 2; the estimates take 4
