@@ -78,7 +78,7 @@ def runs(tmp_path_factory):
     if warm is not None:  # the copy's cache: NUMBA_CACHE_DIR/chainode (see _compile)
         shutil.copytree(warm, cache / "chainode")
     base = _run(root, cache)  # with a copy of the warm cache: loaded from it
-    again = base if warm is not None else _run(root, cache)
+    again = _run(root, cache)  # (a second process: the loaded kernels give the same numbers)
     phys = dst / "physics.py"
     text = phys.read_text()
     for old, new in EDITS:

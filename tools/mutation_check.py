@@ -161,8 +161,8 @@ MUTATIONS = {
         'chainode/options.py', 'OptionField("restart", "rebuild", choice(',
         'OptionField("restart", "stick_to_slip", choice(', ['tests/test_defaults.py']),
     'rebuild: history from the step end before the root (not the root)': (
-        'chainode/_cvode_loop.py', '            th[0] = t\n            for q in range(n):\n                yv[q] = ya[q]',
-        '            th[0] = hist.t[head]\n            for q in range(n):\n                yv[q] = hist.y[head, q]',
+        'chainode/_cvode_loop.py', '            th[0] = t\n            yv[:] = ya\n',
+        '            th[0] = hist.t[head]\n            yv[:] = hist.y[head, :n]\n',
         ['tests/test_defaults.py']),
     'rebuild: history rows oldest first': (
         'chainode/_cvode_loop.py', 'r = (head - (j - 1 + skip) + size) % size',
