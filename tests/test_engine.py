@@ -205,6 +205,8 @@ def test_no_writable_cache_directory_compiles_in_memory():
             "from chainode import _compile, _capi\n"
             "assert _compile.CACHE_DIR is None\n"
             "assert _capi._rhs_uniform_c.address and _capi._root_c.address\n"
+            # (the residual: the scheme's O(dt^2) error at dt 2e-8, 1.05e-7 measured,
+            # not rounding; 1e-6 says only that the compiled kernels are the real ones)
             "r = cn.simulate(cn.Chain(n=10), 1e-4, 'central_difference')\n"
             "print(r.stats.events >= 0 and r.energy_residual < 1e-6)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
