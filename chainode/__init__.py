@@ -24,6 +24,7 @@ from .integrators import (
 from .netcdf import ResultFileError, load
 from .options import CentralDifferenceOptions, CvodeOptions
 from .recording import RECORD_CHOICES
+from .scipy_ivp import ScipyIntegrator, ScipyOptions
 from .result import ENERGY_TERMS, EVENT_DTYPE, MOMENTUM_TERMS, Result, SolverStats
 from .simulate import METHODS, simulate
 from .sweep import Plan, SweepResult, sweep, sweep_grid
@@ -33,7 +34,8 @@ __all__ = [
     "METHODS", "Result", "SolverStats",
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",
-    "CentralDifferenceOptions", "Integrator", "CvodeIntegrator",
+    "CentralDifferenceOptions", "ScipyOptions", "Integrator", "CvodeIntegrator",
+    "ScipyIntegrator",
     "CentralDifferenceIntegrator", "SimulationInterrupted", "LongRunWarning", "LargeResultWarning",
     "load",
     "ResultFileError", "PER_SPHERE", "FAR_ENDS", "SIDE_WALLS", "ENERGY_TERMS", "MOMENTUM_TERMS",

@@ -141,12 +141,65 @@ class RunRecord:
 
 
 class Integrator(ABC):
-    """Base of the integrators: see the module docstring for the contract."""
+    """Base of the integrators; an integrator is written against this checklist alone.
+
+    1. **Name and options.**  Set ``name`` (the ``method`` of
+       :func:`chainode.simulate`) and ``Options``, an option record class
+       (a :class:`chainode.options._Options` with a ``FIELDS`` table and a
+       ``resolved(chain)`` giving every setting with its default filled in;
+       it becomes ``SolverStats.settings``).  Set ``accuracy_option`` (the
+       field that sets the accuracy: ``"rtol"`` or a step ``"dt"``) and
+       ``label`` (the default record's name in :func:`chainode.compare.compare`).
+    2. **Construction is done here.**  ``__init__`` stores ``chain``,
+       ``t_end``, ``t_eval`` (the output times, checked), ``options``,
+       ``record`` (checked) and ``settings``; then calls :meth:`check`
+       (override it for checks that need the chain and the options together:
+       raise ``ValueError`` naming the option), the memory check and
+       :meth:`estimated_seconds` (override it to warn of very long runs).
+    3. **Start state.**  Positions ``chain.initial_positions``, velocities
+       zero but the striker's ``chain.v0``; every walled sphere
+       (``chain.walled``) in stick (mode 0) with its anchor at its start
+       position.  The model is :mod:`chainode.physics`'s (its equations in
+       ``docs/model.md``); an integrator may compute it its own way.
+    4. **Switches** (:data:`chainode.physics.MODE_NAMES`): stick -> slip
+       (sign of the shear) when ``|x - anchor|`` reaches the sphere's
+       ``chain.s_max_spheres``; slip -> stick when the velocity reaches zero,
+       the anchor then set so that the spring force equals the Coulomb force
+       (``x - anchor = mode * s_max``).  A stick guard that fires while the
+       velocity already points back from the cap is a grazing: the sphere
+       stays in stick, re-anchored at the cap, and nothing is logged.  The
+       friction work of a slip is ``2 mu F_y`` times the distance slid.
+       Log each switch (time, sphere index
+       from 0, from-mode, to-mode) in time order; more than
+       ``options.max_events`` switches raise :class:`ChatteringError`.
+    5. **Return a** :class:`RunRecord` from :meth:`integrate`: frames at
+       ``t_eval`` of the spheres ``columns`` (all of them, or those
+       :func:`chainode.recording.frame_columns` asks for), one ledger row
+       per frame over the whole chain in the order of
+       :data:`chainode.physics.ENERGY_TERMS` then the residual and the
+       momentum (:data:`chainode.physics.LEDGER_ROW` entries), the walls'
+       impulses per frame, the ledgers' largest residuals over the run,
+       the per-sphere records and the cost.  :meth:`run` makes the
+       :class:`~chainode.Result` from it, the same for every integrator.
+    6. **Progress and failure.**  Call :meth:`report` with the simulated
+       time now and then (about every 0.1-0.3 s).  On failure raise
+       :class:`IntegrationError` (or :class:`ChatteringError`) naming the
+       time, sphere and mode, its ``partial`` the Result so far; turn a
+       KeyboardInterrupt into :class:`SimulationInterrupted` the same way.
+    7. **Register** the class in :data:`chainode.registry.INTEGRATORS` (one
+       line); the run command, the sweeps, the studies' ``--method`` and
+       ``compare`` take it from there.  Unregistered, it runs as
+       ``simulate(chain, t_end, method=TheClass)``.
+    """
 
     #: the ``method`` name of :func:`chainode.simulate`
     name: str = ""
     #: the option record class
     Options: type = type(None)
+    #: the option that sets the accuracy (``"rtol"``, or a fixed step ``"dt"``)
+    accuracy_option: str = "rtol"
+    #: the default option record's label in :func:`chainode.compare.compare`
+    label: str = ""
 
     #: called with the simulated time now and then during a run (see :meth:`report`)
     progress = None

@@ -14,7 +14,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
-__all__ = ["CvodeOptions", "CentralDifferenceOptions", "options_for", "NONLIN_CONV_COEF",
+__all__ = ["CvodeOptions", "CentralDifferenceOptions", "NONLIN_CONV_COEF",
            "MAX_STEP_FRACTION", "DEFAULT_DT", "OptionField"]
 
 #: CVODE's own nonlinear convergence coefficient (used when none is given).
@@ -309,17 +309,3 @@ class CentralDifferenceOptions(_Options):
     def resolved(self, chain) -> dict:
         """Every setting (nothing depends on the chain)."""
         return self.as_dict()
-
-
-_BY_METHOD = {"cvode": CvodeOptions, "central_difference": CentralDifferenceOptions}
-
-
-def options_for(method: str, options=None, **kwargs):
-    """The option record of ``method``: ``options`` (a record) updated by ``kwargs``."""
-    cls = _BY_METHOD[method]
-    if options is None:
-        return cls(**kwargs)
-    if not isinstance(options, cls):
-        raise TypeError(f"options must be a {cls.__name__} for method={method!r}, "
-                        f"got {type(options).__name__}")
-    return options.replace(**kwargs) if kwargs else options

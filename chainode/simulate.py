@@ -6,16 +6,12 @@ import numbers
 
 import numpy as np
 
-from .central import CentralDifferenceIntegrator, stability_limit
+from .central import stability_limit
 from .chain import Chain
-from .cvode import CvodeIntegrator
-from .options import options_for, positive
+from .options import positive
+from .registry import INTEGRATORS, METHODS, integrator_class, options_for
 
 __all__ = ["simulate", "METHODS", "INTEGRATORS", "stability_limit"]
-
-#: the integrators by ``method`` name (see :mod:`chainode.integrators`)
-INTEGRATORS = {cls.name: cls for cls in (CvodeIntegrator, CentralDifferenceIntegrator)}
-METHODS = tuple(INTEGRATORS)
 
 
 #: the most output times a run takes (the times alone are 0.8 GB)
@@ -59,10 +55,13 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         The chain (see :class:`chainode.Chain`).
     t_end : float
         Final time in seconds.
-    method : {"cvode", "central_difference"}
+    method : {"cvode", "central_difference", "scipy"} or Integrator subclass
         ``"cvode"``: the hybrid stick/slip ODE on SUNDIALS CVODE with exact
         switch times.  ``"central_difference"``: the paper's fixed-step
-        leapfrog scheme (shear increment clipped at ``s_max``).
+        leapfrog scheme (shear increment clipped at ``s_max``).  ``"scipy"``:
+        an independent, slow cross-check on scipy's solvers
+        (:mod:`chainode.scipy_ivp`).  Any :class:`chainode.Integrator`
+        subclass runs too (:mod:`chainode.registry`).
     t_eval : array_like, optional
         Output times (increasing, within ``[0, t_end]``); default
         ``n_out`` equally spaced times.
@@ -74,8 +73,10 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         the wave reached, none, every k-th sphere, or the spheres listed
         (index 0 the striker).  The ledgers and per-sphere maxima are
         complete whatever it is; see :mod:`chainode.recording`.
-    options : CvodeOptions or CentralDifferenceOptions, optional
-        The integrator's option record; ``**kwargs`` override its fields.
+    options : option record or dict, optional
+        The integrator's option record (``CvodeOptions``,
+        ``CentralDifferenceOptions``, ``ScipyOptions``) or a dict of its
+        fields; ``**kwargs`` override its fields.
     progress : bool or callable
         ``True``: a progress bar on stderr (simulated time, rate, time left;
         tqdm, silent when stderr is not a terminal).  A callable is called
@@ -85,9 +86,9 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         :class:`chainode.CvodeOptions` (``rtol``, ``atol``, ``integrator``,
         ``max_step``, ``max_order``, ``backend``, ``restart``, ``max_events``,
         ``vector_ops``, ``nonlin_conv_coef``, ``window``, ``sample_dt``,
-        ``zeno_switches``, ``zeno_window``, ``settle_rounds``) and
+        ``zeno_switches``, ``zeno_window``, ``settle_rounds``),
         :class:`chainode.CentralDifferenceOptions` (``dt``, ``max_events``,
-        ``ledger_every``).
+        ``ledger_every``) and :class:`chainode.ScipyOptions`.
 
     Returns
     -------
@@ -107,11 +108,10 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
     if not isinstance(chain, Chain):
         raise TypeError(f"chain must be a chainode.Chain, got {type(chain).__name__}")
     t_end = positive("t_end", t_end)
-    if not isinstance(method, str) or method not in INTEGRATORS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    opts = options_for(method, options, **kwargs)
+    cls = integrator_class(method)
+    opts = options_for(cls, options, **kwargs)
     t_out = output_times(t_end, t_eval, n_out)
-    integ = INTEGRATORS[method](chain, t_end, t_out, opts, record=record)
+    integ = cls(chain, t_end, t_out, opts, record=record)
     if progress is True:
         return _with_bar(integ, t_end)
     if callable(progress):
