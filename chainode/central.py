@@ -141,6 +141,8 @@ class CentralDifferenceIntegrator(Integrator):
 
     name = "central_difference"
     Options = CentralDifferenceOptions
+    accuracy_option = "dt"
+    label = "leapfrog"
 
     def check(self):
         """``dt`` must not exceed ``t_end`` nor the stability limit."""

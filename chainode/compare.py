@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .options import CentralDifferenceOptions, CvodeOptions
+from .registry import INTEGRATORS, integrator_class
 from .simulate import simulate
 
 __all__ = ["compare", "reference", "errors", "QUANTITIES", "fit_order"]
@@ -80,9 +80,9 @@ def errors(run, ref, first=10, last=70, n_switch=20, floor=1e-3) -> dict:
 
 
 def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), variants=None,
-            dts=(1e-7, 5e-8, 2e-8, 1e-8), ref=None, first=10, last=70, n_out=31,
-            progress=None, run=None) -> list[dict]:
-    """Run both integrators over a sweep and measure their errors.
+            dts=(1e-7, 5e-8, 2e-8, 1e-8), methods=("cvode", "central_difference"), ref=None,
+            first=10, last=70, n_out=31, progress=None, run=None) -> list[dict]:
+    """Run integrators over a sweep of their accuracy settings and measure their errors.
 
     Parameters
     ----------
@@ -91,13 +91,18 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), variants=None,
     t_end : float
         Final time (s).
     rtols : sequence of float
-        CVODE relative tolerances (absolute tolerances follow from ``rtol``,
-        see :func:`chainode.default_atol`).
-    variants : mapping of str to CvodeOptions, optional
-        The CVODE variants, by label, each run at every ``rtol`` (its own
-        ``rtol`` is replaced); default ``{"adams": CvodeOptions()}``.
+        The settings of the methods whose accuracy is a relative tolerance
+        (``Integrator.accuracy_option == "rtol"``: CVODE, scipy).
+    variants : mapping of str to option record, optional
+        Option records by label, of any registered method (the record's
+        class says which); each runs at every setting of its method, its
+        own value of that setting replaced.
     dts : sequence of float
-        Central-difference steps.
+        The settings of the fixed-step methods (``accuracy_option == "dt"``).
+    methods : sequence of str
+        The methods compared (:data:`chainode.registry.METHODS`); one that
+        has no variant runs with its default record, labelled with its
+        class's ``label``.
     ref : Result, optional
         Reference run; default :func:`reference` (CVODE at rtol 1e-12).
     first, last : int
@@ -114,33 +119,37 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), variants=None,
     Returns
     -------
     list of dict
-        One row per run: ``method``, ``integrator`` (the variant's label, or
-        ``"leapfrog"``), ``setting`` (rtol or dt), ``options`` (the record's
-        fields), the errors of :func:`errors`, and the cost (``wall_time``,
-        ``rhs_evals``, ``steps``, ``events``, ``restarts``).
+        One row per run: ``method``, ``integrator`` (the variant's label),
+        ``setting`` (rtol or dt), ``options`` (the record's fields), the
+        errors of :func:`errors`, and the cost (``wall_time``, ``rhs_evals``,
+        ``steps``, ``events``, ``restarts``).
     """
-    if variants is None:
-        variants = {"adams": CvodeOptions()}
-    for label, v in variants.items():
-        if not isinstance(v, CvodeOptions):
-            raise TypeError(f"variants[{label!r}] must be a CvodeOptions, got "
-                            f"{type(v).__name__}")
+    by_options = {cls.Options: name for name, cls in INTEGRATORS.items()}
+    specs = {}
+    for label, v in (variants or {}).items():
+        if type(v) not in by_options:
+            raise TypeError(f"variants[{label!r}] must be an option record of a registered "
+                            f"method, got {type(v).__name__}")
+        specs[label] = (by_options[type(v)], v)
+    for m in methods:
+        cls = integrator_class(m)
+        if cls.name not in (name for name, _ in specs.values()):
+            specs[cls.label or cls.name] = (cls.name, cls.Options())
     t_eval = np.linspace(0.0, t_end, n_out)
     if run is None:
         def run(label, method, options):
             return simulate(chain, t_end, method, t_eval=t_eval, options=options)
     if ref is None:
         ref, _ = reference(chain, t_end, n_out=n_out)
-    specs = [("cvode", label, r, v.replace(rtol=r)) for label, v in variants.items()
-             for r in rtols]
-    specs += [("central_difference", "leapfrog", dt, CentralDifferenceOptions(dt=dt))
-              for dt in dts]
     rows = []
-    for method, label, setting, opts in specs:
-        r = run(f"{label} {setting:g}", method, opts)
-        rows.append(row(r, ref, method, label, setting, opts, first, last))
-        if progress:
-            progress(f"{method} {label} {setting:g}")
+    for label, (method, v) in specs.items():
+        knob = INTEGRATORS[method].accuracy_option
+        for setting in (rtols if knob == "rtol" else dts):
+            r = run(f"{label} {setting:g}", method, v.replace(**{knob: setting}))
+            rows.append(row(r, ref, method, label, setting, v.replace(**{knob: setting}),
+                            first, last))
+            if progress:
+                progress(f"{method} {label} {setting:g}")
     return rows
 
 

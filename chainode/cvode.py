@@ -144,6 +144,8 @@ class CvodeIntegrator(Integrator):
 
     name = "cvode"
     Options = CvodeOptions
+    accuracy_option = "rtol"
+    label = "adams"
     _table = None  # the spheres for the C callbacks (made at the first stepper)
 
     def check(self):

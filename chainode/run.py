@@ -18,20 +18,10 @@ import argparse
 import json
 import os
 import sys
-from dataclasses import fields
 
-from .chain import Chain
-from .options import CentralDifferenceOptions, CvodeOptions
-from .simulate import METHODS
+from .case import ALL_KEYS, Case, CaseError, load_toml, summary
 
-__all__ = ["main", "case_from"]
-
-CHAIN_KEYS = [f.name for f in fields(Chain) if f.init]
-RUN_KEYS = ["t_end", "method", "n_out", "record"]
-OPTION_KEYS = {"cvode": [f.name for f in CvodeOptions.FIELDS],
-               "central_difference": [f.name for f in CentralDifferenceOptions.FIELDS]}
-ALL_KEYS = CHAIN_KEYS + RUN_KEYS + sorted(set(OPTION_KEYS["cvode"])
-                                          | set(OPTION_KEYS["central_difference"]))
+__all__ = ["main"]
 
 
 class UsageError(Exception):
@@ -78,70 +68,15 @@ def _parser():
     return p
 
 
-def load_toml(path) -> dict:
-    """A TOML file as a dict; :class:`UsageError` (one line) if unreadable or invalid."""
-    try:
-        import tomllib
-    except ImportError:  # pragma: no cover - Python 3.10
-        raise UsageError("reading a TOML file needs Python 3.11 (tomllib)") from None
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise UsageError(f"config: cannot read {path!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"config: {path!r} is not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise UsageError(f"config: {path!r} is not UTF-8 text (byte {exc.start}): not a "
-                         "TOML file") from None
-
-
 def _read_toml(path):
-    data = load_toml(path)
+    try:
+        data = load_toml(path)
+    except CaseError as exc:
+        raise UsageError(str(exc)) from None
     nested = [k for k, v in data.items() if isinstance(v, dict)]
     if nested:
         raise UsageError(f"config: keys must be flat, got table(s) {', '.join(nested)}")
     return data
-
-
-def case_from(values: dict):
-    """(chain, t_end, method, n_out, options) of a flat dict of keys, checked by name."""
-    method = values.get("method", "cvode")
-    if method not in METHODS:
-        raise UsageError(f"method must be one of {METHODS}, got {method!r}")
-    allowed = set(CHAIN_KEYS) | set(RUN_KEYS) | set(OPTION_KEYS[method])
-    unknown = sorted(set(values) - allowed)
-    if unknown:
-        raise UsageError(f"unknown key(s) for method {method!r}: {', '.join(unknown)}")
-    if "t_end" not in values:
-        raise UsageError("t_end is required (seconds), e.g. --t-end 3e-3")
-    try:
-        chain = Chain(**{k: values[k] for k in CHAIN_KEYS if k in values})
-        opts = {k: values[k] for k in OPTION_KEYS[method] if k in values}
-        record = (CvodeOptions if method == "cvode" else CentralDifferenceOptions)(**opts)
-    except (TypeError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
-    return chain, values["t_end"], method, values.get("n_out", 301), record
-
-
-def _record(values):
-    """``record`` of a flat dict of keys (``--record none`` reads as None: "none")."""
-    rec = values.get("record", "auto")
-    return "none" if rec is None else rec
-
-
-def summary(r) -> dict:
-    """The headline numbers of a run."""
-    n = r.chain.n
-    first, last = (10, 70) if n >= 70 else (max(1, n // 8), max(2, n - n // 8))
-    speed = r.wave_speed(first, last)
-    return {"method": r.stats.method, "t_end": r.t_end, "depth": r.depth,
-            "depth_is_lower_bound": bool(r.chain.frictional and r.depth == n),
-            "dissipated_fraction": r.dissipated_fraction, "energy_residual": r.energy_residual,
-            "momentum_residual": r.momentum_residual,
-            "wave_speed": None if speed != speed else speed, "wave_speed_spheres": [first, last],
-            "events": int(r.events.size), "steps": r.stats.steps,
-            "wall_time": r.stats.wall_time, "notes": list(r.notes)}
 
 
 def _print(s, as_json):
@@ -212,20 +147,21 @@ def check_output_folder(path, name: str = "plot") -> None:
 def main(argv=None) -> int:
     """Run the command; returns the exit status."""
     from .integrators import ChatteringError, IntegrationError, SimulationInterrupted
-    from .simulate import simulate
 
     try:
         a = _parser().parse_args(argv)
         values = _read_toml(a.config) if a.config else {}
         values.update({k: v for k, v in vars(a).items() if k in ALL_KEYS})
-        chain, t_end, method, n_out, record = case_from(values)
+        try:
+            case = Case.from_keys(values)
+        except CaseError as exc:
+            raise UsageError(str(exc)) from None
         if a.save:  # the outputs first: a run must not be computed and then lost
             check_output_file(a.save, "save")
         if a.plot:
             check_output_folder(a.plot, "plot")
         try:
-            r = simulate(chain, t_end, method, n_out=n_out, options=record,
-                         record=_record(values), progress=not a.quiet)
+            r = case.run(progress=not a.quiet)
         except (TypeError, ValueError) as exc:
             raise UsageError(str(exc)) from None
     except UsageError as exc:

@@ -20,14 +20,13 @@ crossed switch, and the solver starts again from the root (order and step
 of a new start: the right-hand side is not smooth there).  ``max_step``
 (default contact time / 20) keeps any guard from crossing twice inside one
 step.  Frames are the dense output at the output times; the peaks are the
-largest of ``samples`` points of the dense output per step and its step
+largest of ``peak_samples`` points of the dense output per step and its step
 ends, refined by a parabola through the three samples around the largest.
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -57,8 +56,8 @@ __all__ = ["ScipyIntegrator", "ScipyOptions"]
 
 #: bisection of a guard's root stops when the bracket is this many ulps of t wide
 ROOT_ULPS = 4.0
-#: wall time between two progress reports (s)
-REPORT_EVERY = 0.2
+#: steps between two progress reports (about 0.01-0.1 s)
+REPORT_STEPS = 32
 
 
 class ScipyOptions(_Options):
@@ -79,7 +78,7 @@ class ScipyOptions(_Options):
                     "more mode switches than this raise ChatteringError"),
         OptionField("settle_rounds", 8, integer(1),
                     "rounds of guard re-evaluation at one root before ChatteringError"),
-        OptionField("samples", 4, integer(0, 64),
+        OptionField("peak_samples", 4, integer(0, 64),
                     "points of the dense output inside each step where the peaks are sought"),
     )
     __slots__ = tuple(f.name for f in FIELDS)
@@ -248,7 +247,6 @@ class ScipyIntegrator(Integrator):
         self._check(t, y)
         solver = self._solver(md, t, y, self.mode, self.anchor)
         failure = None
-        last_report = time.perf_counter()
         try:
             while t < self.t_end:
                 msg = solver.step()
@@ -280,9 +278,8 @@ class ScipyIntegrator(Integrator):
                     self._output(t1, sol)
                     t, y = t1, solver.y.copy()
                     self._check(t, y)
-                if time.perf_counter() - last_report > REPORT_EVERY:
+                if self.cost["steps"] % REPORT_STEPS == 0:
                     self.report(t)
-                    last_report = time.perf_counter()
         except KeyboardInterrupt:
             failure = SimulationInterrupted(f"simulation interrupted at t={t:.9e} s", t=t)
         self._count(solver)
@@ -402,7 +399,7 @@ class ScipyIntegrator(Integrator):
 
     def _peaks(self, sol, t0, t1):
         """Velocity and overlap maxima inside ``[t0, t1]`` (samples, refined by a parabola)."""
-        n, k = self._md.n, self.settings["samples"]
+        n, k = self._md.n, self.settings["peak_samples"]
         ts = np.linspace(t0, t1, k + 2)
         ys = sol(ts)
         for vals, best, when in ((ys[n:2 * n], self.vmax, self.tvmax),

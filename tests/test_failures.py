@@ -62,7 +62,8 @@ INTERRUPT = """
 import json, signal, chainode as cn
 method = {method!r}
 chain = cn.Chain(n=600, mu=0.3, normal_force=4.0)
-opts = dict(dt=2e-9) if method == "central_difference" else dict(rtol=1e-12, window=False)
+opts = {{"central_difference": dict(dt=2e-9), "scipy": dict(rtol=1e-10)}}.get(
+    method, dict(rtol=1e-12, window=False))
 cn.simulate(chain.replace(n=20), 1e-4, method, **opts)  # compiled before the clock starts
 armed = []
 

@@ -19,7 +19,7 @@ ARRAYS = ("t", "x", "v", "s", "mode", "peak_velocity", "peak_time", "max_overlap
 @pytest.fixture(scope="module", params=cn.METHODS)
 def saved(request, tmp_path_factory):
     chain = cn.Chain(n=20, mu=0.3, normal_force=4.0)
-    opts = {"rtol": 1e-9} if request.param == "cvode" else {"dt": 2e-8}
+    opts = {"dt": 2e-8} if request.param == "central_difference" else {"rtol": 1e-9}
     r = cn.simulate(chain, 5e-4, request.param, n_out=11, **opts)
     path = tmp_path_factory.mktemp("nc") / "run.nc"
     assert r.save(path) == str(path)

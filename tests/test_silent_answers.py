@@ -104,12 +104,12 @@ CHANGES = {
     "vector_ops": "sundials", "nonlin_conv_coef": 0.5, "window": False,
     "window_growth": "restart", "sample_dt": 0.0, "zeno_switches": 4, "zeno_window": 1e-9,
     "settle_rounds": 3, "max_steps": 1000, "dt": 1e-9, "end_gap": 1e-7, "ledger_every": 7,
-    "wall_poisson_ratio": 0.3, "wall_youngs_modulus": 200e9,
+    "wall_poisson_ratio": 0.3, "wall_youngs_modulus": 200e9, "peak_samples": 8,
 }
 
 
 def test_every_case_parameter_changes_the_key():
-    from chainode.run import ALL_KEYS
+    from chainode.case import ALL_KEYS
 
     # the list above is every key a case has (a new key must be added there)
     assert sorted(ALL_KEYS) == sorted(CHANGES)
@@ -158,7 +158,7 @@ def test_store_round_trip_keeps_the_record_and_checks_it(tmp_path):
 def test_study_cache_detects_an_edited_metadata_value(tmp_path):
     from chainode.study._runner import Case, Runner
 
-    case = Case("c", cn.Chain(n=10, mu=0.3), 5e-5, n_out=3)
+    case = Case(cn.Chain(n=10, mu=0.3), 5e-5, n_out=3, label="c")
     run = Runner(str(tmp_path), jobs=1, quiet=True)
     true = run.run([case])[0].friction_work
     path = run.path(case)

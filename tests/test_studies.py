@@ -173,10 +173,10 @@ def test_case_cache_key_covers_the_code(monkeypatch):
     # an edit to any source (the physics included) must not reuse a cached case
     from chainode.study import _runner
 
-    case = _runner.Case("x", cn.Chain(n=10), 1e-4)
-    before = case.key()
+    case = _runner.Case(cn.Chain(n=10), 1e-4, label="x")
+    before = _runner.case_params(case)
     monkeypatch.setattr(_runner, "SOURCE_HASH", "0" * 64)
-    assert case.key() != before
+    assert _runner.case_params(case) != before
 
 
 def test_cache_entry_with_wrong_contents_is_recomputed(tmp_path):

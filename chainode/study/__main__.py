@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 
+from ..registry import METHODS
 from . import STUDIES, describe, run_study
 
 
@@ -24,7 +25,7 @@ def _parser():
     p.add_argument("--quick", action="store_true", help="reduced version that runs in seconds")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: the machine's cores)")
-    p.add_argument("--method", choices=["cvode", "central_difference"], default="cvode",
+    p.add_argument("--method", choices=METHODS, default=METHODS[0],
                    help="integrator for the cases (default cvode)")
     p.add_argument("--cache", default=None, help="case cache (default OUT/.cache)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (none either when it is not a terminal)")

@@ -8,15 +8,11 @@ from __future__ import annotations
 
 from ..compare import compare, errors
 from ..options import CvodeOptions
-from ._runner import Case
+from ..case import Case
 
 __all__ = ["sweep_case", "REF_RTOL", "CHECK_RTOL"]
 
 REF_RTOL, CHECK_RTOL = 1e-12, 1e-11
-
-
-def _fields(options) -> tuple:
-    return tuple((k, v) for k, v in options.as_dict().items() if v is not None)
 
 
 def sweep_case(ctx, name, chain, t_end, spheres, sweeps, variants, loose):
@@ -31,7 +27,7 @@ def sweep_case(ctx, name, chain, t_end, spheres, sweeps, variants, loose):
     rtols_by_variant, dts = sweeps
 
     def run(label, method, options):
-        case = Case(f"{name} {label}", chain, t_end, method, _fields(options), 31, frames=())
+        case = Case(chain, t_end, method, options, 31, frames=(), label=f"{name} {label}")
         return ctx.runner.run([case], "accuracy", jobs=1)[0]
 
     ref_opts = CvodeOptions(rtol=REF_RTOL, restart="always")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 
+from ..registry import integrator_class
 from ._runner import Runner
 
 __all__ = ["STUDIES", "Context", "study_module"]
@@ -27,11 +28,14 @@ class Context:
     quick: bool = False
     method: str = "cvode"
 
-    def options(self, rtol: float = 1e-9) -> tuple:
-        """Integrator options for this context's method."""
-        if self.method == "cvode":
-            return (("rtol", rtol),)
-        return (("dt", 2e-8),)
+    def options(self, rtol: float = 1e-9) -> dict:
+        """Options for this context's method: ``rtol`` where it sets the accuracy.
+
+        (A fixed-step method runs at its default step, the paper's.)
+        """
+        if integrator_class(self.method).accuracy_option == "rtol":
+            return {"rtol": rtol}
+        return {}
 
 
 def study_module(name):

@@ -1,6 +1,7 @@
 """Cases, the on-disk cache and parallel execution for the studies.
 
-A *case* is one call of :func:`chainode.simulate`.  Finished cases are stored
+A *case* is a :class:`chainode.case.Case` (the run command's and the
+sweeps' too), its ``label`` naming it in progress lines.  Finished cases are stored
 under ``<cache>/<key>.npz``, the key being a hash of the full parameters, the
 package version and the SHA-256 of every package source
 (:data:`chainode._compile.SOURCE_HASH`: an edit to the physics never reuses a
@@ -17,52 +18,22 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from .._compile import SOURCE_HASH
 from .._pool import run_all
 from .._version import __version__
-from ..chain import Chain
+from ..case import Case
 from ..result import Result, result_from_arrays, result_to_arrays
-from ..simulate import simulate
 from ..store import Store, atomic_write, canonical, key_of, remove_stale_temporaries
 
-__all__ = ["Case", "Runner", "remove_stale_temporaries"]
+__all__ = ["Case", "Runner", "case_params", "remove_stale_temporaries"]
 
 
-@dataclass(frozen=True)
-class Case:
-    """One simulation: a chain, a final time, an integrator and its options."""
-
-    label: str
-    chain: Chain
-    t_end: float
-    method: str = "cvode"
-    options: tuple = ()
-    n_out: int = 301
-    frames: tuple = ("x", "v", "s", "mode")
-
-    def params(self) -> dict:
-        """Everything that determines the result (JSON-friendly)."""
-        return {"chain": self.chain.as_dict(), "t_end": self.t_end, "method": self.method,
-                "options": dict(self.options), "n_out": self.n_out,
-                "frames": list(self.frames), "version": __version__, "source": SOURCE_HASH}
-
-    def key(self) -> str:
-        """Cache key: the store's hash of :meth:`params` (:func:`chainode.store.key_of`)."""
-        return key_of(self.params())
-
-    def run(self) -> Result:
-        """Simulate the case; recorded frames not in ``frames`` are dropped."""
-        r = simulate(self.chain, self.t_end, self.method, n_out=self.n_out,
-                     **dict(self.options))
-        for name in ("x", "v", "s", "mode"):
-            if name not in self.frames:
-                a = getattr(r, name)
-                setattr(r, name, np.zeros((0, a.shape[1]), a.dtype))
-        return r
+def case_params(case: Case) -> dict:
+    """Everything that determines a case's result, with the version and the sources."""
+    return {**case.params(), "version": __version__, "source": SOURCE_HASH}
 
 
 def _checksum(arrays: dict, meta: str) -> str:
@@ -109,7 +80,7 @@ def _work(item):
     case, path = item
     t0 = time.perf_counter()
     res = case.run()
-    _save(path, res, case.params())
+    _save(path, res, case_params(case))
     return res, time.perf_counter() - t0
 
 
@@ -153,7 +124,7 @@ class Runner:
 
     def path(self, case: Case) -> str:
         """Cache file of a case."""
-        return self.store.path(case.key(), ".npz")
+        return self.store.path(key_of(case_params(case)), ".npz")
 
     def run(self, cases: list[Case], study: str = "", jobs: int | None = None) -> list[Result]:
         """Results of ``cases`` in order, computing only what the cache lacks.
@@ -166,7 +137,7 @@ class Runner:
         todo = []
         for i, c in enumerate(cases):
             p = self.path(c)
-            r = _load(p, c.params())
+            r = _load(p, case_params(c))
             if r is None:
                 if os.path.exists(p):
                     self.damaged += 1

@@ -8,7 +8,7 @@ from ..analysis import local_wave_speed, main_wave
 from ..chain import Chain
 from ..plotting import along_chain, new_figure, spacetime
 from ._output import StudyOutput
-from ._runner import Case
+from ..case import Case
 
 
 def run_series(ctx, name, title, figs, pairs, label):
@@ -22,7 +22,7 @@ def run_series(ctx, name, title, figs, pairs, label):
         pairs = pairs[::3]
     opts = ctx.options(rtol=1e-9)
     chains = [Chain(n=n, mu=mu, normal_force=fy) for mu, fy in pairs]
-    cases = [Case(label(c), c, t_end, ctx.method, opts, n_out) for c in chains]
+    cases = [Case(c, t_end, ctx.method, opts, n_out, label=label(c)) for c in chains]
     res = ctx.runner.run(cases, name)
     labels = [label(c) for c in chains]
 

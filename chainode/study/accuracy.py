@@ -19,7 +19,7 @@ from ._accuracy_tables import (
     steps_per_restart,
 )
 from ._output import StudyOutput
-from ._runner import Case
+from ..case import Case
 
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
 
@@ -71,8 +71,8 @@ def _sensitive_case(quick, runner):
     base = Chain(n=n, mu=0.7, normal_force=8.0)
 
     def depth(mu):
-        c = Case(f"bisect mu={mu:.8f}", base.replace(mu=mu), t_end, "cvode",
-                 (("rtol", 1e-10),), 2, frames=())
+        c = Case(base.replace(mu=mu), t_end, "cvode", {"rtol": 1e-10}, 2, frames=(),
+                 label=f"bisect mu={mu:.8f}")
         return runner.run([c], "accuracy")[0].depth
 
     lo, hi = 0.70, 0.80

@@ -8,7 +8,7 @@ from ..analysis import leading_pulse, power_law_fit, pulse_depth
 from ..chain import Chain
 from ..plotting import new_figure
 from ._output import StudyOutput
-from ._runner import Case
+from ..case import Case
 
 DESCRIPTION = "Fig 8: penetration depth against mu F_y for 15 (mu, F_y) pairs, power-law fit"
 
@@ -31,8 +31,8 @@ def long_chain_cases(ctx, pairs):
     t_end = 3e-3 if q else 12e-3
     n_out = 601 if q else 2401
     opts = ctx.options(rtol=1e-8)
-    cases = [Case(f"mu={mu:g} F_y={fy:g} N", Chain(n=n, mu=mu, normal_force=fy), t_end,
-                  ctx.method, opts, n_out, frames=("v",)) for mu, fy in pairs]
+    cases = [Case(Chain(n=n, mu=mu, normal_force=fy), t_end, ctx.method, opts, n_out,
+                  frames=("v",), label=f"mu={mu:g} F_y={fy:g} N") for mu, fy in pairs]
     return cases, {"n": n, "t_end": t_end, "n_out": n_out, "method": ctx.method,
                    "options": dict(opts), "quick": q}
 

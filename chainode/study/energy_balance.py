@@ -8,7 +8,7 @@ from ..analysis import wave_energy_track
 from ..chain import Chain
 from ..plotting import energy_shares, new_figure
 from ._output import StudyOutput
-from ._runner import Case
+from ..case import Case
 
 DESCRIPTION = "Fig 12-13: energy shares against time, main-wave energy and friction cut-off"
 
@@ -38,8 +38,8 @@ def run(ctx):
     t_end = 3e-3 if q else 20e-3
     n_out = 601 if q else 2001
     opts = ctx.options(rtol=1e-10)
-    cases = [Case(f"N={main.n}", main, t_end, ctx.method, opts, n_out),
-             Case(f"N={long.n}", long, t_end, ctx.method, opts, n_out)]
+    cases = [Case(main, t_end, ctx.method, opts, n_out, label=f"N={main.n}"),
+             Case(long, t_end, ctx.method, opts, n_out, label=f"N={long.n}")]
     r, rl = ctx.runner.run(cases, "energy_balance")
     e0 = main.energy_in
 

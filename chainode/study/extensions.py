@@ -11,7 +11,7 @@ import numpy as np
 from ..chain import Chain
 from ..plotting import new_figure
 from ._output import StudyOutput
-from ._runner import Case
+from ..case import Case
 
 DESCRIPTION = "beyond the paper: dimer, tapered, precompressed, end-wall and damped chains"
 
@@ -77,7 +77,7 @@ def run(ctx):
     t_end = 1.5e-3 if q else 3e-3
     opts = ctx.options(rtol=1e-10)
     chains = {k: _chain(n, spec) for k, (_, spec) in VARIANTS.items()}
-    cases = [Case(k, ch, t_end, ctx.method, opts, 301, frames=("v",))
+    cases = [Case(ch, t_end, ctx.method, opts, 301, frames=("v",), label=k)
              for k, ch in chains.items()]
     results = dict(zip(chains, ctx.runner.run(cases, "extensions")))
 

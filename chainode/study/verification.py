@@ -8,7 +8,7 @@ from ..analysis import wave_speed_check
 from ..chain import Chain
 from ..plotting import new_figure, spacetime
 from ._output import StudyOutput
-from ._runner import Case
+from ..case import Case
 
 DESCRIPTION = "Fig 3: frictionless chain, wave speed 10 -> 70 against Nesterenko's formula (7)"
 
@@ -24,7 +24,7 @@ def run(ctx):
     t_end = 1.2e-3 if q else 2.5e-3
     n_out = 601 if q else 2501
     opts = ctx.options(rtol=1e-10)
-    (r,) = ctx.runner.run([Case("frictionless", chain, t_end, ctx.method, opts, n_out)],
+    (r,) = ctx.runner.run([Case(chain, t_end, ctx.method, opts, n_out, label="frictionless")],
                           "verification")
     chk = wave_speed_check(r, first, last)
 

@@ -5,9 +5,10 @@
     ...                      axes={"mu": [0.1, 0.3], "normal_force": [2.0, 4.0]})
     >>> table = cn.sweep(plan, out="my-sweep")          # doctest: +SKIP
 
-A *case* is a flat dict of the keys of ``python -m chainode run``: every
-:class:`~chainode.Chain` parameter, ``t_end``, ``method``, ``n_out``,
-``record`` and every field of the method's option record.  A plan is the
+A *case* is a flat dict of the keys of a :class:`chainode.case.Case` (those
+of ``python -m chainode run``): every :class:`~chainode.Chain` parameter,
+``t_end``, ``method``, ``n_out``, ``record`` and every field of the method's
+option record.  A plan is the
 product of its ``axes`` (one dimension each), times its ``paired`` axes
 (equal lengths, zipped: one dimension together), over the ``fixed`` keys.
 
@@ -42,6 +43,7 @@ import numpy as np
 from .._compile import SOURCE_HASH
 from .._pool import run_all
 from .._version import __version__
+from ..case import ALL_KEYS, Case, CaseError, summary
 from ..store import Store, atomic_write, canonical, key_of, remove_stale_temporaries
 
 __all__ = ["sweep", "sweep_grid", "Plan", "SweepResult", "run_case", "case_key", "METRICS",
@@ -67,8 +69,6 @@ class Plan:
     paired: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        from ..run import ALL_KEYS
-
         for part in ("fixed", "axes", "paired"):
             d = getattr(self, part)
             if not isinstance(d, dict):
@@ -142,18 +142,13 @@ def run_case(case: dict) -> dict:
     ``"failed"``).  Warnings are kept in the record, not printed.
     """
     from ..analysis import leading_pulse, pulse_depth
-    from ..run import UsageError, _record, case_from, summary
-    from ..simulate import simulate
-
     t0 = time.perf_counter()
     rec = {"case": case, "key": case_key(case), "version": __version__, "status": "ok",
            "error": None, "warnings": []}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            chain, t_end, method, n_out, options = case_from(dict(case))
-            r = simulate(chain, t_end, method, n_out=n_out, options=options,
-                         record=_record(case))
+            r = Case.from_keys(dict(case)).run()
             s = summary(r)
             lp = leading_pulse(r, FLOOR) if r.t.size > 2 and r.recorded.size > 1 else None
             if lp is not None:  # the main wave under the amplitude floor alone, too
@@ -176,7 +171,7 @@ def run_case(case: dict) -> dict:
                 max_contact_force=[_number(v) for v in r.max_contact_force],
                 first_slip_time=[_number(v) for v in r.first_slip_time],
                 peak_time=[_number(v) for v in r.peak_time], notes=list(r.notes))
-        except UsageError as exc:
+        except CaseError as exc:
             rec.update(status="failed", error=f"bad parameters: {exc}")
         except Exception as exc:  # noqa: BLE001 - a failing case is recorded, not raised
             rec.update(status="failed", error=f"{type(exc).__name__}: {exc}")

@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..run import UsageError
 from . import sweep, sweep_grid
 
 
@@ -53,7 +52,7 @@ def _parser():
 
 def read_config(path: str) -> dict:
     """The TOML config, its tables checked by name."""
-    from ..run import load_toml
+    from ..case import load_toml
 
     data = load_toml(path)
     unknown = sorted(set(data) - {"fixed", "axes", "paired", "sweep"})
@@ -98,7 +97,7 @@ def main(argv=None) -> int:
             return 0
         res = sweep(plan, out, jobs=jobs, scheduler=scheduler, quiet=a.quiet,
                     retry_failed=a.retry_failed)
-    except (ValueError, TypeError, ImportError, UsageError) as exc:
+    except (ValueError, TypeError, ImportError) as exc:  # (CaseError is a ValueError)
         print(f"chainode sweep: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
