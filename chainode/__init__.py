@@ -24,8 +24,8 @@ from .integrators import (
 from .netcdf import ResultFileError, load
 from .options import CentralDifferenceOptions, CvodeOptions
 from .recording import RECORD_CHOICES
-from .scipy_ivp import ScipyIntegrator, ScipyOptions
 from .result import ENERGY_TERMS, EVENT_DTYPE, MOMENTUM_TERMS, Result, SolverStats
+from .scipy_ivp import ScipyIntegrator, ScipyOptions
 from .simulate import METHODS, simulate
 from .sweep import Plan, SweepResult, sweep, sweep_grid
 

@@ -6,9 +6,9 @@ one at a time (its wall time is part of the result).
 
 from __future__ import annotations
 
+from ..case import Case
 from ..compare import compare, errors
 from ..options import CvodeOptions
-from ..case import Case
 
 __all__ = ["sweep_case", "REF_RTOL", "CHECK_RTOL"]
 

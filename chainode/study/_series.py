@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import local_wave_speed, main_wave
+from ..case import Case
 from ..chain import Chain
 from ..plotting import along_chain, new_figure, spacetime
 from ._output import StudyOutput
-from ..case import Case
 
 
 def run_series(ctx, name, title, figs, pairs, label):

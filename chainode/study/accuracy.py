@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..case import Case
 from ..chain import Chain
 from ..options import CvodeOptions
 from ..simulate import simulate, stability_limit
@@ -19,7 +20,6 @@ from ._accuracy_tables import (
     steps_per_restart,
 )
 from ._output import StudyOutput
-from ..case import Case
 
 DESCRIPTION = "work-precision and convergence of CVODE (Adams, BDF) and central difference"
 

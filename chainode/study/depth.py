@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import leading_pulse, power_law_fit, pulse_depth
+from ..case import Case
 from ..chain import Chain
 from ..plotting import new_figure
 from ._output import StudyOutput
-from ..case import Case
 
 DESCRIPTION = "Fig 8: penetration depth against mu F_y for 15 (mu, F_y) pairs, power-law fit"
 

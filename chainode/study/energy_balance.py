@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import wave_energy_track
+from ..case import Case
 from ..chain import Chain
 from ..plotting import energy_shares, new_figure
 from ._output import StudyOutput
-from ..case import Case
 
 DESCRIPTION = "Fig 12-13: energy shares against time, main-wave energy and friction cut-off"
 

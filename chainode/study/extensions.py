@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..case import Case
 from ..chain import Chain
 from ..plotting import new_figure
 from ._output import StudyOutput
-from ..case import Case
 
 DESCRIPTION = "beyond the paper: dimer, tapered, precompressed, end-wall and damped chains"
 

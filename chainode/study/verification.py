@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import wave_speed_check
+from ..case import Case
 from ..chain import Chain
 from ..plotting import new_figure, spacetime
 from ._output import StudyOutput
-from ..case import Case
 
 DESCRIPTION = "Fig 3: frictionless chain, wave speed 10 -> 70 against Nesterenko's formula (7)"
 
