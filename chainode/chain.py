@@ -135,7 +135,16 @@ def _theta(youngs_modulus, poisson_ratio):
 
 
 def _hertz_time(m_eff, k, v):
-    """Duration of a Hertz collision (stiffness ``k``, reduced mass ``m_eff``, speed ``v``)."""
+    """A Hertz collision's time scale ``2.943 (m_eff^2 / (k^2 v))^(1/5)`` (s).
+
+    (Stiffness ``k``, reduced mass ``m_eff``, speed ``v``.)  This is 0.9145
+    of the collision's true duration, ``2.943 d_max / v`` =
+    ``3.218 (m_eff^2 / (k^2 v))^(1/5)`` with ``d_max = (5 m_eff v^2 / (4 k))^(2/5)``:
+    the coefficient of ``d_max / v`` applied to the stiffness form.  It is kept as it is
+    because ``max_step``, the peak samples and the Zeno window are fractions
+    of it: a change would move every CVODE result in its last digits.  A
+    shorter scale errs on the safe side for all three.
+    """
     return 2.943 * (m_eff**2 / (k**2 * v)) ** 0.2
 
 
@@ -633,7 +642,8 @@ class Chain:
     def contact_time(self) -> float:
         """The shortest contact duration expected in the chain (s).
 
-        Per contact, Hertz's ``2.943 (m_eff^2 / (Kn^2 v))^(1/5)`` with the
+        Per contact, ``2.943 (m_eff^2 / (Kn^2 v))^(1/5)`` (0.9145 of Hertz's
+        duration, see ``_hertz_time``: a safe side scale) with the
         pair's reduced mass at the fastest speed energy allows,
         ``v = v0 sqrt(m_1 / min(m_i, m_j))`` (``v0`` in a uniform chain: the
         paper's head-on collision); the far-end wall likewise; under
