@@ -9,6 +9,7 @@ central-difference scheme as a reference.
 
 from ._version import __version__
 from .analysis import nesterenko_speed, wave_speed_check
+from .case import Case
 from .central import CentralDifferenceIntegrator, stability_limit
 from .chain import FAR_ENDS, PAPER_KN, PER_SPHERE, SIDE_WALLS, Chain, KnMismatchWarning, hertz_kn
 from .compare import compare, errors, fit_order, reference
@@ -30,7 +31,7 @@ from .simulate import METHODS, simulate
 from .sweep import Plan, SweepResult, sweep, sweep_grid
 
 __all__ = [
-    "Chain", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit",
+    "Chain", "Case", "hertz_kn", "KnMismatchWarning", "PAPER_KN", "simulate", "stability_limit",
     "METHODS", "Result", "SolverStats",
     "EVENT_DTYPE", "ChatteringError", "IntegrationError", "default_atol", "nesterenko_speed",
     "wave_speed_check", "compare", "errors", "reference", "fit_order", "CvodeOptions",

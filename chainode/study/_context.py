@@ -31,11 +31,15 @@ class Context:
     def options(self, rtol: float = 1e-9) -> dict:
         """Options for this context's method: ``rtol`` where it sets the accuracy.
 
-        (A fixed-step method runs at its default step, the paper's.)
+        A method of another accuracy option (the central difference's ``dt``)
+        runs at that option's default (the paper's step), named here so that
+        the reports say it.
         """
-        if integrator_class(self.method).accuracy_option == "rtol":
+        cls = integrator_class(self.method)
+        knob = cls.accuracy_option
+        if knob == "rtol":
             return {"rtol": rtol}
-        return {}
+        return {knob: next(f.default for f in cls.Options.FIELDS if f.name == knob)}
 
 
 def study_module(name):

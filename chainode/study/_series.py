@@ -67,7 +67,7 @@ def run_series(ctx, name, title, figs, pairs, label):
     report = f"""# {title}
 
 N = {n}, V0 = 0.88 m/s, run to {t_end * 1e3:.1f} ms with {ctx.method}
-({', '.join(f'{k}={v}' for k, v in opts)}).
+({', '.join(f'{k}={v}' for k, v in opts.items())}).
 
 ![space-time maps]({fa})
 

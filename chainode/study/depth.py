@@ -53,7 +53,7 @@ def run(ctx):
     q = ctx.quick
     pairs = _pairs(q)
     cases, common = long_chain_cases(ctx, pairs)
-    n, t_end, n_out, opts = common["n"], common["t_end"], common["n_out"], cases[0].options
+    n, t_end, n_out, opts = common["n"], common["t_end"], common["n_out"], common["options"]
     res = ctx.runner.run(cases, "depth")
 
     rows = []
@@ -137,7 +137,7 @@ def run(ctx):
 
 {len(rows)} (mu, F_y) pairs, N = {n} (the wave front never reaches the far end:
 {'checked' if not headline['end_reached_any'] else 'NOT met for some case'}), run to
-{t_end * 1e3:.0f} ms with {ctx.method} ({', '.join(f'{k}={v}' for k, v in opts)}).
+{t_end * 1e3:.0f} ms with {ctx.method} ({', '.join(f'{k}={v}' for k, v in opts.items())}).
 
 Three depths, because they measure different things:
 

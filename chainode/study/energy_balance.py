@@ -106,7 +106,7 @@ def run(ctx):
     report = f"""# Energy balance (paper Fig. 12 and 13)
 
 N = {main.n}, F_y = 6 N, mu = 0.3, V0 = 0.88 m/s, run to {t_end * 1e3:.0f} ms with
-{ctx.method} ({', '.join(f'{k}={v}' for k, v in opts)}).
+{ctx.method} ({', '.join(f'{k}={v}' for k, v in opts.items())}).
 
 ![Fig 12]({fig12})
 

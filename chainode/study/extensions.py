@@ -148,7 +148,7 @@ def run(ctx):
     report = f"""# Beyond the paper: one change at a time
 
 The paper's friction case (N = {n}, mu = 0.3, F_y = 4 N, V0 = 0.88 m/s, Table 1
-quartz) run to {t_end * 1e3:g} ms with {ctx.method} ({', '.join(f'{a}={b}' for a, b in opts)}),
+quartz) run to {t_end * 1e3:g} ms with {ctx.method} ({', '.join(f'{a}={b}' for a, b in opts.items())}),
 and five variants of it.  Depth: the farthest sphere that slipped (at N = 80
 the paper's chain slips out to its end within 3 ms); decay length: spheres
 over which the peak momentum falls by a factor e (a fit of log peak momentum m_i v_i over spheres 5 to the depth: in a tapered chain the

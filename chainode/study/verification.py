@@ -59,7 +59,7 @@ def run(ctx):
               "method": ctx.method, "options": dict(opts), "quick": q}
     report = f"""# Verification: the frictionless chain (paper Fig. 3)
 
-N = {chain.n}, V0 = {chain.v0} m/s, no friction; {ctx.method} ({', '.join(f'{k}={v}' for k, v in opts)}).
+N = {chain.n}, V0 = {chain.v0} m/s, no friction; {ctx.method} ({', '.join(f'{k}={v}' for k, v in opts.items())}).
 The speed is {2 * (last - first)}R over the time between the velocity peaks of
 spheres {first} and {last} (peaks located inside the integration steps).
 
