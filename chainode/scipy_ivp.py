@@ -5,7 +5,8 @@
 the guards, the root search and the switches are its own (no compiled
 kernel of chainode runs in it), so where it agrees with ``"cvode"`` and
 ``"central_difference"`` the agreement is not that of shared code.  It is
-slow (Python per step; about 20-60x CVODE) and integrates the whole chain.
+slow (numpy per right-hand side, Python per step: 49-64x CVODE's time on
+the paper's case, ``docs/integrators.md``) and integrates the whole chain.
 
 The state is ``[x_0 .. x_{n-1}, v_0 .. v_{n-1}, W_d, J_w, J_e]``: positions,
 velocities and three integrals the ledgers need (contact damping work, the
