@@ -182,6 +182,13 @@ CALLBACK_DATA = np.dtype([
 
 
 N_COLUMNS = len(SPHERE.names)
+# _columns reads the columns by position (numba builds the tuple from eleven
+# carrays): every field float64 but the last, "walled", an int64.  A SPHERE
+# changed otherwise must change _columns too; say so here, not in a wrong read.
+if SPHERE.names[-1] != "walled" or N_COLUMNS != 11 or any(
+        SPHERE[f] != np.float64 for f in SPHERE.names[:-1]) or SPHERE["walled"] != np.int64:
+    raise RuntimeError("_capi._columns reads 10 float64 columns then 'walled' (int64); "
+                       f"SPHERE is now {SPHERE.descr}: update _columns")
 
 
 @inline
@@ -328,13 +335,15 @@ class CApiStepper:
     :class:`~chainode.physics.SphereColumns` and :func:`column_table` of
     the same as arrays; ``hs``: the
     :class:`~chainode._hybrid.HybridState` (both must outlive the stepper);
-    ``neq``: state length; ``ng``: root functions; ``options``: the
-    resolved settings of a :class:`chainode.CvodeOptions` (its ``resolved``).
+    ``neq``: state length; ``ng``: root functions; ``settings``: the
+    run's settings (``Integrator.effective()``: the resolved
+    :class:`chainode.CvodeOptions` with the run's decisions, ``max_step``
+    among them); ``max_num_steps``: CVODE's limit per call.
     """
 
     name = "capi"
 
-    def __init__(self, params, spheres, hs, neq, ng, options, atol, max_step, max_num_steps,
+    def __init__(self, params, spheres, hs, neq, ng, settings, atol, max_num_steps,
                  t_end, resizable=False, rebuild=False):
         lib = _load()
         if lib is None:
@@ -360,7 +369,7 @@ class CApiStepper:
         #: operation-table entries pointed at :mod:`chainode._nvector` (before
         #: CVodeInit: CVODE and the nonlinear solver clone their vectors from these)
         self.vector_kernels = 0
-        if options['vector_ops'] == "numba":
+        if settings['vector_ops'] == "numba":
             for v in (self._yv, self._av):
                 self.vector_kernels = _nvector.install(L["_nvec"], v, L["_offset"],
                                                        scratch_vector(L, self._ctx))
@@ -368,16 +377,16 @@ class CApiStepper:
         y[:] = 0.0
         self._y = y
         np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol[:neq]
-        method = CV_ADAMS if options['integrator'] == "adams" else CV_BDF
+        method = CV_ADAMS if settings['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
         mem = self._mem
         self._check(L["CVodeInit"](mem, rhs_c.address, 0.0, self._yv), "CVodeInit")
         if resizable:  # the weights from our callback (atol: the whole chain's, kept here)
             self._atol = np.ascontiguousarray(atol, float)
-            d["atol"], d["rtol"] = self._atol.ctypes.data, options["rtol"]
+            d["atol"], d["rtol"] = self._atol.ctypes.data, settings["rtol"]
             self._check(L["CVodeWFtolerances"](mem, _ewt_c.address), "CVodeWFtolerances")
         else:
-            self._check(L["CVodeSVtolerances"](mem, options['rtol'], self._av),
+            self._check(L["CVodeSVtolerances"](mem, settings['rtol'], self._av),
                         "CVodeSVtolerances")
         self._nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
         self._check(L["CVodeSetNonlinearSolver"](mem, self._nls), "SetNonlinearSolver")
@@ -386,12 +395,12 @@ class CApiStepper:
         self._rootdir = np.full(ng, -1, np.intc)  # every guard fires going + -> -
         self._check(L["CVodeSetRootDirection"](
             mem, self._rootdir.ctypes.data_as(C.POINTER(C.c_int))), "SetRootDirection")
-        self._check(L["CVodeSetMaxStep"](mem, max_step), "SetMaxStep")
+        self._check(L["CVodeSetMaxStep"](mem, settings["max_step"]), "SetMaxStep")
         self._check(L["CVodeSetMaxNumSteps"](mem, int(max_num_steps)), "SetMaxNumSteps")
-        if options['max_order'] is not None:
-            self._check(L["CVodeSetMaxOrd"](mem, int(options['max_order'])), "SetMaxOrd")
-        if options['nonlin_conv_coef'] is not None:
-            self._check(L["CVodeSetNonlinConvCoef"](mem, float(options['nonlin_conv_coef'])),
+        if settings['max_order'] is not None:
+            self._check(L["CVodeSetMaxOrd"](mem, int(settings['max_order'])), "SetMaxOrd")
+        if settings['nonlin_conv_coef'] is not None:
+            self._check(L["CVodeSetNonlinConvCoef"](mem, float(settings['nonlin_conv_coef'])),
                         "SetNonlinConvCoef")
         self._scalars = np.zeros(2)  # tret, and a C long counter (as 8 bytes)
         self.record = np.zeros(1, STEPPER)

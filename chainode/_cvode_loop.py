@@ -42,7 +42,15 @@ from ._compile import kernel
 from ._hybrid import SWITCH_OK, edge_guard, rhs, switch_modes, window_size
 from ._integrals import damping_work_at, integrals_at
 from ._observer import close_segment, observe_step_end, open_segment
-from .physics import LEDGER_ROW, friction_work, ledger_residual, ledger_row, shears
+from .physics import (
+    LEDGER_ROW,
+    ROW_DAMPING,
+    ROW_RESIDUAL,
+    friction_work,
+    ledger_row,
+    row_residual,
+    shears,
+)
 from .recording import widened
 
 __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS",
@@ -193,8 +201,8 @@ def new_frames(k: int, width: int, y, hs, old: Frames | None = None, written: in
         f.y[:written, 2 * pos + 1] = old.y[:written, 2 * keep + 1]
         f.mode[:written, pos] = old.mode[:written, keep]
         f.s[:written, pos] = old.s[:written, keep]
-        for a, b in zip(old[3:7], f[3:7]):
-            b[:written] = a[:written]
+        for name in ("rows", "wall_impulse", "end_impulse", "t_frame"):
+            getattr(f, name)[:written] = getattr(old, name)[:written]
     return f
 
 
@@ -380,10 +388,8 @@ def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
             z = frames.z[:y_now.size]
             dense_output(s, tf, y_now, t, z)
             w = damping_work_at(tr.damp, tf, z, par, sp, hs, tr)
-            r = frames.rows
-            r[j, 5] = w
-            r[j, 7] = ledger_residual(r[j, 0] + r[j, 1] + r[j, 2] + r[j, 3] + r[j, 4] + w,
-                                      r[j, 6], par)
+            frames.rows[j, ROW_DAMPING] = w
+            frames.rows[j, ROW_RESIDUAL] = row_residual(frames.rows, j, par)
 
 
 @kernel

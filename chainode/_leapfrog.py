@@ -110,8 +110,8 @@ def grown(rec: Recording, st, frames: int, limit: int, cap: int) -> Recording:
     new = _recording(rec.steps, st, cols, limit)
     for a, b in ((rec.x, new.x), (rec.v, new.v), (rec.s, new.s), (rec.mode, new.mode)):
         b[:frames, pos] = a[:frames, keep]
-    for a, b in zip(rec[5:8], new[5:8]):
-        b[:frames] = a[:frames]
+    for name in ("wall_j", "end_j", "rows"):
+        getattr(new, name)[:frames] = getattr(rec, name)[:frames]
     return new
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from ._compile import inline, kernel
 from ._integrals import advance_integrals, end_wall_force, restart_integrals
+from .options import SAMPLE_FRACTION
 from .physics import (
     at,
     contact,
@@ -43,13 +44,6 @@ from .physics import (
 __all__ = ["PeakTracker", "Sample", "CLOCK", "SAMPLE_FRACTION", "new_tracker",
            "observe_step_end", "close_segment", "open_segment", "hermite_max"]
 
-#: default interval of the peak-tracking samples, as a fraction of the contact
-#: time.  The quintic Hermite through two samples ``h`` apart misses a pulse
-#: of angular frequency ``omega`` by at most ``(h omega)^6 / (720 * 64)`` of
-#: its amplitude: for ``h = T_c / 100`` and ``omega = 2 pi / T_c`` that is
-#: ~1e-12, below every CVODE tolerance used here.  Steps longer than this are
-#: sampled at every step end.
-SAMPLE_FRACTION = 1.0 / 100.0
 
 #: One sample of the chain: per sphere velocity, acceleration and jerk; per
 #: contact overlap and its first and second time derivatives.

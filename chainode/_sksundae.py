@@ -31,7 +31,7 @@ class SksundaeStepper:
 
     name = "sksundae"
 
-    def __init__(self, params, spheres, hs, neq, ng, options, atol, max_step, max_num_steps,
+    def __init__(self, params, spheres, hs, neq, ng, settings, atol, max_num_steps,
                  t_end):
         import sksundae as sun
 
@@ -49,12 +49,13 @@ class SksundaeStepper:
 
         events.direction = [-1] * ng  # every guard fires going + -> -
         events.terminal = [False] * ng  # the loop decides what a root means
-        opts = dict(method="Adams" if options['integrator'] == "adams" else "BDF",
-                    rtol=options['rtol'], atol=atol, linsolver="band", lband=3, uband=1,
-                    jacfn=jac_fn, eventsfn=events, num_events=ng, max_step=max_step,
+        opts = dict(method="Adams" if settings['integrator'] == "adams" else "BDF",
+                    rtol=settings['rtol'], atol=atol, linsolver="band", lband=3, uband=1,
+                    jacfn=jac_fn, eventsfn=events, num_events=ng,
+                    max_step=settings["max_step"],
                     max_num_steps=int(max_num_steps))
-        if options['max_order'] is not None:
-            opts["max_order"] = int(options['max_order'])
+        if settings['max_order'] is not None:
+            opts["max_order"] = int(settings['max_order'])
         self._keep = (params, spheres, hs)
         self._solver = sun.cvode.CVODE(rhs_fn, **opts)
         self._nfev = self._njev = 0

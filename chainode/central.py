@@ -210,7 +210,7 @@ class CentralDifferenceIntegrator(Integrator):
             events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,
             rhs_evals=done + 1, wall_impulse=rec.wall_j[:k], end_impulse=rec.end_j[:k],
             momentum_residual=float(pg["max_p_residual"]))
-        self.settings["final_window"] = int(pg["active"])
+        self.decided["final_window"] = int(pg["active"])
         if interrupted is not None:
             interrupted.partial = self._result(out, float("nan"))
             raise interrupted

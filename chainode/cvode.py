@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _capi
+from . import options as _options
 from ._cvode_loop import (
     DRIVER,
     EXIT_CVODE_FAILED,
@@ -74,7 +75,7 @@ from .integrators import (
     RunRecord,
     SimulationInterrupted,
 )
-from .options import CvodeOptions
+from .options import NONLIN_CONV_COEF, CvodeOptions, default_step_budget
 from .physics import MODE_NAMES, friction_work
 from .recording import frame_columns
 
@@ -149,7 +150,8 @@ class CvodeIntegrator(Integrator):
     _table = None  # the spheres for the C callbacks (made at the first stepper)
 
     def check(self):
-        """The atol array must match the state's length; max_step must leave a finite run."""
+        """The backend this machine gives; the atol array's length; a finite max_step."""
+        self._decide_backend()
         self.check_step_count("max_step", self.settings["max_step"])
         self._can_resize()  # window_growth='resize' where it cannot: say so now
         atol = self.options.atol
@@ -157,27 +159,44 @@ class CvodeIntegrator(Integrator):
             raise ValueError(f"atol must be a scalar or have 2 n = {2 * self.chain.n} entries, "
                              f"got {len(atol)}")
 
+    def _decide_backend(self):
+        """``backend`` None: capi where it loads; then the capi-only defaults (decided)."""
+        st = self.settings
+        backend = st["backend"]
+        if backend is None:
+            backend = "capi" if _capi.available() else "sksundae"
+            if backend == "sksundae" and (st["vector_ops"] or st["nonlin_conv_coef"]):
+                raise ValueError("vector_ops and nonlin_conv_coef need backend 'capi', which "
+                                 f"is unavailable here: {_capi.load_error()}")
+        elif backend == "capi" and not _capi.available():
+            raise ValueError(f"backend 'capi' unavailable here: {_capi.load_error()}")
+        capi = backend == "capi"
+        self.decided.update(
+            backend=backend,
+            vector_ops=(st["vector_ops"] or _options.DEFAULT_VECTOR_OPS) if capi else None,
+            nonlin_conv_coef=(st["nonlin_conv_coef"] or NONLIN_CONV_COEF) if capi else None)
+
     def estimated_seconds(self) -> float:
         """At least t_end / max_step steps at ~1.5 us per step for 80 spheres (a floor)."""
         return self.t_end / self.settings["max_step"] * 1.5e-6 * max(1.0, self.reach() / 80)
 
     def _stepper(self, k, atol):
         """A new CVODE instance for a window of ``k`` spheres."""
-        n, st = self.chain.n, self.settings
+        n, st = self.chain.n, self.effective()
         ns = k - 1 if self.chain.frictional else 1  # switching guards (or one constant guard)
         # plus the edge guard (a resized window grows at a step end instead)
         ng = ns + (1 if k < n and not self._resize else 0)
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
-        max_num_steps = int(10 * self.t_end / st["max_step"]) + 100_000
+        max_num_steps = default_step_budget(self.t_end, st["max_step"])  # (per CVODE call)
         if self._table is None:
             self._table = _capi.column_table(self.sphere_columns)
         if self._resize or self._rebuild:  # (error weights from a callback: see _capi)
             return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st, atol,
-                       st["max_step"], max_num_steps, self.t_end, resizable=True,
+                       max_num_steps, self.t_end, resizable=True,
                        rebuild=self._rebuild)
         return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st,
                    atol[:2 * k],
-                   st["max_step"], max_num_steps, self.t_end)
+                   max_num_steps, self.t_end)
 
     def _start(self, stepper, t, y, k):
         """Start ``stepper`` at ``t`` from ``y[:2 k]``: a new segment, CVODE (re)initialised.
@@ -197,12 +216,12 @@ class CvodeIntegrator(Integrator):
         atol = default_atol(chain, st["rtol"]) if atol is None else \
             np.broadcast_to(np.asarray(atol, float), (2 * n)).copy()
         if chain.precompression > 0.0:  # nothing ahead of the wave is at rest at zero overlap
-            st["window"] = False
-        self._resize = st["window"] and self._can_resize()
-        st["window_growth"] = "resize" if self._resize else "restart"
+            self.decided["window"] = False
+        self._resize = self.setting("window") and self._can_resize()
+        self.decided["window_growth"] = "resize" if self._resize else "restart"
         self._rebuild = self._rebuild_mode()
         if st["restart"] == "rebuild" and chain.frictional and not self._rebuild:
-            st["restart"] = "always"  # (what this backend or SUNDIALS does instead)
+            self.decided["restart"] = "always"  # (what this backend or SUNDIALS does instead)
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
         self.tracker = tr = new_tracker(n, st["sample_dt"], self.params[0]["damping"] > 0.0)
@@ -213,7 +232,8 @@ class CvodeIntegrator(Integrator):
         loop = self._loop_record()
         drv = np.zeros(1, DRIVER)
         t_out = self.t_eval
-        k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if st["window"] else n
+        k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if self.setting("window") \
+            else n
         # frames of the window only (the rest are at rest): they widen with it;
         # or of the fixed columns that record= asks for
         cols, cap = frame_columns(self.record, n, t_out.size)
@@ -280,10 +300,10 @@ class CvodeIntegrator(Integrator):
         try:
             close_segment(t, y[:2 * k], par, self.spheres, hs, tr)
             counts += stepper.counters()
-            st.update(atol_min=float(atol.min()), atol_max=float(atol.max()), final_window=k,
-                      window_resizes=resizes)
-            if st["backend"] == "capi" and not stepper.vector_kernels:
-                st["vector_ops"] = "sundials"  # none of the library's kernels matched
+            self.decided.update(atol_min=float(atol.min()), atol_max=float(atol.max()),
+                                final_window=k, window_resizes=resizes)
+            if self.setting("backend") == "capi" and not stepper.vector_kernels:
+                self.decided["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
             stepper.close()
         rec = self._record(t, y, hs, tr, log, drv[0], frames, counts)
@@ -300,7 +320,7 @@ class CvodeIntegrator(Integrator):
             return False
         why = ("the chain is frictional (its root functions change with the window)"
                if self.chain.frictional else
-               "the backend is scikit-sundae" if st["backend"] != "capi" else
+               "the backend is scikit-sundae" if self.setting("backend") != "capi" else
                "this SUNDIALS has no CVodeResizeHistory" if not _capi.can_resize() else None)
         if why and want == "resize":
             raise ValueError(f"window_growth='resize' is not possible here: {why}")
@@ -344,17 +364,17 @@ class CvodeIntegrator(Integrator):
 
     def _rebuild_mode(self) -> bool:
         """Whether switches rebuild CVODE's history (``restart="rebuild"`` where it can)."""
-        st = self.settings
-        if not (st["backend"] == "capi" and _capi.can_resize() and self.chain.frictional):
+        if not (self.setting("backend") == "capi" and _capi.can_resize()
+                and self.chain.frictional):
             return False
-        return st["restart"] == "rebuild"
+        return self.settings["restart"] == "rebuild"
 
     def _loop_record(self):
         st, chain = self.settings, self.chain
         loop = np.zeros(1, LOOP)
         r = loop[0]
         r["n"], r["t_end"], r["frictional"] = chain.n, self.t_end, chain.frictional
-        r["window"] = st["window"]
+        r["window"] = self.setting("window")
         r["window_margin"], r["window_slack"] = WINDOW_MARGIN, WINDOW_SLACK
         r["max_events"], r["zeno_window"] = st["max_events"], st["zeno_window"]
         r["settle_rounds"] = st["settle_rounds"]
@@ -362,7 +382,7 @@ class CvodeIntegrator(Integrator):
         r["yield_work"] = YIELD_WORK
         r["resize"] = self._resize
         r["rebuild"] = self._rebuild
-        r["restart_always"] = st["restart"] != "stick_to_slip"
+        r["restart_always"] = self.setting("restart") != "stick_to_slip"
         return loop
 
     def _failure(self, code, d, hs, y):
@@ -404,7 +424,7 @@ class CvodeIntegrator(Integrator):
         n = self.chain.n
         sp = self.spheres
         steps, nfev, njev = (int(v) for v in counts)
-        if self.settings["backend"] == "sksundae":  # it does not report steps
+        if self.setting("backend") == "sksundae":  # it does not report steps
             steps = int(d["steps"])
         nev = int(d["events"])
         k = int(d["frame"])  # the frames written (all of them unless the run failed)

@@ -26,10 +26,11 @@ import time
 import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
-from .physics import column_arrays, columns, pack_model
+from .physics import ROW_MOMENTUM, ROW_RESIDUAL, column_arrays, columns, pack_model
 from .recording import RECORD_BUDGET, check_record, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
@@ -213,7 +214,12 @@ class Integrator(ABC):
         self.t_eval = np.asarray(t_eval, float)
         self.options = options
         self.record = check_record(record, chain.n)
-        self.settings = options.resolved(chain)
+        #: every setting with its default filled in (read only: what was asked)
+        self.settings = MappingProxyType(options.resolved(chain))
+        #: what the run decided from the settings, the chain and the machine
+        #: (a window that cannot grow by resize, the smallest atol, the final
+        #: window, ...): reported in SolverStats.settings over ``settings``
+        self.decided = {}
         self.params, self.sphere_records, self.spheres, self.sphere_columns = _model(chain)
         self.check()
         self.check_memory()
@@ -222,13 +228,21 @@ class Integrator(ABC):
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
 
+    def setting(self, name):
+        """A setting as the run uses it: its decided value, else the resolved one."""
+        return self.decided.get(name, self.settings[name])
+
+    def effective(self) -> dict:
+        """Every setting as the run uses it (``settings`` updated by ``decided``), a copy."""
+        return {**self.settings, **self.decided}
+
     def reach(self) -> int:
         """How many spheres the run may set moving (an upper estimate).
 
         The whole chain without the window; with it, the wave front passes
         at most :data:`REACH_PER_CONTACT` spheres per shortest contact time.
         """
-        if not self.settings.get("window", True):
+        if "window" in self.settings and not self.setting("window"):
             return self.chain.n
         front = REACH_PER_CONTACT * self.t_end / self.chain.contact_time + 16
         return int(min(self.chain.n, front))
@@ -302,8 +316,8 @@ class Integrator(ABC):
         par, chain = self.params[0], self.chain
         k = rec.t.size
         zero = np.zeros(k)
-        rows = rec.ledger_rows[:, :8]
-        p = rec.ledger_rows[:, 8].copy()
+        rows = rec.ledger_rows[:, :ROW_RESIDUAL + 1]
+        p = rec.ledger_rows[:, ROW_MOMENTUM].copy()
         j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
         j_end = zero if rec.end_impulse is None else rec.end_impulse
         j_load = chain.precompression * rec.t
@@ -311,7 +325,7 @@ class Integrator(ABC):
                "load_impulse": j_load,
                "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
         cols = np.asarray(rec.columns, np.int64)
-        reached = int(self.settings.get("final_window", chain.n))
+        reached = int(self.decided.get("final_window", chain.n))
         idx, note = recorded_spheres(self.record, chain.n, k, cols, reached)
         if idx is cols:  # kept as the run recorded them
             x, v, s, mode = rec.x, rec.v, rec.s, rec.mode
@@ -326,7 +340,7 @@ class Integrator(ABC):
             method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),
             jac_evals=int(rec.jac_evals), events=int(rec.events[0].size),
             restarts=int(rec.restarts), rebuilds=int(rec.rebuilds), wall_time=wall,
-            settings=_plain(self.settings))
+            settings=_plain(self.effective()))
         notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
         if float(rec.t_end) < self.t_end * (1 - 1e-12):
             notes.append(f"partial result: the run stopped at t = {float(rec.t_end):.9g} s, "

@@ -14,7 +14,8 @@ import math
 import numbers
 from dataclasses import dataclass
 
-__all__ = ["CvodeOptions", "CentralDifferenceOptions", "NONLIN_CONV_COEF",
+__all__ = ["CvodeOptions", "CentralDifferenceOptions", "NONLIN_CONV_COEF", "SAMPLE_FRACTION",
+           "default_step_budget", "DEFAULT_VECTOR_OPS",
            "MAX_STEP_FRACTION", "DEFAULT_DT", "OptionField"]
 
 #: CVODE's own nonlinear convergence coefficient (used when none is given).
@@ -29,6 +30,18 @@ NONLIN_CONV_COEF = 0.1
 MAX_STEP_FRACTION = 1.0 / 20.0
 #: the paper's central-difference step (s)
 DEFAULT_DT = 2e-8
+#: default interval of the peak-tracking samples (:mod:`chainode._observer`),
+#: as a fraction of the contact time.  The quintic Hermite through two
+#: samples ``h`` apart misses a pulse of angular frequency ``omega`` by at
+#: most ``(h omega)^6 / (720 * 64)`` of its amplitude: for ``h = T_c / 100``
+#: and ``omega = 2 pi / T_c`` that is ~1e-12, below every CVODE tolerance used
+#: here.  Steps longer than this are sampled at every step end.
+SAMPLE_FRACTION = 1.0 / 100.0
+
+
+def default_step_budget(t_end: float, max_step: float) -> int:
+    """Accepted steps allowed to ``t_end`` at ``max_step``: 10 times the fewest, plus 100000."""
+    return int(10 * t_end / max_step) + 100_000
 
 
 # ------------------------------------------------------------------ checks
@@ -257,25 +270,15 @@ class CvodeOptions(_Options):
                                  "(scikit-sundae runs Newton iteration on its own vectors)")
 
     def resolved(self, chain) -> dict:
-        """Every setting with its default filled in for ``chain`` (for SolverStats.settings)."""
-        from . import _capi
-        from ._observer import SAMPLE_FRACTION
+        """Every setting with its default for ``chain`` filled in (for SolverStats.settings).
 
-        backend = self.backend
-        if backend is None:
-            backend = "capi" if _capi.available() else "sksundae"
-            if backend == "sksundae" and (self.vector_ops or self.nonlin_conv_coef):
-                raise ValueError("vector_ops and nonlin_conv_coef need backend 'capi', which "
-                                 f"is unavailable here: {_capi.load_error()}")
-        elif backend == "capi" and not _capi.available():
-            raise ValueError(f"backend 'capi' unavailable here: {_capi.load_error()}")
-        capi = backend == "capi"
+        What depends on the machine (``backend`` None: capi where it loads;
+        then ``vector_ops`` and ``nonlin_conv_coef``) is the integrator's
+        decision (:meth:`chainode.CvodeIntegrator.check`), not a default.
+        """
         d = self.as_dict()
         d.update(
-            backend=backend,
             max_step=self.max_step or MAX_STEP_FRACTION * chain.contact_time,
-            vector_ops=(self.vector_ops or DEFAULT_VECTOR_OPS) if capi else None,
-            nonlin_conv_coef=(self.nonlin_conv_coef or NONLIN_CONV_COEF) if capi else None,
             sample_dt=(SAMPLE_FRACTION * chain.contact_time if self.sample_dt is None
                        else self.sample_dt),
             zeno_window=self.zeno_window or 1e-6 * chain.contact_time,
@@ -286,7 +289,7 @@ class CvodeOptions(_Options):
         """``max_steps``, or its default for ``t_end`` with the resolved ``max_step``."""
         if self.max_steps is not None:
             return self.max_steps
-        return int(10 * t_end / settings["max_step"]) + 100_000
+        return default_step_budget(t_end, settings["max_step"])
 
 
 class CentralDifferenceOptions(_Options):

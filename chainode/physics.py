@@ -29,7 +29,8 @@ from ._compile import inline, kernel
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "ENERGY_TERMS", "MOMENTUM_TERMS",
            "PARAMS", "SPHERE", "pack_model",
-           "SphereColumns", "columns", "at", "ledger_row", "LEDGER_ROW",
+           "SphereColumns", "columns", "at", "ledger_row", "LEDGER_ROW", "LEDGER_COLUMNS",
+           "ROW_DAMPING", "ROW_LOAD", "ROW_RESIDUAL", "ROW_MOMENTUM", "row_residual",
            "damping_force", "end_overlap", "ledger_residual",
            "GUARD_BAND", "GUARD_ULPS", "in_contact", "contact", "contact_force",
            "contact_stiffness", "contact_energy", "wall_force", "wall_stiffness", "shear",
@@ -344,8 +345,26 @@ def ledger(x, v, s, par, sp, work, damp_work):
     return ke, he, ee, se, work, damp_work, lw, res
 
 
-#: a frame's ledger row: the 8 terms of :func:`ledger`, then the momentum
-LEDGER_ROW = 9
+#: a frame's ledger row by name: the energy terms, the residual, the momentum
+LEDGER_COLUMNS = ENERGY_TERMS + ("residual", "momentum")
+#: its length, and where its columns are (the kernels index rows by these)
+LEDGER_ROW = len(LEDGER_COLUMNS)
+ROW_DAMPING = LEDGER_COLUMNS.index("damping")
+ROW_LOAD = LEDGER_COLUMNS.index("load")
+ROW_RESIDUAL = LEDGER_COLUMNS.index("residual")
+ROW_MOMENTUM = LEDGER_COLUMNS.index("momentum")
+if ENERGY_TERMS[-2:] != ("damping", "load") or ROW_RESIDUAL != len(ENERGY_TERMS):
+    raise RuntimeError("physics: ledger() returns the energy terms in ENERGY_TERMS order with "
+                       "the damping and load works last, then the residual; keep them so")
+
+
+@inline
+def row_residual(rows, j, par):
+    """The residual of ledger row ``j`` of ``rows`` from its terms (as :func:`ledger` sums them)."""
+    total = 0.0
+    for q in range(ROW_LOAD):
+        total += rows[j, q]
+    return ledger_residual(total, rows[j, ROW_LOAD], par)
 
 
 @kernel
@@ -362,9 +381,9 @@ def ledger_row(row, x, v, s, work_sphere, par, sp, damp_work):
         w += work_sphere[i]
         p += at(sp.mass, i) * v[i]
     terms = ledger(x, v, s, par, sp, w, damp_work)
-    for q in range(8):
+    for q in range(ROW_RESIDUAL + 1):
         row[q] = terms[q]
-    row[8] = p
+    row[ROW_MOMENTUM] = p
 
 
 @kernel
