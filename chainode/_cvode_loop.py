@@ -393,12 +393,13 @@ def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
 
 
 @kernel
-def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first, hist):
-    """A root at ``t``: switch, decide on a restart or a longer window. False: leave.
+def _on_root(s, c, d, ya, par, sp, hs, tr, log, frames, first, hist):
+    """A root at ``t = d.t``: switch, decide on a restart or a longer window. False: leave.
 
     The next segment is opened only where this loop goes on (a longer window
     opens it in the caller, with the new window).
     """
+    t = d.t
     close_segment(t, ya, par, sp, hs, tr)
     _frame_integrals(s, ya, t, first, par, sp, hs, tr, frames, d)  # (before the modes change)
     new_slip = False
@@ -446,16 +447,15 @@ def _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first, hist):
 
 
 @kernel
-def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outputs, frames,
-               hist):
+def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, goals, frames, hist):
     """Integrate until every target is passed (or an exit); see the module docstring.
 
     The records (``stepper``, ``loop``, ``driver``, ``params``) come as
     arrays of one; ``sp`` is the :data:`chainode.physics.SPHERE` array.
     ``ya``: the active interleaved state ``y[:2 K]`` (for the capi backend
     CVODE's output vector itself: see ``state_view`` of the steppers, no
-    copy per step); ``targets`` / ``outputs``: times
-    to reach and whether each is an output frame.
+    copy per step); ``goals``: (``targets``, ``outputs``), the times to
+    reach and whether each is an output frame.
 
     With ``loop.resize`` every accepted step end goes into ``hist`` and the
     window grows at the first step end where its edge sphere has moved
@@ -467,6 +467,7 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
     c = loop[0]
     d = driver[0]
     par = params[0]
+    targets, outputs = goals
     d.exit = EXIT_DONE
     while d.target < targets.size:
         if log.t.size - d.events < c.n * c.settle_rounds:  # room for any switching round
@@ -483,7 +484,7 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, targets, outp
                                                        par, sp, hs, d):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, t, ya, par, sp, hs, tr, log, frames, first, hist):
+            if not _on_root(s, c, d, ya, par, sp, hs, tr, log, frames, first, hist):
                 break
             continue
         d.steps += 1

@@ -83,12 +83,17 @@ SMOOTH_OVERLAP = 0.1
 
 
 @inline
-def _step_work(da, ga, pa, dpa, va, d, g, p, dp, v, c, k, h):
-    """Damping work of one contact over a step of length ``h`` (see :func:`_damping_power`).
+def _step_work(a, b, i, c, k, h):
+    """Damping work of contact ``i`` over a step of length ``h`` (see :func:`_damping_power`).
 
-    Per end: overlap ``d``, margin ``g`` (> 0: the damping is not clipped),
-    power ``p``, its rate ``dp``, overlap rate ``v``; ``c = 1.5 A Kn``.
+    ``a``, ``b``: the two ends' rows (``tr.damp[END_*]``); per end: overlap
+    ``d``, margin ``g`` (> 0: the damping is not clipped), power ``p``, its
+    rate ``dp``, overlap rate ``v``; ``c = 1.5 A Kn``.
     """
+    da, ga, pa, dpa, va = a[D_OVERLAP, i], a[D_MARGIN, i], a[D_POWER, i], a[D_RATE, i], \
+        a[D_SPEED, i]
+    d, g, p, dp, v = b[D_OVERLAP, i], b[D_MARGIN, i], b[D_POWER, i], b[D_RATE, i], \
+        b[D_SPEED, i]
     if da <= 0.0 and d <= 0.0:
         return 0.0  # open throughout
     clip_a = da > 0.0 and ga <= 0.0
@@ -213,9 +218,7 @@ def _damping_work_k(tr, par, sp, e, m, h):
     w = 0.0
     for i in range(m):
         k = at(sp.kn, i)
-        w += _step_work(a[D_OVERLAP, i], a[D_MARGIN, i], a[D_POWER, i], a[D_RATE, i],
-                        a[D_SPEED, i], b[D_OVERLAP, i], b[D_MARGIN, i], b[D_POWER, i],
-                        b[D_RATE, i], b[D_SPEED, i], 1.5 * par.damping * k, k, h)
+        w += _step_work(a, b, i, 1.5 * par.damping * k, k, h)
     return w
 
 

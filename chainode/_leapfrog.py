@@ -70,9 +70,11 @@ def new_state(x0, v0: float) -> LeapfrogState:
     v[0] = v0
     d = np.zeros(n)
     d[:-1] = x0[:-1] - x0[1:]
-    return LeapfrogState(np.array(x0, float), v, np.zeros(n), np.zeros(n, np.int8), np.zeros(n),
-                         np.zeros(n), v.copy(), v.copy(), d.copy(), d, np.zeros(n),
-                         np.full(n, np.nan), np.zeros(n), np.zeros(n))
+    z = np.zeros
+    return LeapfrogState(x=np.array(x0, float), v=v, s=z(n), mode=z(n, np.int8), acc=z(n),
+                         v_half=z(n), v_back=v.copy(), v_now=v.copy(), d_back=d.copy(),
+                         d_now=d, work_sphere=z(n), first_slip=np.full(n, np.nan),
+                         f_damp=z(n), v_pred=z(n))
 
 
 def recording(steps, st, width: int, cols=None, cap: int = 0) -> Recording:

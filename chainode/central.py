@@ -22,8 +22,12 @@ from .integrators import (
     FRAME_ROOM,
     ChatteringError,
     Integrator,
+    RunCost,
+    RunLedgers,
     RunRecord,
     SimulationInterrupted,
+    SphereRecords,
+    recorded_frames,
 )
 from .options import DEFAULT_DT, CentralDifferenceOptions
 from .physics import MODE_NAMES
@@ -202,14 +206,14 @@ class CentralDifferenceIntegrator(Integrator):
         # the columns of the spheres reached (the rest never moved), or the fixed ones
         w = int(np.searchsorted(rec.cols, int(pg["active"]))) if rec.grow_at else rec.cols.size
         out = RunRecord(
-            t_end=done * dt, t=steps[:k] * dt, x=rec.x[:k, :w], v=rec.v[:k, :w],
-            s=rec.s[:k, :w], mode=rec.mode[:k, :w], ledger_rows=rec.rows[:k],
-            columns=rec.cols[:w], energy_residual=max_res,
-            work_sphere=st.work_sphere, peak_velocity=pk.vmax, peak_time=pk.tvmax,
-            max_overlap=pk.dmax, max_overlap_time=pk.tdmax, first_slip_time=st.first_slip,
-            events=tuple(a[:min(nev, log.t.size)] for a in log), steps=done,
-            rhs_evals=done + 1, wall_impulse=rec.wall_j[:k], end_impulse=rec.end_j[:k],
-            momentum_residual=float(pg["max_p_residual"]))
+            t_end=done * dt,
+            frames=recorded_frames(steps * dt, rec.x, rec.v, rec.s, rec.mode, rec.cols, k, w),
+            ledgers=RunLedgers(rec.rows[:k], rec.wall_j[:k], rec.end_j[:k], max_res,
+                               float(pg["max_p_residual"])),
+            spheres=SphereRecords(st.work_sphere, pk.vmax, pk.tvmax, pk.dmax, pk.tdmax,
+                                  st.first_slip),
+            events=tuple(a[:min(nev, log.t.size)] for a in log),
+            cost=RunCost(steps=done, rhs_evals=done + 1))
         self.decided["final_window"] = int(pg["active"])
         if interrupted is not None:
             interrupted.partial = self._result(out, float("nan"))

@@ -31,6 +31,8 @@ history is never touched (its events callable is built fresh per stepper).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from . import _capi
@@ -72,8 +74,12 @@ from .integrators import (
     ChatteringError,
     IntegrationError,
     Integrator,
+    RunCost,
+    RunLedgers,
     RunRecord,
     SimulationInterrupted,
+    SphereRecords,
+    recorded_frames,
 )
 from .options import NONLIN_CONV_COEF, CvodeOptions, default_step_budget
 from .physics import MODE_NAMES, friction_work
@@ -138,6 +144,33 @@ def default_atol(chain, rtol: float) -> np.ndarray:
     atol[0::2] = a * x_scale
     atol[1::2] = a * chain.v0
     return atol
+
+
+@dataclass
+class _Run:
+    """The state of one CVODE run between its set-up, its loop and its finish.
+
+    ``y``: the whole chain's state; ``k``: the window (spheres CVODE
+    integrates); ``ya``: the state CVODE works on; ``counts``: steps,
+    right-hand sides and Jacobians of the instances already closed.
+    """
+
+    y: np.ndarray
+    k: int
+    ya: np.ndarray
+    stepper: object
+    hist: object
+    frames: object
+    cap: int
+    log: object
+    drv: np.ndarray
+    loop: np.ndarray
+    targets: np.ndarray
+    outputs: np.ndarray
+    atol: np.ndarray
+    t: float = 0.0
+    resizes: int = 0
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(3, np.int64))
 
 
 class CvodeIntegrator(Integrator):
@@ -209,7 +242,23 @@ class CvodeIntegrator(Integrator):
         return ya
 
     def integrate(self) -> RunRecord:
-        """Integrate the hybrid ODE (see the module docstring)."""
+        """Integrate the hybrid ODE (see the module docstring): set up, loop, finish."""
+        run = self._set_up()
+        failure = None
+        try:
+            failure = self._loop(run)
+        except KeyboardInterrupt:
+            run.t = float(run.drv[0]["t"])
+            failure = SimulationInterrupted(f"simulation interrupted at t={run.t:.9e} s",
+                                            t=run.t)
+        rec = self._finish(run)
+        if failure is not None:  # the result up to the failure goes with the error
+            failure.partial = self._result(rec, float("nan"))
+            raise failure
+        return rec
+
+    def _set_up(self) -> _Run:
+        """The run's decisions, start state, frames, targets and first CVODE instance."""
         chain, st, n = self.chain, self.settings, self.chain.n
         par = self.params[0]
         atol = self.options.atol
@@ -224,12 +273,10 @@ class CvodeIntegrator(Integrator):
             self.decided["restart"] = "always"  # (what this backend or SUNDIALS does instead)
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
-        self.tracker = tr = new_tracker(n, st["sample_dt"], self.params[0]["damping"] > 0.0)
-        log = new_event_log(EVENT_LOG_START)
+        self.tracker = new_tracker(n, st["sample_dt"], par["damping"] > 0.0)
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
         y[0::2] = x0
         y[1] = chain.v0
-        loop = self._loop_record()
         drv = np.zeros(1, DRIVER)
         t_out = self.t_eval
         k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if self.setting("window") \
@@ -248,69 +295,74 @@ class CvodeIntegrator(Integrator):
         if not targets or targets[-1] < self.t_end:
             targets.append(self.t_end)
             outputs.append(False)
-        targets, outputs = np.array(targets, float), np.array(outputs)
         drv[0]["frame"] = j
         drv[0]["window"] = k
         stepper = self._stepper(k, atol)
-        counts = np.zeros(3, np.int64)  # of the CVODE instances already closed
-        t = 0.0
-        ya = self._start(stepper, t, y, k)
-        hist = self._ring(drv[0], t, ya, k)
-        resizes = 0
-        failure = None
+        ya = self._start(stepper, 0.0, y, k)
+        return _Run(y=y, k=k, ya=ya, stepper=stepper, hist=self._ring(drv[0], 0.0, ya, k),
+                    frames=frames, cap=cap, log=new_event_log(EVENT_LOG_START), drv=drv,
+                    loop=self._loop_record(), targets=np.array(targets, float),
+                    outputs=np.array(outputs), atol=atol)
+
+    def _loop(self, run: _Run):
+        """The compiled loop, re-entered after each exit it can handle; None or the error."""
+        n = self.chain.n
+        while True:
+            try:
+                run_hybrid(run.stepper.record, run.loop, run.drv, self.params, self.spheres,
+                           self.hs, self.tracker, run.log, run.ya, (run.targets, run.outputs),
+                           run.frames, run.hist)
+            finally:
+                run.y[:2 * run.k] = run.ya  # (a no-op where the loop worked on y itself)
+            d = run.drv[0]
+            run.t, code = float(d["t"]), int(d["exit"])
+            if code == EXIT_DONE:
+                return None
+            if code == EXIT_YIELD:  # a KeyboardInterrupt is raised here, if pending
+                self.report(run.t)
+            elif code == EXIT_LOG_FULL:
+                run.log = grow_event_log(run.log, max(run.log.t.size,
+                                                      n * self.settings["settle_rounds"]))
+            elif code == EXIT_WINDOW:
+                self._grow(run, d)
+            else:
+                return self._failure(code, d, self.hs, run.y[:2 * run.k])
+
+    def _grow(self, run: _Run, d):
+        """A longer window at ``run.t``: wider frames, then CVODE resized or restarted."""
+        n, t = self.chain.n, run.t
+        k_old, run.k = run.k, int(d["new_window"])
+        d["window"] = run.k
+        edge = int(run.frames.grow_at)
+        if edge and run.k > edge:  # the columns follow the window
+            run.frames = new_frames(self.t_eval.size, min(n, max(run.k, 2 * edge)), run.y,
+                                    self.hs, run.frames, int(d["frame"]), cap=run.cap)
+        if int(d["flag"]) == GROW_RESIZE:  # the same instance, resized
+            run.hist, run.ya = self._resized(run.stepper, run.hist, d, t, run.y, k_old, run.k,
+                                             run.atol)
+            run.resizes += 1
+        else:  # a new CVODE instance (at a restart)
+            run.counts += run.stepper.counters()
+            run.stepper.close()
+            run.stepper = self._stepper(run.k, run.atol)
+            run.ya = self._start(run.stepper, t, run.y, run.k)
+            d["restarts"] += 1
+            run.hist = self._ring(d, t, run.ya, run.k)  # (at the new width)
+
+    def _finish(self, run: _Run) -> RunRecord:
+        """Close the last segment and the CVODE instance; the run's record."""
         try:
-            while True:
-                try:
-                    run_hybrid(stepper.record, loop, drv, self.params, self.spheres, hs, tr, log,
-                               ya, targets, outputs, frames, hist)
-                finally:
-                    y[:2 * k] = ya  # (a no-op where the loop worked on y itself)
-                d = drv[0]
-                t, code = float(d["t"]), int(d["exit"])
-                if code == EXIT_DONE:
-                    break
-                if code == EXIT_YIELD:  # a KeyboardInterrupt is raised here, if pending
-                    self.report(t)
-                    continue
-                if code == EXIT_LOG_FULL:
-                    log = grow_event_log(log, max(log.t.size, n * st["settle_rounds"]))
-                elif code == EXIT_WINDOW:  # a longer window
-                    k_old, k = k, int(d["new_window"])
-                    d["window"] = k
-                    edge = int(frames.grow_at)
-                    if edge and k > edge:  # the columns follow the window
-                        frames = new_frames(t_out.size, min(n, max(k, 2 * edge)), y, hs,
-                                            frames, int(d["frame"]), cap=cap)
-                    if int(d["flag"]) == GROW_RESIZE:  # the same instance, resized
-                        hist, ya = self._resized(stepper, hist, d, t, y, k_old, k, atol)
-                        resizes += 1
-                    else:  # a new CVODE instance (at a restart)
-                        counts += stepper.counters()
-                        stepper.close()
-                        stepper = self._stepper(k, atol)
-                        ya = self._start(stepper, t, y, k)
-                        d["restarts"] += 1
-                        hist = self._ring(d, t, ya, k)  # (at the new width)
-                else:
-                    failure = self._failure(code, d, hs, y[:2 * k])
-                    break
-        except KeyboardInterrupt:
-            t = float(drv[0]["t"])
-            failure = SimulationInterrupted(f"simulation interrupted at t={t:.9e} s", t=t)
-        try:
-            close_segment(t, y[:2 * k], par, self.spheres, hs, tr)
-            counts += stepper.counters()
-            self.decided.update(atol_min=float(atol.min()), atol_max=float(atol.max()),
-                                final_window=k, window_resizes=resizes)
-            if self.setting("backend") == "capi" and not stepper.vector_kernels:
+            close_segment(run.t, run.y[:2 * run.k], self.params[0], self.spheres, self.hs,
+                          self.tracker)
+            run.counts += run.stepper.counters()
+            self.decided.update(atol_min=float(run.atol.min()), atol_max=float(run.atol.max()),
+                                final_window=run.k, window_resizes=run.resizes)
+            if self.setting("backend") == "capi" and not run.stepper.vector_kernels:
                 self.decided["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
-            stepper.close()
-        rec = self._record(t, y, hs, tr, log, drv[0], frames, counts)
-        if failure is not None:  # the result up to the failure goes with the error
-            failure.partial = self._result(rec, float("nan"))
-            raise failure
-        return rec
+            run.stepper.close()
+        return self._record(run.t, run.y, self.hs, self.tracker, run.log, run.drv[0],
+                            run.frames, run.counts)
 
     def _can_resize(self) -> bool:
         """Whether the window grows by resizing CVODE (see ``window_growth``)."""
@@ -438,14 +490,14 @@ class CvodeIntegrator(Integrator):
         vmax[~np.isfinite(vmax)] = 0.0
         dmax[~np.isfinite(dmax)] = 0.0
         return RunRecord(
-            t_end=t, t=self.t_eval[:k].copy(), x=frames.y[:k, 0:2 * w:2].copy(),
-            v=frames.y[:k, 1:2 * w:2].copy(), s=frames.s[:k, :w].copy(),
-            mode=frames.mode[:k, :w].copy(), ledger_rows=frames.rows[:k].copy(),
-            columns=frames.cols[:w].copy(),
-            energy_residual=float(tr.clock[0]["max_residual"]), work_sphere=work_sphere,
-            peak_velocity=vmax, peak_time=tr.tvmax.copy(), max_overlap=dmax[:n - 1],
-            max_overlap_time=tr.tdmax[:n - 1].copy(), first_slip_time=hs.first_slip.copy(),
-            events=tuple(a[:nev].copy() for a in log), steps=steps, rhs_evals=nfev,
-            jac_evals=njev, restarts=int(d["restarts"]), rebuilds=int(d["rebuilds"]),
-            wall_impulse=frames.wall_impulse[:k].copy(), end_impulse=frames.end_impulse[:k].copy(),
-            momentum_residual=float(tr.clock[0]["max_p_residual"]))
+            t_end=t,
+            frames=recorded_frames(self.t_eval, frames.y[:, 0::2], frames.y[:, 1::2], frames.s,
+                                   frames.mode, frames.cols, k, w),
+            ledgers=RunLedgers(frames.rows[:k].copy(), frames.wall_impulse[:k].copy(),
+                               frames.end_impulse[:k].copy(),
+                               float(tr.clock[0]["max_residual"]),
+                               float(tr.clock[0]["max_p_residual"])),
+            spheres=SphereRecords(work_sphere, vmax, tr.tvmax.copy(), dmax[:n - 1],
+                                  tr.tdmax[:n - 1].copy(), hs.first_slip.copy()),
+            events=tuple(a[:nev].copy() for a in log),
+            cost=RunCost(steps, nfev, njev, int(d["restarts"]), int(d["rebuilds"])))

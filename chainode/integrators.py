@@ -34,7 +34,8 @@ from .physics import ROW_MOMENTUM, ROW_RESIDUAL, column_arrays, columns, pack_mo
 from .recording import RECORD_BUDGET, check_record, recorded_spheres, select_columns
 from .result import Result, SolverStats, energy_series, event_log
 
-__all__ = ["Integrator", "RunRecord", "IntegrationError", "ChatteringError",
+__all__ = ["Integrator", "RunRecord", "RunFrames", "RunLedgers", "SphereRecords", "RunCost",
+           "recorded_frames", "IntegrationError", "ChatteringError",
            "SimulationInterrupted", "LongRunWarning", "LargeResultWarning", "LONG_RUN"]
 
 
@@ -98,47 +99,95 @@ class SimulationInterrupted(KeyboardInterrupt):
 
 
 @dataclass
-class RunRecord:
-    """The raw outcome of :meth:`Integrator.integrate`.
+class RunFrames:
+    """The output frames of a run: ``x``, ``v``, ``s``, ``mode`` (shape ``(k, m)``).
 
-    Frames (shape ``(k, m)``): ``x``, ``v``, ``s`` and ``mode`` at times
-    ``t`` of the spheres ``columns``; ``ledger_rows`` (shape ``(k, 9)``):
-    each frame's ledger over the whole chain, summed in the run
-    (:func:`chainode.physics.ledger_row`).  Per sphere:
-    ``peak_velocity`` / ``peak_time``, ``first_slip_time`` (NaN: never),
-    ``work_sphere`` (friction work at the end); per contact ``max_overlap`` /
-    ``max_overlap_time``.  ``events``: columns (t, index, from, to) of the
-    switch log.  ``steps``, ``rhs_evals``, ``jac_evals``, ``restarts``, ``rebuilds``: cost.
-    Per frame, the walls' impulses: ``wall_impulse`` and ``end_impulse`` (of
-    the side walls and the far-end wall); ``momentum_residual``: the
-    momentum ledger's maximum residual.
+    At the times ``t`` (the first ``k`` output times) of the spheres
+    ``columns`` (``m`` of them, see :func:`chainode.recording.frame_columns`).
     """
 
-    t_end: float
     t: np.ndarray
     x: np.ndarray
     v: np.ndarray
     s: np.ndarray
     mode: np.ndarray
-    ledger_rows: np.ndarray
     columns: np.ndarray
+
+
+def recorded_frames(t, x, v, s, mode, columns, k: int, w: int) -> RunFrames:
+    """The first ``k`` frames of the first ``w`` columns of an integrator's buffers.
+
+    Contiguous arrays (copied where a buffer is wider or strided), so that
+    every integrator's Result holds the same kind of arrays.
+    """
+    c = np.ascontiguousarray
+    return RunFrames(c(t[:k]), c(x[:k, :w]), c(v[:k, :w]), c(s[:k, :w]),
+                     c(mode[:k, :w], np.int8), c(columns[:w], np.int64))
+
+
+@dataclass
+class RunLedgers:
+    """Both ledgers of a run.
+
+    ``rows`` (shape ``(k, LEDGER_ROW)``): each frame's energy terms,
+    residual and momentum over the whole chain, by
+    :data:`chainode.physics.LEDGER_COLUMNS`; per frame the walls' impulses,
+    ``wall_impulse`` (side walls) and ``end_impulse`` (far-end wall); the
+    largest residuals of each ledger over the run (every step, not only the
+    frames).
+    """
+
+    rows: np.ndarray
+    wall_impulse: np.ndarray
+    end_impulse: np.ndarray
     energy_residual: float
-    work_sphere: np.ndarray
+    momentum_residual: float
+
+
+@dataclass
+class SphereRecords:
+    """What a run records per sphere and per contact.
+
+    Per sphere: friction ``work`` at the end, the velocity peak and when,
+    the first slip (NaN: never); per contact: the largest overlap and when.
+    """
+
+    work: np.ndarray
     peak_velocity: np.ndarray
     peak_time: np.ndarray
     max_overlap: np.ndarray
     max_overlap_time: np.ndarray
     first_slip_time: np.ndarray
-    events: tuple
+
+
+@dataclass
+class RunCost:
+    """What a run cost: accepted steps, right-hand sides, Jacobians, restarts, rebuilds."""
+
     steps: int
     rhs_evals: int
     jac_evals: int = 0
     restarts: int = 0
     rebuilds: int = 0
+
+
+@dataclass
+class RunRecord:
+    """The raw outcome of :meth:`Integrator.integrate`, in named parts.
+
+    ``t_end``: where the run stopped; ``frames`` (:class:`RunFrames`),
+    ``ledgers`` (:class:`RunLedgers`), ``spheres`` (:class:`SphereRecords`),
+    ``events``: the switch log's columns (t, index from 0, from-mode,
+    to-mode), ``cost`` (:class:`RunCost`) and ``notes`` for the Result.
+    """
+
+    t_end: float
+    frames: RunFrames
+    ledgers: RunLedgers
+    spheres: SphereRecords
+    events: tuple
+    cost: RunCost
     notes: list = field(default_factory=list)
-    wall_impulse: np.ndarray | None = None
-    end_impulse: np.ndarray | None = None
-    momentum_residual: float = 0.0
 
 
 class Integrator(ABC):
@@ -314,51 +363,48 @@ class Integrator(ABC):
     def _result(self, rec: RunRecord, wall: float) -> Result:
         """The Result of a run record: its ledgers, and the columns ``record`` keeps."""
         par, chain = self.params[0], self.chain
-        k = rec.t.size
-        zero = np.zeros(k)
-        rows = rec.ledger_rows[:, :ROW_RESIDUAL + 1]
-        p = rec.ledger_rows[:, ROW_MOMENTUM].copy()
-        j_wall = zero if rec.wall_impulse is None else rec.wall_impulse
-        j_end = zero if rec.end_impulse is None else rec.end_impulse
-        j_load = chain.precompression * rec.t
-        mom = {"momentum": p, "wall_impulse": j_wall, "end_impulse": j_end,
+        fr, led, sph, cost = rec.frames, rec.ledgers, rec.spheres, rec.cost
+        rows = led.rows[:, :ROW_RESIDUAL + 1]
+        p = led.rows[:, ROW_MOMENTUM].copy()
+        j_load = chain.precompression * fr.t
+        mom = {"momentum": p, "wall_impulse": led.wall_impulse, "end_impulse": led.end_impulse,
                "load_impulse": j_load,
-               "residual": (p - float(par["p0"]) - j_wall - j_end - j_load) / float(par["p0"])}
-        cols = np.asarray(rec.columns, np.int64)
+               "residual": (p - float(par["p0"]) - led.wall_impulse - led.end_impulse - j_load)
+               / float(par["p0"])}
+        cols = np.asarray(fr.columns, np.int64)
         reached = int(self.decided.get("final_window", chain.n))
-        idx, note = recorded_spheres(self.record, chain.n, k, cols, reached)
+        idx, note = recorded_spheres(self.record, chain.n, fr.t.size, cols, reached)
         if idx is cols:  # kept as the run recorded them
-            x, v, s, mode = rec.x, rec.v, rec.s, rec.mode
+            x, v, s, mode = fr.x, fr.v, fr.s, fr.mode
         else:  # every sphere: the run's columns (a prefix) and the rest state after them
             zeros_n = np.zeros(chain.n)
-            x = select_columns(rec.x, idx, chain.initial_positions)
-            v = select_columns(rec.v, idx, zeros_n)
-            s = select_columns(rec.s, idx, zeros_n)
-            mode = select_columns(rec.mode, idx, np.zeros(chain.n, np.int8))
-        work_sphere = rec.work_sphere
+            x = select_columns(fr.x, idx, chain.initial_positions)
+            v = select_columns(fr.v, idx, zeros_n)
+            s = select_columns(fr.s, idx, zeros_n)
+            mode = select_columns(fr.mode, idx, np.zeros(chain.n, np.int8))
         stats = SolverStats(
-            method=self.name, steps=int(rec.steps), rhs_evals=int(rec.rhs_evals),
-            jac_evals=int(rec.jac_evals), events=int(rec.events[0].size),
-            restarts=int(rec.restarts), rebuilds=int(rec.rebuilds), wall_time=wall,
+            method=self.name, steps=int(cost.steps), rhs_evals=int(cost.rhs_evals),
+            jac_evals=int(cost.jac_evals), events=int(rec.events[0].size),
+            restarts=int(cost.restarts), rebuilds=int(cost.rebuilds), wall_time=wall,
             settings=_plain(self.effective()))
         notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
         if float(rec.t_end) < self.t_end * (1 - 1e-12):
             notes.append(f"partial result: the run stopped at t = {float(rec.t_end):.9g} s, "
                          f"before t_end = {self.t_end:.9g} s (the error it came with says why)")
         res = Result(
-            chain=chain, t_end=float(rec.t_end), t=rec.t, x=x, v=v, s=s,
+            chain=chain, t_end=float(rec.t_end), t=fr.t, x=x, v=v, s=s,
             mode=mode, energy=energy_series(rows),
-            energy_residual=float(rec.energy_residual), momentum=mom,
-            momentum_residual=float(rec.momentum_residual),
+            energy_residual=float(led.energy_residual), momentum=mom,
+            momentum_residual=float(led.momentum_residual),
             # exactly rounded: the same total whatever the chain's length beyond the wave
-            friction_work=math.fsum(work_sphere), friction_work_sphere=work_sphere,
-            peak_velocity=rec.peak_velocity, peak_time=rec.peak_time,
-            max_overlap=rec.max_overlap, max_overlap_time=rec.max_overlap_time,
-            first_slip_time=rec.first_slip_time, events=event_log(*rec.events),
+            friction_work=math.fsum(sph.work), friction_work_sphere=sph.work,
+            peak_velocity=sph.peak_velocity, peak_time=sph.peak_time,
+            max_overlap=sph.max_overlap, max_overlap_time=sph.max_overlap_time,
+            first_slip_time=sph.first_slip_time, events=event_log(*rec.events),
             stats=stats, notes=notes, recorded=idx)
         if chain.frictional and res.depth == chain.n:
             res.notes.append(f"the slip front reached the far end (depth = n = {chain.n}): the "
-                         "depth is a lower bound; a longer chain gives the true depth")
+                             "depth is a lower bound; a longer chain gives the true depth")
         return res
 
 

@@ -36,8 +36,12 @@ from .integrators import (
     ChatteringError,
     IntegrationError,
     Integrator,
+    RunCost,
+    RunLedgers,
     RunRecord,
     SimulationInterrupted,
+    SphereRecords,
+    recorded_frames,
 )
 from .options import (
     MAX_STEP_FRACTION,
@@ -50,7 +54,7 @@ from .options import (
     rtol_range,
     tolerances,
 )
-from .physics import MODE_NAMES
+from .physics import LEDGER_ROW, MODE_NAMES
 from .recording import frame_columns
 
 __all__ = ["ScipyIntegrator", "ScipyOptions"]
@@ -424,19 +428,18 @@ class ScipyIntegrator(Integrator):
 
     def _record(self, t, y) -> RunRecord:
         md, n = self._md, self._md.n
-        k = len(self._frames)
-        w = self.cols.size
-        parts = [np.array([f[q] for f in self._frames]).reshape(k, w) for q in range(4)]
+        k, w = len(self._frames), self.cols.size
+        x, v, s, mode = (np.array([f[q] for f in self._frames]).reshape(k, w) for q in range(4))
         ev = self.log
         return RunRecord(
-            t_end=float(t), t=self.t_eval[:k].copy(), x=parts[0], v=parts[1], s=parts[2],
-            mode=parts[3].astype(np.int8), ledger_rows=np.array(self._rows).reshape(k, 9),
-            columns=self.cols.copy(), energy_residual=self.max_res,
-            work_sphere=md.friction_work(y[:n], self.mode, self.slip_start, self.closed),
-            peak_velocity=self.vmax, peak_time=self.tvmax, max_overlap=self.dmax,
-            max_overlap_time=self.tdmax, first_slip_time=self.first_slip,
+            t_end=float(t),
+            frames=recorded_frames(self.t_eval, x, v, s, mode, self.cols, k, w),
+            ledgers=RunLedgers(np.array(self._rows).reshape(k, LEDGER_ROW), np.array(self._jw),
+                               np.array(self._je), self.max_res, self.max_p_res),
+            spheres=SphereRecords(
+                md.friction_work(y[:n], self.mode, self.slip_start, self.closed), self.vmax,
+                self.tvmax, self.dmax, self.tdmax, self.first_slip),
             events=(np.array([e[0] for e in ev], float), np.array([e[1] for e in ev], np.int32),
                     np.array([e[2] for e in ev], np.int8), np.array([e[3] for e in ev], np.int8)),
-            steps=self.cost["steps"], rhs_evals=self.cost["rhs"], jac_evals=self.cost["jac"],
-            restarts=self.cost["restarts"], wall_impulse=np.array(self._jw),
-            end_impulse=np.array(self._je), momentum_residual=self.max_p_res)
+            cost=RunCost(self.cost["steps"], self.cost["rhs"], self.cost["jac"],
+                         self.cost["restarts"]))
