@@ -356,11 +356,18 @@ class CApiStepper:
         d["params"] = params.ctypes.data
         d["columns"] = addresses.ctypes.data
         d["uniform_record"] = uniform.ctypes.data
-        rhs_c, root_c = CALLBACKS[bool(params[0]["uniform"])]
         for name in HybridState._fields:
             d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
         d["neq"], d["ng"], d["nv_offset"] = neq, ng, L["_offset"]
+        self._vectors(neq, settings, atol)
+        self._set_up_cvode(CALLBACKS[bool(params[0]["uniform"])], settings, atol, neq, ng,
+                           max_num_steps, resizable)
+        self._make_record(neq, rebuild)
+
+    def _vectors(self, neq, settings, atol):
+        """The SUNDIALS context and the state, tolerance and output vectors."""
+        L = self._lib
         self._ctx = _vp()
         self._check(L["SUNContext_Create"](0, C.byref(self._ctx)), "SUNContext_Create")
         self._yv = L["N_VNew_Serial"](neq, self._ctx)
@@ -377,6 +384,11 @@ class CApiStepper:
         y[:] = 0.0
         self._y = y
         np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol[:neq]
+
+    def _set_up_cvode(self, callbacks, settings, atol, neq, ng, max_num_steps, resizable):
+        """CVODE made and set: method, callbacks, tolerances, solver, roots, limits."""
+        L, d = self._lib, self._data[0]
+        rhs_c, root_c = callbacks
         method = CV_ADAMS if settings['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
         mem = self._mem
@@ -402,6 +414,10 @@ class CApiStepper:
         if settings['nonlin_conv_coef'] is not None:
             self._check(L["CVodeSetNonlinConvCoef"](mem, float(settings['nonlin_conv_coef'])),
                         "SetNonlinConvCoef")
+
+    def _make_record(self, neq, rebuild):
+        """The :data:`chainode._cvode_loop.STEPPER` record the compiled loop drives CVODE by."""
+        L, mem = self._lib, self._mem
         self._scalars = np.zeros(2)  # tret, and a C long counter (as 8 bytes)
         self.record = np.zeros(1, STEPPER)
         r = self.record[0]

@@ -8,7 +8,7 @@ from ..options import CvodeOptions
 from ..simulate import simulate, stability_limit
 from ._accuracy_report import report as accuracy_report
 from ._accuracy_report import tables as report_tables
-from ._accuracy_sweep import CHECK_RTOL, REF_RTOL, sweep_case
+from ._accuracy_sweep import REF_RTOL, sweep_case
 from ._accuracy_tables import (
     MAIN,
     clipping_cost,
@@ -156,12 +156,7 @@ def run(ctx):
               f"rtols_{LOOSE}": loose_rtols, "loose_nonlin_conv_coef": LOOSE_COEF,
               "atol": "default_atol(chain, rtol): ATOL_FACTOR * rtol * natural scale",
               "quick": q}
-    table, ref_rows, ord_rows = report_tables(concl, refs, orders, TARGETS, LOOSE)
-    report = accuracy_report(
-        REF_RTOL=REF_RTOL, CHECK_RTOL=CHECK_RTOL, LOOSE_COEF=LOOSE_COEF, ref_rows=ref_rows,
-        rtols=rtols, bdf_rtols=bdf_rtols, LOOSE=LOOSE, loose_rtols=loose_rtols, dts=dts,
-        est_limit=est_limit, stable=stable, figs=figs, ord_rows=ord_rows, clip_span=clip_span,
-        restart_cost=restart_cost, ratio9=ratio9, cv9=cv9, cd9_dt=cd9_dt, cd9_time=cd9_time,
-        cd9_measured=cd9_measured, timing9=timing9, table=table,
-        adams9=adams9, ratio9_default=ratio9_default)
+    report = accuracy_report(headline, params,
+                             report_tables(concl, refs, orders, TARGETS, LOOSE), figs, LOOSE,
+                             clip_span)
     return out.finish(params, headline, report, ctx.runner, [])

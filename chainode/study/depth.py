@@ -50,51 +50,71 @@ def _crests(lp) -> dict:
 def run(ctx):
     """Run the study; returns its summary."""
     out = StudyOutput(ctx.out, "depth")
-    q = ctx.quick
-    pairs = _pairs(q)
+    pairs = _pairs(ctx.quick)
     cases, common = long_chain_cases(ctx, pairs)
-    n, t_end, n_out, opts = common["n"], common["t_end"], common["n_out"], common["options"]
     res = ctx.runner.run(cases, "depth")
-
-    rows = []
-    for (mu, fy), r in zip(pairs, res):
-        lp = leading_pulse(r, FLOOR)
-        fs = r.first_slip_time
-        t_death = lp["time"][lp["depth"] - 1] if lp["depth"] > 1 else 0.0
-
-        def slip_front(t):
-            idx = np.flatnonzero(fs <= t)
-            return int(idx[-1] + 1) if idx.size else 0
-
-        reached_end = r.stats.settings.get("final_window", n) >= n
-        def reading(q):
-            return pulse_depth(lp["amplitude"], lp["second_amplitude"], lp["time"], r.t[0],
-                               r.t[-1], q, lp["spheres"])
-
-        rows.append({
-            "mu": mu, "normal_force": fy, "coulomb_limit": mu * fy,
-            "depth_main_wave": lp["depth"], "main_wave_end": lp["reason"],
-            "depth_main_wave_floor": reading(None)[0], "main_wave_floor_end": reading(None)[1],
-            **{f"depth_dominance_{q:g}": reading(q)[0] for q in DOMINANCE},
-            "main_wave_death_time_s": float(t_death),
-            "depth_slip_at_main_wave_death": slip_front(t_death),
-            "depth_slip_half": slip_front(0.5 * t_end), "depth_slip": r.depth,
-            "creep_second_half": r.depth - slip_front(0.5 * t_end),
-            "last_slip_time_s": float(r.events["t"][-1]) if r.events.size else 0.0,
-            "dissipated_fraction": r.dissipated_fraction, "end_reached": bool(reached_end),
-            "energy_residual": r.energy_residual,
-            **_crests(lp),
-        })
+    rows = [_case_row(mu, fy, r, common["n"], common["t_end"])
+            for (mu, fy), r in zip(pairs, res)]
     lim = np.array([c["coulomb_limit"] for c in rows])
     fits = {key: power_law_fit(lim, [c[key] for c in rows])
             for key in ("depth_main_wave", "depth_main_wave_floor",
                         "depth_slip_at_main_wave_death", "depth_slip")}
     dom = {f"{q:g}": power_law_fit(lim, [c[f"depth_dominance_{q:g}"] for c in rows])
            for q in DOMINANCE}
-    spread = [min(f["exponent"] for f in dom.values()), max(f["exponent"] for f in dom.values())]
-    floor_alive = sum(c["main_wave_floor_end"] == "alive at t_end" for c in rows)
     out.csv("depth.csv", {k: [c[k] for c in rows] for k in rows[0]})
+    fig8 = _figure(out, rows, lim, fits, common["t_end"])
+    e = fits["depth_main_wave"]
+    headline = {
+        "cases": rows, "exponent": e["exponent"], "exponent_stderr": e["exponent_stderr"],
+        "exponent_floor": fits["depth_main_wave_floor"]["exponent"],
+        "exponent_floor_stderr": fits["depth_main_wave_floor"]["exponent_stderr"],
+        "exponent_dominance_spread": [min(f["exponent"] for f in dom.values()),
+                                      max(f["exponent"] for f in dom.values())],
+        "exponent_dominance": dom,
+        "floor_alive_at_t_end": sum(c["main_wave_floor_end"] == "alive at t_end" for c in rows),
+        "crest_gap_min_widths": float(np.nanmin([c["crest_gap_min"] for c in rows])),
+        "fits": fits,
+        "roughly_inverse": bool(abs(e["exponent"] + 1.0) <= max(2 * e["exponent_stderr"], 0.15)),
+        "end_reached_any": any(c["end_reached"] for c in rows),
+    }
+    params = {**common, "floor_v0": FLOOR, "pairs": pairs}
+    report = _report(common, ctx.method, rows, fits, headline, fig8)
+    return out.finish(params, headline, report, ctx.runner, res)
 
+
+def _case_row(mu, fy, r, n, t_end):
+    """The depths of one (mu, F_y) case under each reading, and what the run says about them."""
+    lp = leading_pulse(r, FLOOR)
+    fs = r.first_slip_time
+    t_death = lp["time"][lp["depth"] - 1] if lp["depth"] > 1 else 0.0
+
+    def slip_front(t):
+        idx = np.flatnonzero(fs <= t)
+        return int(idx[-1] + 1) if idx.size else 0
+
+    def reading(q):
+        return pulse_depth(lp["amplitude"], lp["second_amplitude"], lp["time"], r.t[0],
+                           r.t[-1], q, lp["spheres"])
+
+    return {
+        "mu": mu, "normal_force": fy, "coulomb_limit": mu * fy,
+        "depth_main_wave": lp["depth"], "main_wave_end": lp["reason"],
+        "depth_main_wave_floor": reading(None)[0], "main_wave_floor_end": reading(None)[1],
+        **{f"depth_dominance_{q:g}": reading(q)[0] for q in DOMINANCE},
+        "main_wave_death_time_s": float(t_death),
+        "depth_slip_at_main_wave_death": slip_front(t_death),
+        "depth_slip_half": slip_front(0.5 * t_end), "depth_slip": r.depth,
+        "creep_second_half": r.depth - slip_front(0.5 * t_end),
+        "last_slip_time_s": float(r.events["t"][-1]) if r.events.size else 0.0,
+        "dissipated_fraction": r.dissipated_fraction,
+        "end_reached": bool(r.stats.settings.get("final_window", n) >= n),
+        "energy_residual": r.energy_residual,
+        **_crests(lp),
+    }
+
+
+def _figure(out, rows, lim, fits, t_end):
+    """Fig. 8: the three depths against the Coulomb limit, with their power laws."""
     fig, ax = new_figure(1, 1, 6.0, 4.4)
     xs = np.geomspace(lim.min() * 0.9, lim.max() * 1.1, 50)
     styles = {"depth_main_wave": ("o", "main wave (amplitude / caught up)"),
@@ -115,29 +135,24 @@ def run(ctx):
     ax.set_title("Fig. 8: depth against the Coulomb limit")
     ax.legend(fontsize=6.5)
     fig8 = out.figure(fig, "fig8_depth")
+    return fig8
 
+
+def _report(common, method, rows, fits, headline, fig8):
+    """The report's text from the rows, the fits and the headline."""
+    n, t_end, n_out, opts = common["n"], common["t_end"], common["n_out"], common["options"]
     e = fits["depth_main_wave"]
-    inverse = abs(e["exponent"] + 1.0) <= max(2 * e["exponent_stderr"], 0.15)
+    spread, floor_alive = headline["exponent_dominance_spread"], headline["floor_alive_at_t_end"]
+    inverse = headline["roughly_inverse"]
     table = "\n".join(
         f"| {c['mu']} | {c['normal_force']:g} | {c['coulomb_limit']:.2f} | {c['depth_main_wave']} "
         f"({c['main_wave_end']}) | {c['depth_slip_at_main_wave_death']} | {c['depth_slip_half']} "
         f"| {c['depth_slip']} | {c['dissipated_fraction']:.4f} |" for c in rows)
-    headline = {
-        "cases": rows, "exponent": e["exponent"], "exponent_stderr": e["exponent_stderr"],
-        "exponent_floor": fits["depth_main_wave_floor"]["exponent"],
-        "exponent_floor_stderr": fits["depth_main_wave_floor"]["exponent_stderr"],
-        "exponent_dominance_spread": spread, "exponent_dominance": dom,
-        "floor_alive_at_t_end": floor_alive,
-        "crest_gap_min_widths": float(np.nanmin([c["crest_gap_min"] for c in rows])),
-        "fits": fits, "roughly_inverse": bool(inverse),
-        "end_reached_any": any(c["end_reached"] for c in rows),
-    }
-    params = {**common, "floor_v0": FLOOR, "pairs": pairs}
-    report = f"""# Penetration depth (paper Fig. 8)
+    return f"""# Penetration depth (paper Fig. 8)
 
 {len(rows)} (mu, F_y) pairs, N = {n} (the wave front never reaches the far end:
 {'checked' if not headline['end_reached_any'] else 'NOT met for some case'}), run to
-{t_end * 1e3:.0f} ms with {ctx.method} ({', '.join(f'{k}={v}' for k, v in opts.items())}).
+{t_end * 1e3:.0f} ms with {method} ({', '.join(f'{k}={v}' for k, v in opts.items())}).
 
 Three depths, because they measure different things:
 
@@ -188,4 +203,3 @@ sphere.
 depth the fitted exponent is {e['exponent']:.2f} +- {e['exponent_stderr']:.2f}:
 {'consistent with -1 (within two standard errors or 0.15)' if inverse else 'not -1: the relation is a power law, but not an inverse one'}.
 """
-    return out.finish(params, headline, report, ctx.runner, res)

@@ -148,45 +148,63 @@ def run(ctx):
     out = StudyOutput(ctx.out, "depth_map")
     cs, pairs, v0s = grid(ctx.quick)
     rtol = 1e-8
+    recs = _records(ctx, pairs, v0s, rtol)
+    failed = [r for r in recs.values() if r["status"] != "ok"]
+    rows = [_map_row(r, pairs[i], float(v0s[j])) for (i, j), r in sorted(recs.items())]
+    ok = [r for r in rows if r["status"] == "ok"]
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    out.csv("depth_map.csv", {k: [r.get(k, "") for r in rows] for k in keys})
+    f = _fits(ok, v0s)
+    figs = (_collapse_figure(out, ok, v0s, f), _map_figure(out, ok, cs, pairs, v0s))
+    headline = _headline(rows, failed, ok, f)
+    report = _report(rows, failed, ok, cs, v0s, rtol, f, headline, figs)
+    params = {"coulomb_limits": cs.tolist(), "pairs": pairs, "v0": v0s.tolist(),
+              "rtol": rtol, "floor_v0": FLOOR, "dominance": list(DOMINANCE),
+              "quick": ctx.quick, "planning_law": "D = 425 (V0/0.88)^1.2 (0.2/C)"}
+    return out.finish(params, headline, report, ctx.runner)
+
+
+def _records(ctx, pairs, v0s, rtol) -> dict:
+    """The sweep's records by (pair, V0) index, a twice longer try where the wave outlived a run."""
     plan = [(i, j, plan_case(mu, fy, v0, rtol)) for i, (mu, fy) in enumerate(pairs)
             for j, v0 in enumerate(v0s)]
     recs = dict(zip([(i, j) for i, j, _ in plan], _run(ctx, [c for *_, c in plan]).records))
-    # a second, twice longer try where the main wave outlived the run
     again = [(i, j, plan_case(*pairs[i], v0s[j], rtol, stretch=2.0)) for (i, j), r in
              recs.items() if r["status"] == "ok" and r["main_wave_end"] == "alive at t_end"]
     if again:
         recs.update(zip([(i, j) for i, j, _ in again],
                         _run(ctx, [c for *_, c in again]).records))
-    failed = [r for r in recs.values() if r["status"] != "ok"]
+    return recs
 
-    rows = []
-    for (i, j), r in sorted(recs.items()):
-        mu, fy = pairs[i]
-        row = {"mu": mu, "normal_force": fy, "coulomb_limit": mu * fy, "v0": float(v0s[j]),
-               "e0": 0.5 * Chain(v0=float(v0s[j])).mass * v0s[j] ** 2, "status": r["status"]}
-        if r["status"] == "ok":
-            d1, why = _depths(r, 1.0)
-            d0, why0 = _depths(r, None)
-            t_death = next((t for i_, t in zip(r["pulse_spheres"], r["pulse_time"])
-                            if i_ + 1 == d1), 0.0) or 0.0
-            row.update(depth_main_wave=d1, main_wave_end=why, depth_main_wave_floor=d0,
-                       main_wave_floor_end=why0,
-                       **{f"depth_dominance_{q:g}": _depths(r, q)[0] for q in DOMINANCE},
-                       depth_slip_at_death=_slip_at(r, t_death), depth_slip=r["depth_slip"],
-                       stride=r["case"]["record"], n=r["case"]["n"],
-                       t_end=r["case"]["t_end"],
-                       end_reached=bool(r["depth_slip"] >= r["case"]["n"] - 1),
-                       depth_main_wave_floor_half_time=_floor_depth_by(
-                           r, 0.5 * r["case"]["t_end"]),
-                       **dict(zip(("crest_gap_min", "crest_gap_median", "crest_gap_sphere"),
-                                  _crest_gap(r, d1))),
-                       dissipated_fraction=r["dissipated_fraction"],
-                       energy_residual=r["energy_residual"], wall_time=r["wall_time"])
-        rows.append(row)
-    ok = [r for r in rows if r["status"] == "ok"]
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    out.csv("depth_map.csv", {k: [r.get(k, "") for r in rows] for k in keys})
 
+def _map_row(r, pair, v0):
+    """One case's row: its depths under each reading, the crests, the ledger."""
+    mu, fy = pair
+    row = {"mu": mu, "normal_force": fy, "coulomb_limit": mu * fy, "v0": v0,
+           "e0": 0.5 * Chain(v0=v0).mass * v0 ** 2, "status": r["status"]}
+    if r["status"] != "ok":
+        return row
+    d1, why = _depths(r, 1.0)
+    d0, why0 = _depths(r, None)
+    t_death = next((t for i_, t in zip(r["pulse_spheres"], r["pulse_time"])
+                    if i_ + 1 == d1), 0.0) or 0.0
+    row.update(depth_main_wave=d1, main_wave_end=why, depth_main_wave_floor=d0,
+               main_wave_floor_end=why0,
+               **{f"depth_dominance_{q:g}": _depths(r, q)[0] for q in DOMINANCE},
+               depth_slip_at_death=_slip_at(r, t_death), depth_slip=r["depth_slip"],
+               stride=r["case"]["record"], n=r["case"]["n"],
+               t_end=r["case"]["t_end"],
+               end_reached=bool(r["depth_slip"] >= r["case"]["n"] - 1),
+               depth_main_wave_floor_half_time=_floor_depth_by(r, 0.5 * r["case"]["t_end"]),
+               **dict(zip(("crest_gap_min", "crest_gap_median", "crest_gap_sphere"),
+                          _crest_gap(r, d1))),
+               dissipated_fraction=r["dissipated_fraction"],
+               energy_residual=r["energy_residual"], wall_time=r["wall_time"])
+    return row
+
+
+def _fits(ok, v0s) -> dict:
+    """Every fit of the study (per V0 and global, each reading; the collapse) by name."""
     c = np.array([r["coulomb_limit"] for r in ok])
     v = np.array([r["v0"] for r in ok])
 
@@ -202,22 +220,28 @@ def run(ctx):
             "dominance": {f"{q:g}": power_law_fit(c[sel], arr(f"depth_dominance_{q:g}")[sel])
                           ["exponent"] for q in DOMINANCE}}
     g1 = _global_fit(c, v, arr("depth_main_wave"))
-    g0 = _global_fit(c, v, arr("depth_main_wave_floor"))
     gq = {f"{q:g}": _global_fit(c, v, arr(f"depth_dominance_{q:g}")) for q in DOMINANCE}
-    spread_c = [gq[k]["exponent_c"] for k in gq]
-    spread_v = [gq[k]["exponent_v0"] for k in gq]
     # the collapse: one variable X = V0^(g/|b|) / C; against E0 / C (g/|b| = 2)
     ratio, x_best, f_best = collapse(c, v, arr("depth_main_wave"), g1)
-    x_e0 = arr("e0") / c
-    f_e0 = power_law_fit(x_e0, arr("depth_main_wave"))
-    gaps = arr("crest_gap_min")
-    gap_med = arr("crest_gap_median")
-    floor_alive = sum(r["main_wave_floor_end"] == "alive at t_end" for r in ok)
-    floor_growth = arr("depth_main_wave_floor") / arr("depth_main_wave_floor_half_time")
-    any_end = any(r["end_reached"] for r in ok)
-    alive = [r for r in ok if r["main_wave_end"] == "alive at t_end"]
+    return {"c": c, "v": v, "depth": arr("depth_main_wave"),
+            "depth_floor": arr("depth_main_wave_floor"), "per_v0": per_v0, "g1": g1,
+            "g0": _global_fit(c, v, arr("depth_main_wave_floor")), "gq": gq,
+            "spread_c": [gq[k]["exponent_c"] for k in gq],
+            "spread_v": [gq[k]["exponent_v0"] for k in gq],
+            "ratio": ratio, "x_best": x_best, "f_best": f_best,
+            "f_e0": power_law_fit(arr("e0") / c, arr("depth_main_wave")),
+            "gaps": arr("crest_gap_min"), "gap_med": arr("crest_gap_median"),
+            "floor_growth": arr("depth_main_wave_floor")
+            / arr("depth_main_wave_floor_half_time")}
 
-    # ---- figures
+
+def _collapse_figure(out, ok, v0s, f):
+    """Depth against mu F_y per V0, and against the collapse variable X."""
+    c, v, ratio, x_best, f_best = f["c"], f["v"], f["ratio"], f["x_best"], f["f_best"]
+
+    def arr(key):
+        return f["depth"] if key == "depth_main_wave" else f["depth_floor"]
+
     fig, axes = new_figure(1, 2, 11.0, 4.4)
     import matplotlib
 
@@ -240,8 +264,11 @@ def run(ctx):
     axes[1].set_ylabel("main-wave depth (spheres)")
     axes[1].set_title("collapse on one combination", fontsize=8)
     axes[1].legend(fontsize=7)
-    fig_collapse = out.figure(fig, "depth_map_collapse")
+    return out.figure(fig, "depth_map_collapse")
 
+
+def _map_figure(out, ok, cs, pairs, v0s):
+    """The main-wave depth over the (mu F_y, V0) grid."""
     fig, ax = new_figure(1, 1, 6.4, 4.6)
     grid_d = np.full((len(pairs), len(v0s)), np.nan)
     for r in ok:
@@ -257,26 +284,17 @@ def run(ctx):
     ax.set_ylabel("mu F_y (N)")
     fig.colorbar(im, ax=ax, label="log10 main-wave depth")
     ax.set_title("main-wave depth over the map", fontsize=9)
-    fig_map = out.figure(fig, "depth_map")
+    return out.figure(fig, "depth_map")
 
-    # ---- report
-    def fit_row(name, f):
-        return (f"| {name} | {f['exponent_c']:.3f} +- {f['exponent_c_stderr']:.3f} | "
-                f"{f['exponent_v0']:.3f} +- {f['exponent_v0_stderr']:.3f} | {f['r2']:.4f} | "
-                f"{f['scatter']:.3f} |")
 
-    per_rows = "\n".join(
-        f"| {k} | {p['main_wave']['exponent']:.3f} +- {p['main_wave']['exponent_stderr']:.3f} | "
-        f"{p['floor']['exponent']:.3f} +- {p['floor']['exponent_stderr']:.3f} | "
-        f"{min(p['dominance'].values()):.3f} .. {max(p['dominance'].values()):.3f} |"
-        for k, p in per_v0.items())
-    strides = sorted({r["stride"] for r in ok})
-    inverse_each = [abs(p["main_wave"]["exponent"] + 1) <= max(
-        2 * p["main_wave"]["exponent_stderr"], 0.15) for p in per_v0.values()]
-    collapse_better = f_best["r2"] >= f_e0["r2"]
-    headline = {
-        "cases": len(rows), "failed": len(failed), "end_reached_any": any_end,
-        "alive_at_t_end": len(alive),
+def _headline(rows, failed, ok, f) -> dict:
+    """The study's numbers (summary.json)."""
+    g1, g0, spread_c, spread_v = f["g1"], f["g0"], f["spread_c"], f["spread_v"]
+    gaps, gap_med, floor_growth = f["gaps"], f["gap_med"], f["floor_growth"]
+    return {
+        "cases": len(rows), "failed": len(failed),
+        "end_reached_any": any(r["end_reached"] for r in ok),
+        "alive_at_t_end": sum(r["main_wave_end"] == "alive at t_end" for r in ok),
         "exponent": g1["exponent_c"], "exponent_stderr": g1["exponent_c_stderr"],
         "exponent_floor": g0["exponent_c"], "exponent_floor_stderr": g0["exponent_c_stderr"],
         "exponent_dominance_spread": [min(spread_c), max(spread_c)],
@@ -284,18 +302,60 @@ def run(ctx):
         "velocity_exponent_stderr": g1["exponent_v0_stderr"],
         "velocity_exponent_floor": g0["exponent_v0"],
         "velocity_exponent_dominance_spread": [min(spread_v), max(spread_v)],
-        "collapse_variable": f"V0^{ratio:.3f} / (mu F_y)", "collapse_fit": f_best,
-        "collapse_e0_fit": f_e0, "fits": {"main_wave": g1, "floor": g0, "dominance": gq},
-        "per_v0": per_v0, "inverse_at_each_v0": inverse_each,
+        "collapse_variable": f"V0^{f['ratio']:.3f} / (mu F_y)", "collapse_fit": f["f_best"],
+        "collapse_e0_fit": f["f_e0"], "fits": {"main_wave": g1, "floor": g0, "dominance": f["gq"]},
+        "per_v0": f["per_v0"], "inverse_at_each_v0": _inverse_each(f["per_v0"]),
         "crest_gap_min_widths": float(np.nanmin(gaps)) if np.isfinite(gaps).any() else None,
         "crest_gap_median_widths": float(np.nanmedian(gap_med))
         if np.isfinite(gap_med).any() else None,
-        "floor_alive_at_t_end": int(floor_alive),
+        "floor_alive_at_t_end": int(sum(r["main_wave_floor_end"] == "alive at t_end"
+                                        for r in ok)),
         "floor_depth_growth_half_to_full": [float(np.nanmin(floor_growth)),
                                             float(np.nanmax(floor_growth))],
-        "depth_resolution_strides": strides,
+        "depth_resolution_strides": sorted({r["stride"] for r in ok}),
     }
-    report = f"""# Depth over the (mu F_y, V0) map
+
+
+def _inverse_each(per_v0):
+    """Per V0: whether the exponent in mu F_y is -1 within two standard errors or 0.15."""
+    return [abs(p["main_wave"]["exponent"] + 1) <= max(2 * p["main_wave"]["exponent_stderr"],
+                                                        0.15) for p in per_v0.values()]
+
+
+def _fit_row(name, f):
+    return (f"| {name} | {f['exponent_c']:.3f} +- {f['exponent_c_stderr']:.3f} | "
+            f"{f['exponent_v0']:.3f} +- {f['exponent_v0_stderr']:.3f} | {f['r2']:.4f} | "
+            f"{f['scatter']:.3f} |")
+
+
+def _report(rows, failed, ok, cs, v0s, rtol, f, headline, figs):
+    """The report's text from the rows, the fits and the headline."""
+    g1, g0, gq, spread_c, spread_v = f["g1"], f["g0"], f["gq"], f["spread_c"], f["spread_v"]
+    ratio, f_best, f_e0, floor_growth = f["ratio"], f["f_best"], f["f_e0"], f["floor_growth"]
+    per_rows = "\n".join(
+        f"| {k} | {p['main_wave']['exponent']:.3f} +- {p['main_wave']['exponent_stderr']:.3f} | "
+        f"{p['floor']['exponent']:.3f} +- {p['floor']['exponent_stderr']:.3f} | "
+        f"{min(p['dominance'].values()):.3f} .. {max(p['dominance'].values()):.3f} |"
+        for k, p in f["per_v0"].items())
+    strides = headline["depth_resolution_strides"]
+    inverse_each = headline["inverse_at_each_v0"]
+    collapse_better = f_best["r2"] >= f_e0["r2"]
+    any_end, floor_alive = headline["end_reached_any"], headline["floor_alive_at_t_end"]
+    alive = [r for r in ok if r["main_wave_end"] == "alive at t_end"]
+    v = dict(rows=rows, failed=failed, ok=ok, cs=cs, v0s=v0s, rtol=rtol, g1=g1, g0=g0, gq=gq,
+             spread_c=spread_c, spread_v=spread_v, per_rows=per_rows, strides=strides,
+             any_end=any_end, alive=alive, figs=figs, ratio=ratio, f_best=f_best, f_e0=f_e0,
+             collapse_better=collapse_better, inverse_each=inverse_each,
+             floor_alive=floor_alive, floor_growth=floor_growth, headline=headline)
+    return _text_map_and_fits(**v) + _text_findings(**v)
+
+
+def _text_map_and_fits(*, rows, failed, ok, cs, v0s, rtol, g1, g0, gq, spread_c, spread_v,
+                       per_rows, strides, any_end, alive, figs, **_):
+    """The report up to its fits (keywords: the values of :func:`_report`)."""
+    fig_collapse, fig_map = figs
+    fit_row = _fit_row
+    return f"""# Depth over the (mu F_y, V0) map
 
 {len(rows)} chains: {len(cs)} Coulomb limits mu F_y from {cs[0]:.2g} to {cs[-1]:.2g} N (mu
 taking the values {', '.join(f'{m:g}' for m in MUS)} in turn, F_y = C / mu) times
@@ -333,7 +393,13 @@ At each V0 separately, depth against mu F_y:
 | --- | --- | --- | --- |
 {per_rows}
 
-## Does the depth collapse on one combination?
+"""
+
+
+def _text_findings(*, ok, ratio, f_best, f_e0, collapse_better, inverse_each, g1, floor_alive,
+                   floor_growth, headline, **_):
+    """The report's findings: the collapse, the floor, the two crests (keywords as above)."""
+    return f"""## Does the depth collapse on one combination?
 
 With b and g from the main-wave fit, X = V0^{ratio:.3f} / (mu F_y) puts every case on one
 line: depth = {f_best['prefactor']:.3g} X^{f_best['exponent']:.3f} (R^2 {f_best['r2']:.4f}).
@@ -368,7 +434,3 @@ and typically {headline['crest_gap_median_widths'] if headline['crest_gap_median
 leading pulse has shrunk below a later wave at the same sphere, with the later crest
 {'more than' if (headline['crest_gap_min_widths'] or 0) > 1 else 'at times less than'} one pulse width behind it.
 """
-    params = {"coulomb_limits": cs.tolist(), "pairs": pairs, "v0": v0s.tolist(),
-              "rtol": rtol, "floor_v0": FLOOR, "dominance": list(DOMINANCE),
-              "quick": ctx.quick, "planning_law": "D = 425 (V0/0.88)^1.2 (0.2/C)"}
-    return out.finish(params, headline, report, ctx.runner)

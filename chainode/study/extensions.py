@@ -80,39 +80,51 @@ def run(ctx):
     cases = [Case(ch, t_end, ctx.method, opts, 301, frames=("v",), label=k)
              for k, ch in chains.items()]
     results = dict(zip(chains, ctx.runner.run(cases, "extensions")))
-
+    rows = {name: _row(name, r) for name, r in results.items()}
     k = np.arange(1, n + 1)
     cols = {"sphere": k}
-    rows = {}
     for name, r in results.items():
-        ch = r.chain
         cols[f"{name}_peak_velocity"] = r.peak_velocity
-        cols[f"{name}_mass"] = ch.masses
+        cols[f"{name}_mass"] = r.chain.masses
         cols[f"{name}_max_contact_force"] = np.append(r.max_contact_force, np.nan)
         cols[f"{name}_friction_work"] = r.friction_work_sphere
-        e = r.energy
-        rows[name] = {
-            "what": VARIANTS[name][0], "depth": r.depth,
-            "dissipated_fraction": r.dissipated_fraction,
-            "damping_fraction": float(e["damping"][-1] / ch.energy_in),
-            # the far-end wall's impulse beyond holding the static load F_0 t
-            "end_wall_impulse_over_p0": float(-(r.momentum["end_impulse"][-1]
-                                                + r.momentum["load_impulse"][-1])
-                                              / ch.momentum_in) + 0.0,
-            "wall_impulse_over_p0": float(-r.momentum["wall_impulse"][-1] / ch.momentum_in),
-            "decay_length_spheres": _decay_length(r),
-            "peak_velocity_sphere_20": float(r.peak_velocity[min(19, n - 1)]),
-            "energy_residual": r.energy_residual, "momentum_residual": r.momentum_residual,
-            "events": int(r.events.size), "wall_time_s": r.stats.wall_time,
-        }
     out.csv("along_chain.csv", cols)
     out.csv("variants.csv", {key: [rows[v][key] for v in rows] for key in
                              ("depth", "dissipated_fraction", "damping_fraction",
                               "end_wall_impulse_over_p0", "decay_length_spheres",
                               "energy_residual", "momentum_residual")} | {"variant": list(rows)})
+    fig_png = _figure(out, results, rows, t_end)
+    report = _report(n, t_end, ctx.method, opts, rows, fig_png)
+    params = {"n": n, "t_end": t_end, "method": ctx.method, "options": dict(opts),
+              "variants": {k: v[0] for k, v in VARIANTS.items()}, "quick": q}
+    return out.finish(params, {"variants": rows}, report, ctx.runner,
+                      list(results.values()))
 
+
+def _row(name, r):
+    """The numbers of one variant's run."""
+    ch, n = r.chain, r.chain.n
+    return {
+        "what": VARIANTS[name][0], "depth": r.depth,
+        "dissipated_fraction": r.dissipated_fraction,
+        "damping_fraction": float(r.energy["damping"][-1] / ch.energy_in),
+        # the far-end wall's impulse beyond holding the static load F_0 t
+        "end_wall_impulse_over_p0": float(-(r.momentum["end_impulse"][-1]
+                                            + r.momentum["load_impulse"][-1])
+                                          / ch.momentum_in) + 0.0,
+        "wall_impulse_over_p0": float(-r.momentum["wall_impulse"][-1] / ch.momentum_in),
+        "decay_length_spheres": _decay_length(r),
+        "peak_velocity_sphere_20": float(r.peak_velocity[min(19, n - 1)]),
+        "energy_residual": r.energy_residual, "momentum_residual": r.momentum_residual,
+        "events": int(r.events.size), "wall_time_s": r.stats.wall_time,
+    }
+
+
+def _figure(out, results, rows, t_end):
+    """Peak momentum, contact force and friction work along the chain; the energy's fate."""
     fig, axes = new_figure(2, 2, 9.6, 7.0)
     for name, r in results.items():
+        k = np.arange(1, r.chain.n + 1)
         axes[0, 0].semilogy(k, np.clip(r.chain.masses * r.peak_velocity, 1e-9, None), ".-",
                             ms=2, lw=0.8, label=name)
         axes[0, 1].semilogy(k[:-1], np.clip(r.max_contact_force, 1e-3, None), ".-", ms=2,
@@ -137,18 +149,21 @@ def run(ctx):
     ax.set_ylabel(f"work / E0 at {t_end * 1e3:g} ms")
     ax.set_title("(d) where the input energy went")
     ax.legend(fontsize=7)
-    fig_png = out.figure(fig, "extensions")
+    return out.figure(fig, "extensions")
 
+
+def _report(n, t_end, method, opts, rows, fig_png):
+    """The report's text from the variants' numbers."""
     table = "\n".join(
         f"| {v} | {rows[v]['what']} | {rows[v]['depth']} | {rows[v]['dissipated_fraction']:.4f}"
         f" | {rows[v]['damping_fraction']:.4f} | {rows[v]['decay_length_spheres']:.1f} | "
         f"{rows[v]['end_wall_impulse_over_p0']:.3f} | {rows[v]['energy_residual']:.1e} | "
-        f"{rows[v]['momentum_residual']:.1e} |" for v in names)
+        f"{rows[v]['momentum_residual']:.1e} |" for v in rows)
     p = rows["paper"]
-    report = f"""# Beyond the paper: one change at a time
+    return f"""# Beyond the paper: one change at a time
 
 The paper's friction case (N = {n}, mu = 0.3, F_y = 4 N, V0 = 0.88 m/s, Table 1
-quartz) run to {t_end * 1e3:g} ms with {ctx.method} ({', '.join(f'{a}={b}' for a, b in opts.items())}),
+quartz) run to {t_end * 1e3:g} ms with {method} ({', '.join(f'{a}={b}' for a, b in opts.items())}),
 and five variants of it.  Depth: the farthest sphere that slipped (at N = 80
 the paper's chain slips out to its end within 3 ms); decay length: spheres
 over which the peak momentum falls by a factor e (a fit of log peak momentum m_i v_i over spheres 5 to the depth: in a tapered chain the
@@ -172,7 +187,3 @@ friction, decay length {p['decay_length_spheres']:.1f} spheres):
 Data: `along_chain.csv` (peak velocity, maximum contact force and friction
 work per sphere for each variant), `variants.csv`.
 """
-    params = {"n": n, "t_end": t_end, "method": ctx.method, "options": dict(opts),
-              "variants": {k: v[0] for k, v in VARIANTS.items()}, "quick": q}
-    return out.finish(params, {"variants": rows}, report, ctx.runner,
-                      list(results.values()))
