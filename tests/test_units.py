@@ -79,6 +79,13 @@ def test_packed_model_is_the_chain_s_formulas():
     assert par[0]["e0"] == pytest.approx(0.5 * m * 0.88**2, rel=1e-15)
 
 
+def test_stick_period_is_the_two_springs_oscillation():
+    c = cn.Chain(n=5, mu=0.3, normal_force=4.0)
+    m, k_t = c.masses[1], c.k_t_spheres[1]
+    assert c.stick_period == pytest.approx(2 * math.pi * math.sqrt(m / (2 * k_t)), rel=1e-14)
+    assert cn.Chain(n=5, mu=0.0).stick_period == math.inf
+
+
 def test_ledger_of_a_state():
     c = cn.Chain(n=4, mu=0.3, normal_force=4.0)
     par, sp = ph.pack_model(c)
