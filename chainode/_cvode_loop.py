@@ -158,14 +158,14 @@ def new_history(width: int) -> History:
 
 
 @kernel
-def push_history(h, d, t, ya):
+def push_history(h, drv, t, ya):
     """Keep the step end (``t``, ``ya``) in the ring."""
-    j = (d.hist_head + 1) % h.t.size
+    j = (drv.hist_head + 1) % h.t.size
     h.t[j] = t
     for q in range(ya.size):
         h.y[j, q] = ya[q]
-    d.hist_head = j
-    d.hist_n = min(d.hist_n + 1, h.t.size)
+    drv.hist_head = j
+    drv.hist_n = min(drv.hist_n + 1, h.t.size)
 
 
 #: Python steppers (``kind == PYTHON``) by key.
@@ -233,28 +233,28 @@ def write_frame(j, z, par, sp, hs, frames):
 
 # ------------------------------------------------------------ stepper primitives
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def advance(s, y, t_stop):
+def advance(stp, y, t_stop):
     """One internal step (not beyond ``t_stop``); the state into ``y``. Returns (flag, t)."""
-    if s.kind == CAPI:
-        flag = c_cvode(s.f_cvode, s.mem, t_stop, s.yout, s.tret, CV_ONE_STEP)
-        t = f64_array(s.tret, 1)[0]
-        yd = nvector_data(as_pointer(s.yout), s.nv_offset, y.size)
+    if stp.kind == CAPI:
+        flag = c_cvode(stp.f_cvode, stp.mem, t_stop, stp.yout, stp.tret, CV_ONE_STEP)
+        t = f64_array(stp.tret, 1)[0]
+        yd = nvector_data(as_pointer(stp.yout), stp.nv_offset, y.size)
         if yd.ctypes.data != y.ctypes.data:  # (the loop works on CVODE's vector itself)
             for q in range(y.size):
                 y[q] = yd[q]
         return np.int64(flag), t
-    key = s.key
+    key = stp.key
     with objmode(flag="int64", t="float64"):
         flag, t = PYTHON_STEPPERS[key].advance(t_stop, y)
     return flag, t
 
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def dense_output(s, t, y_now, t_now, out):
+def dense_output(stp, t, y_now, t_now, out):
     """The state at ``t`` (within the last step) into ``out``; returns CVODE's flag."""
-    if s.kind == CAPI:
-        flag = c_get_dky(s.f_get_dky, s.mem, t, 0, s.dky)
-        yd = nvector_data(as_pointer(s.dky), s.nv_offset, out.size)
+    if stp.kind == CAPI:
+        flag = c_get_dky(stp.f_get_dky, stp.mem, t, 0, stp.dky)
+        yd = nvector_data(as_pointer(stp.dky), stp.nv_offset, out.size)
         for q in range(out.size):
             out[q] = yd[q]
         return np.int64(flag)
@@ -266,51 +266,51 @@ def dense_output(s, t, y_now, t_now, out):
 
 
 @kernel
-def stop_time(s, next_target, t_end):
+def stop_time(stp, next_target, t_end):
     """Where the next step must stop: ``t_end``, or the next output for a Python stepper."""
-    if s.kind == CAPI:
+    if stp.kind == CAPI:
         return t_end
     return next_target
 
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def reinit(s, t, y, t_end):
+def reinit(stp, t, y, t_end):
     """Restart CVODE at ``t`` from ``y`` (order 1, new history)."""
-    if s.kind == CAPI:
-        add_counters(s)
-        yd = nvector_data(as_pointer(s.yout), s.nv_offset, y.size)
+    if stp.kind == CAPI:
+        add_counters(stp)
+        yd = nvector_data(as_pointer(stp.yout), stp.nv_offset, y.size)
         if yd.ctypes.data != y.ctypes.data:
             for q in range(y.size):
                 yd[q] = y[q]
-        c_reinit(s.f_reinit, s.mem, t, s.yout)
-        c_set_stop_time(s.f_set_stop_time, s.mem, t_end)
+        c_reinit(stp.f_reinit, stp.mem, t, stp.yout)
+        c_set_stop_time(stp.f_set_stop_time, stp.mem, t_end)
         return
-    key = s.key
+    key = stp.key
     with objmode():
         PYTHON_STEPPERS[key].reinit(t, y)
 
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def add_counters(s):
+def add_counters(stp):
     """Add CVODE's step and RHS counters to the record (before CVodeReInit zeroes them)."""
-    cnt = i64_array(s.counter, 1)  # a C long: 64 bits on the platforms of the wheel
-    c_get_counter(s.f_num_steps, s.mem, s.counter)
-    s.steps += cnt[0]
-    c_get_counter(s.f_num_rhs, s.mem, s.counter)
-    s.rhs_evals += cnt[0]
+    cnt = i64_array(stp.counter, 1)  # a C long: 64 bits on the platforms of the wheel
+    c_get_counter(stp.f_num_steps, stp.mem, stp.counter)
+    stp.steps += cnt[0]
+    c_get_counter(stp.f_num_rhs, stp.mem, stp.counter)
+    stp.rhs_evals += cnt[0]
 
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def _order(s, f):
+def _order(stp, f):
     """An order CVODE reports (CVodeGetCurrentOrder or CVodeGetLastOrder)."""
-    cnt = i64_array(s.counter, 1)
+    cnt = i64_array(stp.counter, 1)
     cnt[0] = 0  # (an int is written into the low half of this C long)
-    c_get_counter(f, s.mem, s.counter)
+    c_get_counter(f, stp.mem, stp.counter)
     return cnt[0]
 
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def rebuild_history(s, hist, d, t, ya, par, sp, hs):
+def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
     """CVODE continued from a switch at ``t`` with its order and step (no restart).
 
     CVodeResizeHistory at the same size: the history is the state at ``t``
@@ -321,24 +321,24 @@ def rebuild_history(s, hist, d, t, ya, par, sp, hs):
     or TOO_LITTLE_HISTORY where the ring holds fewer step ends than the
     order needs (the caller restarts instead).
     """
-    if s.hist_room == 0:
+    if stp.hist_room == 0:
         return np.int64(TOO_LITTLE_HISTORY)
-    q = max(_order(s, s.f_order), _order(s, s.f_last_order))
+    q = max(_order(stp, stp.f_order), _order(stp, stp.f_last_order))
     need = q + 1  # CVODE asks for min(q + 1, q_max) right-hand sides
-    m, head, size = d.hist_n, d.hist_head, hist.t.size
+    m, head, size = drv.hist_n, drv.hist_head, hist.t.size
     skip = 0
     if m >= 2:
         t1 = hist.t[head]
         if t - t1 < REBUILD_GAP * (t1 - hist.t[(head - 1 + size) % size]):
             skip = 1  # (a step end all but at the switch)
-    if need > s.hist_room or 1 + m - skip < need:
+    if need > stp.hist_room or 1 + m - skip < need:
         return np.int64(TOO_LITTLE_HISTORY)
-    th = f64_array(s.hist_t, need)
-    yp = i64_array(s.hist_y, need)
-    fp = i64_array(s.hist_f, need)
+    th = f64_array(stp.hist_t, need)
+    yp = i64_array(stp.hist_y, need)
+    fp = i64_array(stp.hist_f, need)
     n = ya.size
     for j in range(need):
-        yv = nvector_data(as_pointer(yp[j]), s.nv_offset, n)
+        yv = nvector_data(as_pointer(yp[j]), stp.nv_offset, n)
         if j == 0:
             th[0] = t
             yv[:] = ya
@@ -346,103 +346,103 @@ def rebuild_history(s, hist, d, t, ya, par, sp, hs):
             r = (head - (j - 1 + skip) + size) % size
             th[j] = hist.t[r]
             yv[:] = hist.y[r, :n]
-        rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), s.nv_offset, n))
-    return np.int64(c_resize_history(s.f_resize, s.mem, s.hist_t, s.hist_y, s.hist_f,
+        rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), stp.nv_offset, n))
+    return np.int64(c_resize_history(stp.f_resize, stp.mem, stp.hist_t, stp.hist_y, stp.hist_f,
                                      np.int32(need), np.int32(need)))
 
 
 # ------------------------------------------------------------------- the loop
 @kernel
-def _emit_frames(s, t, y_now, targets, outputs, frames, par, sp, hs, d):
+def _emit_frames(stp, t, y_now, targets, outputs, frames, par, sp, hs, drv):
     """Write the output frames at every target up to ``t``; False on a failure.
 
     (Their time integrals come once the step's are known: :func:`_frame_integrals`.)
     """
-    while d.target < targets.size and targets[d.target] <= t:
-        if outputs[d.target]:
-            j = d.frame
+    while drv.target < targets.size and targets[drv.target] <= t:
+        if outputs[drv.target]:
+            j = drv.frame
             z = frames.z[:y_now.size]
-            flag = dense_output(s, targets[d.target], y_now, t, z)
+            flag = dense_output(stp, targets[drv.target], y_now, t, z)
             if flag < 0:
-                d.exit = EXIT_CVODE_FAILED
-                d.flag = flag
+                drv.exit = EXIT_CVODE_FAILED
+                drv.flag = flag
                 return False
             write_frame(j, z, par, sp, hs, frames)
-            frames.t_frame[j] = targets[d.target]
-            d.frame += 1
-        d.target += 1
+            frames.t_frame[j] = targets[drv.target]
+            drv.frame += 1
+        drv.target += 1
     return True
 
 
 @kernel
-def _frame_integrals(s, y_now, t, first, par, sp, hs, tr, frames, d):
+def _frame_integrals(stp, y_now, t, first, par, sp, hs, tr, frames, drv):
     """The time integrals of the frames ``first ..`` written in the last step.
 
     The damping work needs the frame's state: dense output again (the frame
     lies in the last step); it joins the frame's ledger row.
     """
-    for j in range(first, d.frame):
+    for j in range(first, drv.frame):
         tf = frames.t_frame[j]
         frames.wall_impulse[j], frames.end_impulse[j] = integrals_at(tf, tr)
         if par.damping > 0.0:
             z = frames.z[:y_now.size]
-            dense_output(s, tf, y_now, t, z)
+            dense_output(stp, tf, y_now, t, z)
             w = damping_work_at(tr.damp, tf, z, par, sp, hs, tr)
             frames.rows[j, ROW_DAMPING] = w
             frames.rows[j, ROW_RESIDUAL] = row_residual(frames.rows, j, par)
 
 
 @kernel
-def _on_root(s, c, d, ya, par, sp, hs, tr, log, frames, first, hist):
-    """A root at ``t = d.t``: switch, decide on a restart or a longer window. False: leave.
+def _on_root(stp, lp, drv, ya, par, sp, hs, tr, log, frames, first, hist):
+    """A root at ``t = drv.t``: switch, decide on a restart or a longer window. False: leave.
 
     The next segment is opened only where this loop goes on (a longer window
     opens it in the caller, with the new window).
     """
-    t = d.t
+    t = drv.t
     close_segment(t, ya, par, sp, hs, tr)
-    _frame_integrals(s, ya, t, first, par, sp, hs, tr, frames, d)  # (before the modes change)
+    _frame_integrals(stp, ya, t, first, par, sp, hs, tr, frames, drv)  # (before the modes change)
     new_slip = False
-    if c.frictional:
-        status, nev, new_slip, who = switch_modes(t, ya, sp, hs, log, d.events,
-                                                  c.zeno_window, c.settle_rounds)
-        d.events = nev
+    if lp.frictional:
+        status, nev, new_slip, who = switch_modes(t, ya, sp, hs, log, drv.events,
+                                                  lp.zeno_window, lp.settle_rounds)
+        drv.events = nev
         if status != SWITCH_OK:
-            d.exit = EXIT_SWITCH_FAILED
-            d.flag = status
-            d.sphere = who
+            drv.exit = EXIT_SWITCH_FAILED
+            drv.flag = status
+            drv.sphere = who
             return False
-    if d.events > c.max_events:
-        d.exit = EXIT_TOO_MANY_EVENTS
-        d.sphere = log.index[d.events - 1] + 1  # the one too many
+    if drv.events > lp.max_events:
+        drv.exit = EXIT_TOO_MANY_EVENTS
+        drv.sphere = log.index[drv.events - 1] + 1  # the one too many
         return False
-    k = d.window
-    grow = k < c.n and edge_guard(ya) <= 0.0  # the window's edge guard fired
-    restart = new_slip or c.restart_always or grow
-    if restart and c.window and k < c.n:
-        k_new = window_size(ya, k, c.n, grow, c.window_margin, c.window_slack)
+    k = drv.window
+    grow = k < lp.n and edge_guard(ya) <= 0.0  # the window's edge guard fired
+    restart = new_slip or lp.restart_always or grow
+    if restart and lp.window and k < lp.n:
+        k_new = window_size(ya, k, lp.n, grow, lp.window_margin, lp.window_slack)
         if k_new > k:
-            d.exit = EXIT_WINDOW
-            d.flag = 0  # (a new instance: the restart happens anyway)
-            d.new_window = k_new
+            drv.exit = EXIT_WINDOW
+            drv.flag = 0  # (a new instance: the restart happens anyway)
+            drv.new_window = k_new
             return False
     open_segment(t, ya, par, sp, hs, tr)
-    if c.rebuild and not grow:
-        flag = rebuild_history(s, hist, d, t, ya, par, sp, hs)
+    if lp.rebuild and not grow:
+        flag = rebuild_history(stp, hist, drv, t, ya, par, sp, hs)
         if flag < 0:
-            d.exit = EXIT_CVODE_FAILED
-            d.flag = flag
+            drv.exit = EXIT_CVODE_FAILED
+            drv.flag = flag
             return False
         if flag != TOO_LITTLE_HISTORY:
-            d.rebuilds += 1
-            push_history(hist, d, t, ya)
+            drv.rebuilds += 1
+            push_history(hist, drv, t, ya)
             return True
     if restart:
-        reinit(s, t, ya, c.t_end)
-        d.restarts += 1
-        if c.rebuild:  # the history starts again here
-            d.hist_n = 0
-            push_history(hist, d, t, ya)
+        reinit(stp, t, ya, lp.t_end)
+        drv.restarts += 1
+        if lp.rebuild:  # the history starts again here
+            drv.hist_n = 0
+            push_history(hist, drv, t, ya)
     return True
 
 
@@ -463,48 +463,48 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, goals, frames
     history, keeping its order and step (no restart; a restart at order 1
     measured 5e-9 of energy residual per growth at rtol 1e-10).
     """
-    s = stepper[0]
-    c = loop[0]
-    d = driver[0]
+    stp = stepper[0]
+    lp = loop[0]
+    drv = driver[0]
     par = params[0]
     targets, outputs = goals
-    d.exit = EXIT_DONE
-    while d.target < targets.size:
-        if log.t.size - d.events < c.n * c.settle_rounds:  # room for any switching round
-            d.exit = EXIT_LOG_FULL
+    drv.exit = EXIT_DONE
+    while drv.target < targets.size:
+        if log.t.size - drv.events < lp.n * lp.settle_rounds:  # room for any switching round
+            drv.exit = EXIT_LOG_FULL
             break
-        flag, t = advance(s, ya, stop_time(s, targets[d.target], c.t_end))
+        flag, t = advance(stp, ya, stop_time(stp, targets[drv.target], lp.t_end))
         if flag < 0:
-            d.exit = EXIT_CVODE_FAILED
-            d.flag = flag
+            drv.exit = EXIT_CVODE_FAILED
+            drv.flag = flag
             break
-        d.t = t
-        first = d.frame
-        if targets[d.target] <= t and not _emit_frames(s, t, ya, targets, outputs, frames,
-                                                       par, sp, hs, d):
+        drv.t = t
+        first = drv.frame
+        if targets[drv.target] <= t and not _emit_frames(stp, t, ya, targets, outputs, frames,
+                                                       par, sp, hs, drv):
             break
         if flag == CV_ROOT_RETURN:
-            if not _on_root(s, c, d, ya, par, sp, hs, tr, log, frames, first, hist):
+            if not _on_root(stp, lp, drv, ya, par, sp, hs, tr, log, frames, first, hist):
                 break
             continue
-        d.steps += 1
+        drv.steps += 1
         observe_step_end(t, ya, par, sp, hs, tr)
-        if d.frame > first:
-            _frame_integrals(s, ya, t, first, par, sp, hs, tr, frames, d)
-        if c.resize or c.rebuild:
-            push_history(hist, d, t, ya)
+        if drv.frame > first:
+            _frame_integrals(stp, ya, t, first, par, sp, hs, tr, frames, drv)
+        if lp.resize or lp.rebuild:
+            push_history(hist, drv, t, ya)
             # the wave nears the window's edge
-            if c.resize and d.window < c.n and edge_guard(ya) <= 0.0:
-                d.exit = EXIT_WINDOW
-                d.flag = GROW_RESIZE
-                d.new_window = window_size(ya, d.window, c.n, True, c.window_margin,
-                                           c.window_slack)
+            if lp.resize and drv.window < lp.n and edge_guard(ya) <= 0.0:
+                drv.exit = EXIT_WINDOW
+                drv.flag = GROW_RESIZE
+                drv.new_window = window_size(ya, drv.window, lp.n, True, lp.window_margin,
+                                           lp.window_slack)
                 break
-        if d.steps >= c.max_steps:
-            d.exit = EXIT_TOO_MANY_STEPS
+        if drv.steps >= lp.max_steps:
+            drv.exit = EXIT_TOO_MANY_STEPS
             break
-        d.work += ya.size
-        if d.work >= c.yield_work:  # let Python see a KeyboardInterrupt, show progress
-            d.work = 0
-            d.exit = EXIT_YIELD
+        drv.work += ya.size
+        if drv.work >= lp.yield_work:  # let Python see a KeyboardInterrupt, show progress
+            drv.work = 0
+            drv.exit = EXIT_YIELD
             break

@@ -200,7 +200,7 @@ def _log_switch(st, log, nev, i, old, new, tev):
 
 
 @kernel
-def _record(k, st, rec, par, sp, na, dwork):
+def _save_frame(k, st, rec, par, sp, na, dwork):
     """Frame ``k``: the recorded spheres' state and the whole chain's ledger.
 
     The ledger (:func:`chainode.physics.ledger_row`) over the ``na``
@@ -312,7 +312,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
         for i in range(n):
             acc[i] *= at(inv_m, i)
         while krec < rec.steps.size and rec.steps[krec] == 0:
-            _record(krec, st, rec, par, sp, na, dwork)
+            _save_frame(krec, st, rec, par, sp, na, dwork)
             _record_integrals(krec, wall_j, end_j, rec)
             krec += 1
     step = first
@@ -396,7 +396,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
             max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
-            _record(krec, st, rec, par, sp, na, dwork)
+            _save_frame(krec, st, rec, par, sp, na, dwork)
             _record_integrals(krec, wall_j, end_j, rec)
             krec += 1
         if log.t.size - nev < n:  # maybe no room for the next step's switches: the

@@ -361,7 +361,7 @@ class CvodeIntegrator(Integrator):
                 self.decided["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
             run.stepper.close()
-        return self._record(run.t, run.y, self.hs, self.tracker, run.log, run.drv[0],
+        return self._run_record(run.t, run.y, self.hs, self.tracker, run.log, run.drv[0],
                             run.frames, run.counts)
 
     def _can_resize(self) -> bool:
@@ -472,7 +472,7 @@ class CvodeIntegrator(Integrator):
         assert flag == SWITCH_LOG_FULL  # cannot happen: room is made before every root
         return IntegrationError(f"event log overflow at t={t:.9e} s", t=t)
 
-    def _record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
+    def _run_record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
         n = self.chain.n
         sp = self.spheres
         steps, nfev, njev = (int(v) for v in counts)

@@ -288,7 +288,7 @@ class ScipyIntegrator(Integrator):
         except KeyboardInterrupt:
             failure = SimulationInterrupted(f"simulation interrupted at t={t:.9e} s", t=t)
         self._count(solver)
-        rec = self._record(t, y)
+        rec = self._run_record(t, y)
         if failure is not None:
             failure.partial = self._result(rec, float("nan"))
             raise failure
@@ -426,7 +426,7 @@ class ScipyIntegrator(Integrator):
             best[better], when[better] = val[better], at[better]
         np.maximum(self.dmax, 0.0, out=self.dmax)
 
-    def _record(self, t, y) -> RunRecord:
+    def _run_record(self, t, y) -> RunRecord:
         md, n = self._md, self._md.n
         k, w = len(self._frames), self.cols.size
         x, v, s, mode = (np.array([f[q] for f in self._frames]).reshape(k, w) for q in range(4))
