@@ -144,6 +144,11 @@ class OptionField:
     doc: str
 
 
+def _remade(cls, fields: dict):
+    """An option record made again from its fields (unpickling)."""
+    return cls(**fields)
+
+
 class _Options:
     """Base of the option records: construction from the class's ``FIELDS`` table."""
 
@@ -165,6 +170,12 @@ class _Options:
 
     def __setattr__(self, name, value):
         raise AttributeError(f"{type(self).__name__} is frozen; use .replace({name}=...)")
+
+    def __reduce__(self):
+        # pickled by its fields and made again by the constructor (a frozen
+        # record cannot have its slots set one by one, as pickle would):
+        # records go to the worker processes inside study cases
+        return (_remade, (type(self), self.as_dict()))
 
     def replace(self, **changes):
         """A copy with some options changed (validated again)."""

@@ -185,6 +185,25 @@ def test_case_from_keys_and_back():
         Case(cn.Chain(), 1e-4, frames=("q",))
 
 
+def test_a_case_goes_to_worker_processes_and_back(tmp_path):
+    # (a study's cases run in a process pool: a case and its option record
+    # must pickle; a frozen record once could not be unpickled, and the
+    # README's main job died in its workers)
+    import pickle
+
+    from chainode.study._runner import Runner
+
+    for method, opts in (("cvode", {"rtol": 1e-9}), ("central_difference", {"dt": 2e-8}),
+                         ("scipy", {"rtol": 1e-7})):
+        c = Case(cn.Chain(n=8, mu=0.3), 5e-5, method, opts, n_out=3)
+        assert pickle.loads(pickle.dumps(c)) == c
+    cases = [Case(cn.Chain(n=8, mu=mu), 5e-5, "central_difference", n_out=3, label=str(mu))
+             for mu in (0.2, 0.4)]
+    pooled = Runner(str(tmp_path / "a"), jobs=2, quiet=True).run(cases)
+    here = Runner(str(tmp_path / "b"), jobs=1, quiet=True).run(cases)
+    assert [r.friction_work for r in pooled] == [r.friction_work for r in here]
+
+
 def test_case_runs_and_keeps_the_frames_asked_for():
     c = Case(cn.Chain(n=10, mu=0.3), 5e-5, "central_difference", {"dt": 2e-8}, n_out=3,
              frames=("v",))
