@@ -33,8 +33,8 @@ from .physics import (
 )
 from .recording import widened
 
-__all__ = ["LeapfrogState", "Recording", "Peaks", "PROGRESS", "new_state", "leapfrog",
-           "final_samples", "recording", "grown"]
+__all__ = ["LeapfrogState", "LeapfrogFrames", "Peaks", "PROGRESS", "new_state", "leapfrog",
+           "final_samples", "new_leapfrog_frames", "grown"]
 
 #: The scheme's state: positions, whole-step velocities, shear, modes,
 #: accelerations, and what the peak parabolas need (the last two samples).
@@ -45,8 +45,8 @@ LeapfrogState = namedtuple("LeapfrogState", [
 #: :func:`grown` once the wave reaches ``grow_at``; 0: fixed), the ledger of each frame
 #: (``rows``: :func:`chainode.physics.ledger_row`, damping work included) and
 #: the walls' impulses ``wall_j``, ``end_j``.
-Recording = namedtuple("Recording", ["steps", "x", "v", "s", "mode", "wall_j", "end_j",
-                                     "rows", "cols", "grow_at"])
+LeapfrogFrames = namedtuple("LeapfrogFrames", ["steps", "x", "v", "s", "mode", "wall_j",
+                                               "end_j", "rows", "cols", "grow_at"])
 #: Running maxima: velocity and overlap, with their times.
 Peaks = namedtuple("Peaks", ["vmax", "tvmax", "dmax", "tdmax"])
 #: the momentum ledger's residual is checked every this many ledger steps (a
@@ -77,7 +77,7 @@ def new_state(x0, v0: float) -> LeapfrogState:
                          f_damp=z(n), v_pred=z(n))
 
 
-def recording(steps, st, width: int, cols=None, cap: int = 0) -> Recording:
+def new_leapfrog_frames(steps, st, width: int, cols=None, cap: int = 0):
     """Room for the frames at ``steps``.
 
     ``cols`` None: columns that follow the wave, covering the spheres
@@ -85,15 +85,15 @@ def recording(steps, st, width: int, cols=None, cap: int = 0) -> Recording:
     them); else the spheres ``cols`` (fixed).
     """
     if cols is None:
-        return _recording(steps, st, widened(np.arange(0), width, cap)[0], width)
-    return _recording(steps, st, np.asarray(cols, np.int64), 0)
+        return _leapfrog_frames(steps, st, widened(np.arange(0), width, cap)[0], width)
+    return _leapfrog_frames(steps, st, np.asarray(cols, np.int64), 0)
 
 
-def _recording(steps, st, cols, grow_at):
+def _leapfrog_frames(steps, st, cols, grow_at):
     k, w = steps.size, cols.size
     # every column starts in its sphere's state now: the rest state of those
     # the wave has not reached (frames are then written up to the first of them)
-    rec = Recording(steps, np.empty((k, w)), np.empty((k, w)), np.empty((k, w)),
+    rec = LeapfrogFrames(steps, np.empty((k, w)), np.empty((k, w)), np.empty((k, w)),
                     np.empty((k, w), np.int8), np.empty(k), np.empty(k),
                     np.empty((k, LEDGER_ROW)), cols, np.int64(grow_at))
     for a, now in ((rec.x, st.x), (rec.v, st.v), (rec.s, st.s), (rec.mode, st.mode)):
@@ -101,7 +101,7 @@ def _recording(steps, st, cols, grow_at):
     return rec
 
 
-def grown(rec: Recording, st, frames: int, limit: int, cap: int) -> Recording:
+def grown(rec: LeapfrogFrames, st, frames: int, limit: int, cap: int) -> LeapfrogFrames:
     """``rec`` covering the spheres ``0 .. limit-1`` (at most ``cap`` columns).
 
     The ``frames`` written so far keep the columns that stay; the new
@@ -109,7 +109,7 @@ def grown(rec: Recording, st, frames: int, limit: int, cap: int) -> Recording:
     their state now (they have not moved yet).
     """
     cols, keep, pos = widened(rec.cols, limit, cap)
-    new = _recording(rec.steps, st, cols, limit)
+    new = _leapfrog_frames(rec.steps, st, cols, limit)
     for a, b in ((rec.x, new.x), (rec.v, new.v), (rec.s, new.s), (rec.mode, new.mode)):
         b[:frames, pos] = a[:frames, keep]
     for name in ("wall_j", "end_j", "rows"):

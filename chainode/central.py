@@ -14,8 +14,8 @@ from ._leapfrog import (
     final_samples,
     grown,
     leapfrog,
+    new_leapfrog_frames,
     new_state,
-    recording,
 )
 from .integrators import (
     EVENT_LOG_START,
@@ -184,7 +184,8 @@ class CentralDifferenceIntegrator(Integrator):
         # frames of the spheres reached only (the rest are at rest): room grows with the wave
         # fixed columns, or (None) columns that follow the wave, at most ``cap``
         cols, cap = frame_columns(self.record, n, k)
-        rec = recording(steps, st, min(n, max(FRAME_ROOM, 2 * int(pg["active"]))), cols, cap)
+        rec = new_leapfrog_frames(steps, st, min(n, max(FRAME_ROOM, 2 * int(pg["active"]))),
+                                  cols, cap)
         interrupted = None
         try:
             while pg["step"] < nsteps and pg["events"] <= opt.max_events:
