@@ -26,7 +26,8 @@ from numba import cfunc, njit
 from numba.core import config
 from numba.core.caching import CacheImpl, _CacheLocator
 
-__all__ = ["kernel", "inline", "callback", "Callback", "SOURCE_HASH", "CACHE_DIR", "source_files"]
+__all__ = ["kernel", "inline", "callback", "Callback", "SOURCE_HASH", "CACHE_DIR", "source_files",
+           "prune_stale"]
 
 _PKG = os.path.dirname(os.path.abspath(__file__))
 
@@ -98,7 +99,10 @@ class _PackageLocator(_CacheLocator):
         return SOURCE_HASH
 
     def get_disambiguator(self):
-        return str(self._lineno)
+        # the sources' hash in the file names: an index written by other sources
+        # is never opened (numba unpickles an index before it compares stamps,
+        # and a class renamed since then made that unpickling raise)
+        return f"{self._lineno}-{SOURCE_HASH[:STAMP_CHARS]}"
 
     @classmethod
     def from_function(cls, py_func, py_file):
@@ -111,6 +115,41 @@ class _PackageLocator(_CacheLocator):
             return None
         return self
 
+
+#: characters of SOURCE_HASH in a cache file's name
+STAMP_CHARS = 16
+#: cache files of other sources older than this (s) are removed at import
+STALE_AGE = 86400.0
+
+
+def prune_stale(folder, now=None) -> int:
+    """Remove the cache files in ``folder`` of other sources, older than STALE_AGE.
+
+    (Younger ones may belong to another chainode running now from a shared
+    cache directory; removing them would cost it a compile, not a result.)
+    Returns how many were removed.
+    """
+    import time
+
+    now = time.time() if now is None else now
+    tag = "-" + SOURCE_HASH[:STAMP_CHARS] + "."
+    removed = 0
+    for root, _, files in os.walk(folder):
+        for f in files:
+            if not f.endswith((".nbi", ".nbc")) or tag in f:
+                continue
+            path = os.path.join(root, f)
+            try:
+                if now - os.path.getmtime(path) > STALE_AGE:
+                    os.remove(path)
+                    removed += 1
+            except OSError:  # (gone already, or not ours to remove)
+                pass
+    return removed
+
+
+if CACHE_DIR is not None:
+    prune_stale(CACHE_DIR)
 
 if CACHE_DIR is not None and _PackageLocator not in CacheImpl._locator_classes:
     # consulted first; it declines every function outside this package

@@ -141,6 +141,30 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["f.txt", f"h.json.{os.getpid()}.tmp"]
 
 
+# ------------------------------------------------------------ compile cache
+def test_stale_cache_files_are_never_read_and_pruned_when_old(tmp_path):
+    from chainode import _compile
+
+    # the sources' hash is in every cache file's name (an index of other
+    # sources is never unpickled: a renamed class made that raise once)
+    loc = _compile._PackageLocator(_compile.source_files, _compile.__file__)
+    assert loc.get_disambiguator().endswith(_compile.SOURCE_HASH[:_compile.STAMP_CHARS])
+    tag = _compile.SOURCE_HASH[:_compile.STAMP_CHARS]
+    names = {"old": "_leapfrog.leapfrog-263.py311.nbi",            # the scheme before
+             "other": "_leapfrog.leapfrog-263-0123456789abcdef.py311.1.nbc",
+             "ours": f"_leapfrog.leapfrog-263-{tag}.py311.nbi",
+             "young": "_hybrid.rhs-90-fedcba9876543210.py311.nbi",
+             "not_cache": "notes.txt"}
+    for key, name in names.items():
+        p = tmp_path / name
+        p.write_text("x")
+        age = 10.0 if key == "young" else 2 * _compile.STALE_AGE
+        os.utime(p, (p.stat().st_atime - age, p.stat().st_mtime - age))
+    assert _compile.prune_stale(str(tmp_path)) == 2
+    assert sorted(os.listdir(tmp_path)) == sorted(names[k] for k in ("ours", "young",
+                                                                     "not_cache"))
+
+
 # --------------------------------------------------------------------- pool
 def _square(x):
     return x * x
