@@ -10,7 +10,47 @@ mix is exercised on every machine::
     python -m pytest -q -m rounding --vector-ops sundials
 """
 
+import os
+import subprocess
+import sys
+
 import pytest
+
+#: The kernels every worker would compile at its start, compiled once before
+#: the workers start, in two processes (one core each), into the cache they
+#: then load from.  Without this both workers compiled the same CVODE and
+#: central-difference kernels at the same time (about 130 s of CPU for the
+#: families below, measured one by one with an empty cache: CVODE uniform
+#: 41 s, general 38 s, damped 30 s; central difference 8 + 8 s; scikit-sundae
+#: 2 s).  Groups balanced by those times.
+WARM_GROUPS = (
+    "c = cn.Chain(n=12, mu=0.3, normal_force=4.0); g = cn.Chain.dimer(n=12, mu=0.3, "
+    "normal_force=4.0); cn.simulate(c, 5e-5, rtol=1e-8); "
+    "cn.simulate(c, 5e-5, 'central_difference'); cn.simulate(g, 5e-5, 'central_difference'); "
+    "cn.simulate(c, 5e-5, rtol=1e-8, backend='sksundae')",
+    "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
+    "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8)",
+)
+
+
+def _warm_kernels(config):
+    """Compile the common kernels once (see WARM_GROUPS) before pytest-xdist's workers start.
+
+    Only on the controller of a whole-suite run on several workers (a run of
+    a few tests, or one marked subset, compiles what it needs as before); a
+    warm-up that fails changes nothing (the tests compile, and report, as
+    they would have).
+    """
+    workers = getattr(config.option, "numprocesses", None)
+    if hasattr(config, "workerinput") or not workers or workers == "0":
+        return
+    if config.option.markexpr or config.option.keyword or os.environ.get("CHAINODE_NO_WARM"):
+        return
+    procs = [subprocess.Popen([sys.executable, "-c", "import chainode as cn; " + code],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for code in WARM_GROUPS]
+    for p in procs:
+        p.wait()
 
 
 def pytest_addoption(parser):
@@ -22,6 +62,7 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "rounding: asserts a statistic of a quantity that "
                                        "moves with rounding (also run by CI with "
                                        "NUMBA_CPU_NAME=generic and --vector-ops sundials)")
+    _warm_kernels(config)
 
 
 @pytest.fixture(autouse=True)
