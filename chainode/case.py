@@ -96,6 +96,10 @@ class Case:
                 raise ValueError(f"frames must be among {FRAMES}, got {', '.join(map(repr, bad))}")
         except (TypeError, ValueError) as exc:
             raise CaseError(str(exc)) from None
+        record = self.record
+        if not isinstance(record, (str, slice, numbers.Integral)):  # indices: a tuple
+            record = tuple(int(i) for i in record)  # (so that cases compare and hash)
+        object.__setattr__(self, "record", record)
         object.__setattr__(self, "t_end", float(self.t_end))
         object.__setattr__(self, "options", opts)
         object.__setattr__(self, "frames", frames)

@@ -207,6 +207,11 @@ def test_case_from_keys_and_back():
             Case.from_keys(bad)
     with pytest.raises(CaseError, match="frames"):
         Case(cn.Chain(), 1e-4, frames=("q",))
+    # sphere indices (a list, an array) are kept as a tuple: cases compare and hash
+    a = Case(cn.Chain(n=12), 1e-4, record=[0, 3, 5])
+    b = Case(cn.Chain(n=12), 1e-4, record=np.array([0, 3, 5]))
+    assert a == b and hash(a) == hash(b) and a.record == (0, 3, 5)
+    assert Case.from_keys(a.keys()) == a
 
 
 def test_a_case_goes_to_worker_processes_and_back(tmp_path):
