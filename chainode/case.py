@@ -26,7 +26,14 @@ import numpy as np
 from .chain import Chain
 from .options import positive
 from .recording import check_record
-from .registry import METHODS, all_option_keys, integrator_class, method_name, option_keys
+from .registry import (
+    METHODS,
+    all_option_keys,
+    integrator_class,
+    method_name,
+    option_keys,
+    options_for,
+)
 
 __all__ = ["Case", "CaseError", "summary", "load_toml", "CHAIN_KEYS", "RUN_KEYS", "ALL_KEYS",
            "FRAMES"]
@@ -85,7 +92,7 @@ class Case:
                 raise TypeError(f"chain must be a chainode.Chain, got {type(self.chain).__name__}")
             positive("t_end", self.t_end)
             cls = integrator_class(self.method)
-            opts = _options(cls, self.options)
+            opts = options_for(cls, self.options)
             n_out = self.n_out
             if isinstance(n_out, bool) or not isinstance(n_out, numbers.Integral) or n_out < 2:
                 raise ValueError(f"n_out must be an int >= 2, got {n_out!r}")
@@ -189,20 +196,6 @@ def load_toml(path) -> dict:
     except UnicodeDecodeError as exc:
         raise CaseError(f"config: {path!r} is not UTF-8 text (byte {exc.start}): not a "
                         "TOML file") from None
-
-
-def _options(cls, options):
-    """``options`` as an option record of the integrator class ``cls``."""
-    if options is None:
-        return cls.Options()
-    if isinstance(options, dict):
-        return cls.Options(**options)
-    if isinstance(options, (list, tuple)):  # pairs (name, value)
-        return cls.Options(**dict(options))
-    if not isinstance(options, cls.Options):
-        raise TypeError(f"options must be a {cls.Options.__name__} (or a dict of its fields) "
-                        f"for method={cls.name!r}, got {type(options).__name__}")
-    return options
 
 
 def summary(r) -> dict:

@@ -145,9 +145,9 @@ def compare(chain, t_end, *, rtols=(1e-4, 1e-6, 1e-8, 1e-10), variants=None,
     for label, (method, v) in specs.items():
         knob = INTEGRATORS[method].accuracy_option
         for setting in (rtols if knob == "rtol" else dts):
-            r = run(f"{label} {setting:g}", method, v.replace(**{knob: setting}))
-            rows.append(row(r, ref, method, label, setting, v.replace(**{knob: setting}),
-                            first, last))
+            opts = v.replace(**{knob: setting})
+            rows.append(row(run(f"{label} {setting:g}", method, opts), ref, method, label,
+                            setting, opts, first, last))
             if progress:
                 progress(f"{method} {label} {setting:g}")
     return rows
