@@ -341,11 +341,13 @@ def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
         yv = nvector_data(as_pointer(yp[j]), stp.nv_offset, n)
         if j == 0:
             th[0] = t
-            yv[:] = ya
+            for i in range(n):  # (element loops: a slice copy compiles numba's shape-error path)
+                yv[i] = ya[i]
         else:
             r = (head - (j - 1 + skip) + size) % size
             th[j] = hist.t[r]
-            yv[:] = hist.y[r, :n]
+            for i in range(n):
+                yv[i] = hist.y[r, i]
         rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), stp.nv_offset, n))
     return np.int64(c_resize_history(stp.f_resize, stp.mem, stp.hist_t, stp.hist_y, stp.hist_f,
                                      np.int32(need), np.int32(need)))

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _capi
+from . import _ahead, _capi
 from . import options as _options
 from ._cvode_loop import (
     DRIVER,
@@ -48,6 +48,7 @@ from ._cvode_loop import (
     EXIT_YIELD,
     GROW_RESIZE,
     LOOP,
+    STEPPER,
     new_frames,
     new_history,
     push_history,
@@ -157,9 +158,6 @@ class _Run:
 
     y: np.ndarray
     k: int
-    ya: np.ndarray
-    stepper: object
-    hist: object
     frames: object
     cap: int
     log: object
@@ -168,6 +166,9 @@ class _Run:
     targets: np.ndarray
     outputs: np.ndarray
     atol: np.ndarray
+    ya: np.ndarray = None
+    stepper: object = None
+    hist: object = None
     t: float = 0.0
     resizes: int = 0
     counts: np.ndarray = field(default_factory=lambda: np.zeros(3, np.int64))
@@ -242,8 +243,18 @@ class CvodeIntegrator(Integrator):
         return ya
 
     def integrate(self) -> RunRecord:
-        """Integrate the hybrid ODE (see the module docstring): set up, loop, finish."""
-        run = self._set_up()
+        """Integrate the hybrid ODE (see the module docstring): set up, loop, finish.
+
+        (On a machine where this kind of run has not been compiled yet, the
+        loop is compiled in a helper process meanwhile: :mod:`chainode._ahead`.)
+        """
+        ahead = _ahead.compile_ahead(self)
+        try:
+            run = self._set_up()
+        except BaseException:
+            ahead.cancel()
+            raise
+        ahead.wait()
         failure = None
         try:
             failure = self._loop(run)
@@ -259,6 +270,19 @@ class CvodeIntegrator(Integrator):
 
     def _set_up(self) -> _Run:
         """The run's decisions, start state, frames, targets and first CVODE instance."""
+        run = self._prepared()
+        run.stepper = self._stepper(run.k, run.atol)
+        run.ya = self._start(run.stepper, 0.0, run.y, run.k)
+        run.hist = self._ring(run.drv[0], 0.0, run.ya, run.k)
+        return run
+
+    def _prepared(self, dry: bool = False) -> _Run:
+        """The run's decisions and arrays, no CVODE instance yet.
+
+        ``dry``: without running a kernel (the window is the whole chain, no
+        frame is written): arrays of the types the run's will have, for
+        :meth:`compile_plan`.
+        """
         chain, st, n = self.chain, self.settings, self.chain.n
         par = self.params[0]
         atol = self.options.atol
@@ -279,15 +303,15 @@ class CvodeIntegrator(Integrator):
         y[1] = chain.v0
         drv = np.zeros(1, DRIVER)
         t_out = self.t_eval
-        k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) if self.setting("window") \
-            else n
+        k = window_size(y, 0, n, False, WINDOW_MARGIN, WINDOW_SLACK) \
+            if self.setting("window") and not dry else n
         # frames of the window only (the rest are at rest): they widen with it;
         # or of the fixed columns that record= asks for
         cols, cap = frame_columns(self.record, n, t_out.size)
         frames = new_frames(t_out.size, min(n, max(FRAME_ROOM, 2 * k)), y, hs, cols=cols,
                             cap=cap)
         j = 0
-        while j < t_out.size and t_out[j] <= 0.0:  # frames at the start
+        while not dry and j < t_out.size and t_out[j] <= 0.0:  # frames at the start
             write_frame(j, y[:2 * k], par, self.spheres, hs, frames)
             j += 1
         targets = list(t_out[j:])
@@ -297,21 +321,38 @@ class CvodeIntegrator(Integrator):
             outputs.append(False)
         drv[0]["frame"] = j
         drv[0]["window"] = k
-        stepper = self._stepper(k, atol)
-        ya = self._start(stepper, 0.0, y, k)
-        return _Run(y=y, k=k, ya=ya, stepper=stepper, hist=self._ring(drv[0], 0.0, ya, k),
-                    frames=frames, cap=cap, log=new_event_log(EVENT_LOG_START), drv=drv,
-                    loop=self._loop_record(), targets=np.array(targets, float),
+        return _Run(y=y, k=k, frames=frames, cap=cap, log=new_event_log(EVENT_LOG_START),
+                    drv=drv, loop=self._loop_record(), targets=np.array(targets, float),
                     outputs=np.array(outputs), atol=atol)
+
+    def _loop_arguments(self, run: _Run, stepper_record) -> tuple:
+        """The compiled loop's arguments (one list for the run and :meth:`compile_plan`)."""
+        return (stepper_record, run.loop, run.drv, self.params, self.spheres, self.hs,
+                self.tracker, run.log, run.ya, (run.targets, run.outputs), run.frames, run.hist)
+
+    def compile_plan(self):
+        """The loop for a helper process; the kernels it shares with the set-up, here first.
+
+        With the capi backend only (scikit-sundae's few kernels compile in
+        seconds).  See :mod:`chainode._ahead`.
+        """
+        if self.setting("backend") != "capi":
+            return None
+        run = self._prepared(dry=True)
+        run.ya, run.hist = run.y, new_history(1)  # (the types of the run's)
+        par, sp, hs = self.params[0], self.spheres, self.hs
+        here = [(write_frame, (0, run.y, par, sp, hs, run.frames)),
+                (open_segment, (0.0, run.y, par, sp, hs, self.tracker))]
+        return _ahead.CompilePlan(
+            helper=[(run_hybrid, self._loop_arguments(run, np.zeros(1, STEPPER)))], here=here,
+            tag=f"{self.setting('vector_ops')} {self._resize} {self._rebuild}")
 
     def _loop(self, run: _Run):
         """The compiled loop, re-entered after each exit it can handle; None or the error."""
         n = self.chain.n
         while True:
             try:
-                run_hybrid(run.stepper.record, run.loop, run.drv, self.params, self.spheres,
-                           self.hs, self.tracker, run.log, run.ya, (run.targets, run.outputs),
-                           run.frames, run.hist)
+                run_hybrid(*self._loop_arguments(run, run.stepper.record))
             finally:
                 run.y[:2 * run.k] = run.ya  # (a no-op where the loop worked on y itself)
             d = run.drv[0]

@@ -277,6 +277,15 @@ class Integrator(ABC):
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
 
+    def compile_plan(self):
+        """Kernels a helper process may compile while this one sets the run up.
+
+        None (the default): none.  An integrator whose first run compiles
+        for long returns a :class:`chainode._ahead.CompilePlan` and calls
+        :func:`chainode._ahead.compile_ahead` at the start of :meth:`integrate`.
+        """
+        return None
+
     def setting(self, name):
         """A setting as the run uses it: its decided value, else the resolved one."""
         return self.decided.get(name, self.settings[name])
