@@ -26,15 +26,18 @@ from chainode import _compile
 
 RUN = """
 import json, chainode as cn
-from chainode import _cvode_loop, _leapfrog
+from chainode import _ahead, _cvode_loop, _leapfrog
 c = cn.Chain(n=30, mu=0.3, normal_force=4.0)
 a = cn.simulate(c, 1e-3, rtol=1e-10, n_out=3)
 b = cn.simulate(c, 1e-3, "central_difference", dt=1e-8, n_out=3)
-hits = sum(_cvode_loop.run_hybrid.stats.cache_hits.values())
-hits += sum(_leapfrog.leapfrog.stats.cache_hits.values())
+loop = _cvode_loop.run_hybrid.stats
 print(json.dumps({"cvode": a.dissipated_fraction, "cd": b.dissipated_fraction,
                   "res_cvode": a.energy_residual, "res_cd": b.energy_residual,
-                  "speed": a.wave_speed(5, 25), "hits": hits, "file": cn.__file__}))
+                  "speed": a.wave_speed(5, 25), "file": cn.__file__,
+                  "loop_hits": sum(loop.cache_hits.values()),
+                  "loop_misses": sum(loop.cache_misses.values()),
+                  "cd_hits": sum(_leapfrog.leapfrog.stats.cache_hits.values()),
+                  "ahead": _ahead.enabled(), "ahead_failure": _ahead.last_failure}))
 """
 
 # the variant: F = k (d^1.5 + C d), energy k (0.4 d^2.5 + C d^2 / 2), stiffness k (1.5 d^0.5 + C)
@@ -111,6 +114,18 @@ def test_a_force_law_edited_in_one_place_changes_both_integrators(runs):
 
 def test_an_unchanged_package_loads_its_kernels_from_the_cache(runs):
     base, variant, again, _ = runs
-    assert again["hits"] == 2  # unchanged sources: both loops loaded from the cache
-    assert variant["hits"] == 0  # the edit to physics.py recompiled both loops
+    # unchanged sources: both loops loaded from the cache
+    assert again["loop_hits"] == 1 and again["cd_hits"] == 1
+    assert variant["cd_hits"] == 0  # the edit to physics.py recompiled the central difference
     assert again["cvode"] == base["cvode"] and again["cd"] == base["cd"]
+
+
+def test_the_changed_package_compiled_its_loop_ahead(runs):
+    """The variant's CVODE loop was compiled by a helper process (chainode._ahead) and
+    loaded by the run; without compiling ahead, by the run itself."""
+    variant = runs[1]
+    assert variant["ahead_failure"] is None
+    if variant["ahead"]:
+        assert (variant["loop_hits"], variant["loop_misses"]) == (1, 0)
+    else:  # (one core, or compiling ahead switched off)
+        assert (variant["loop_hits"], variant["loop_misses"]) == (0, 1)

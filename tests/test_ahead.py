@@ -1,0 +1,172 @@
+"""Compile ahead (chainode._ahead): the plan's types are the run's; nothing changes a result.
+
+The end-to-end check (a package whose sources changed: its loop compiled by
+the helper, loaded by the run) is in test_compile_cache.py, which compiles
+a changed package anyway.
+"""
+
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from numba import typeof
+
+import chainode as cn
+from chainode import _ahead, _compile, cvode
+
+# (chain, options, record=)
+CHAINS = {
+    "paper": (cn.Chain(n=30, mu=0.3, normal_force=4.0), {}, "auto"),
+    "dimer": (cn.Chain.dimer(n=20, mu=0.3, normal_force=4.0), {}, "auto"),
+    "damped": (cn.Chain(n=20, mu=0.3, normal_force=4.0, damping=1e-7), {}, "auto"),
+    "precompressed": (cn.Chain(n=20, mu=0.3, normal_force=4.0, precompression=5.0,
+                                far_end="wall"), {},
+                      "auto"),
+    "window, columns": (cn.Chain(n=150, mu=0.3, normal_force=6.0), {}, [0, 5, 9]),
+    "frictionless": (cn.Chain(n=20, mu=0.0, normal_force=4.0), {}, "auto"),
+    "restart always": (cn.Chain(n=20, mu=0.3, normal_force=4.0), {"restart": "always"},
+                       "auto"),
+}
+
+
+def _types(args):
+    return tuple(typeof(a) for a in args)
+
+
+@pytest.mark.parametrize("name", list(CHAINS))
+def test_the_plan_has_the_types_of_the_run(name, monkeypatch):
+    chain, kw, record = CHAINS[name]
+    opts = cn.CvodeOptions(rtol=1e-8, **kw)
+    integ = cn.CvodeIntegrator(chain, 2e-4, np.linspace(0, 2e-4, 5), opts, record=record)
+    (kern, args), = integ.compile_plan().helper
+    assert kern is cvode.run_hybrid
+    seen = []
+
+    def spy(*args):
+        seen.append(_types(args))
+        return kern(*args)
+
+    monkeypatch.setattr(cvode, "run_hybrid", spy)
+    monkeypatch.setattr(_ahead, "enabled", lambda: False)  # (the run itself compiles nothing ahead)
+    cn.simulate(chain, 2e-4, rtol=1e-8, n_out=5, record=record, **kw)
+    assert seen and all(s == _types(args) for s in seen)  # every loop call, growths too
+
+
+def test_the_here_kernels_are_the_ones_the_loop_shares(monkeypatch):
+    chain = CHAINS["paper"][0]
+    integ = cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3), cn.CvodeOptions())
+    plan = integ.compile_plan()
+    assert [k for k, _ in plan.here] == [cvode.write_frame, cvode.open_segment]
+    for kern, args in plan.here:
+        assert _types(args) in kern.signatures or kern.signatures == [], kern  # (compiled or not)
+
+
+def test_sksundae_has_no_plan():
+    integ = cn.CvodeIntegrator(CHAINS["paper"][0], 1e-4, np.linspace(0, 1e-4, 3),
+                               cn.CvodeOptions(backend="sksundae"))
+    assert integ.compile_plan() is None
+
+
+def test_the_key_follows_the_types_and_the_tag():
+    mk = lambda chain, **kw: cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3),  # noqa
+                                                cn.CvodeOptions(**kw)).compile_plan().key()
+    paper, dimer = CHAINS["paper"][0], CHAINS["dimer"][0]
+    assert mk(paper) == mk(paper, rtol=1e-6)  # (a tolerance is a run-time value)
+    assert mk(paper) == mk(cn.Chain(n=80, mu=0.3, normal_force=8.0))
+    assert mk(paper) != mk(dimer)  # other types of the spheres' columns
+    assert mk(paper) != mk(paper, vector_ops="sundials")  # the tag
+
+
+@pytest.fixture
+def fresh(tmp_path, monkeypatch):
+    """An empty directory as the compile cache, compiling ahead on."""
+    monkeypatch.setattr(_compile, "CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(_ahead, "last_failure", None)
+    monkeypatch.setenv("CHAINODE_COMPILE_AHEAD", "1")
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    return tmp_path
+
+
+def _integ():
+    return cn.CvodeIntegrator(CHAINS["paper"][0], 1e-4, np.linspace(0, 1e-4, 3),
+                              cn.CvodeOptions())
+
+
+def test_a_failing_helper_leaves_no_marker_and_says_why(fresh, monkeypatch):
+    def failing(integ, stem):
+        p = subprocess.Popen([sys.executable, "-c", "import sys; sys.exit('boom')"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        return p, None
+
+    monkeypatch.setattr(_ahead, "_start_helper", failing)
+    _ahead.compile_ahead(_integ()).wait()
+    assert "boom" in _ahead.last_failure
+    assert not [f for f in os.listdir(fresh) if f.endswith(".ahead")]
+
+
+def test_a_marker_means_nothing_to_do(fresh, monkeypatch):
+    started = []
+    monkeypatch.setattr(_ahead, "_start_helper", lambda *a: started.append(a))
+    plan = _integ().compile_plan()
+    stem = os.path.join(str(fresh), f"ahead-{plan.key()}-"
+                                    f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
+    open(stem + ".ahead", "w").close()
+    _ahead.compile_ahead(_integ()).wait()
+    assert started == [] and _ahead.last_failure is None
+
+
+def test_off_means_no_helper(fresh, monkeypatch):
+    started = []
+    monkeypatch.setattr(_ahead, "_start_helper", lambda *a: started.append(a))
+    monkeypatch.setenv("CHAINODE_COMPILE_AHEAD", "0")
+    _ahead.compile_ahead(_integ()).wait()
+    monkeypatch.setenv("CHAINODE_COMPILE_AHEAD", "1")
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)  # one core: nothing to gain
+    _ahead.compile_ahead(_integ()).wait()
+    assert started == []
+
+
+def test_a_second_process_waits_for_the_first_then_compiles_nothing(fresh, monkeypatch):
+    """The lock: while one process compiles a plan, another waits, then finds it done."""
+    import fcntl
+
+    started = []
+    monkeypatch.setattr(_ahead, "_start_helper", lambda *a: started.append(a))
+    plan = _integ().compile_plan()
+    stem = os.path.join(str(fresh), f"ahead-{plan.key()}-"
+                                    f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
+    holder = open(stem + ".lock", "a")  # the other process (flock: per open file)
+    fcntl.flock(holder, fcntl.LOCK_EX)
+    done = threading.Event()
+    t = threading.Thread(target=lambda: (_ahead.compile_ahead(_integ()).wait(), done.set()))
+    t.start()
+    time.sleep(0.5)
+    assert not done.is_set()  # waiting on the lock
+    open(stem + ".ahead", "w").close()  # the other process's helper finished
+    holder.close()
+    t.join(10)
+    assert done.is_set() and started == []
+
+
+def test_an_interrupted_set_up_stops_the_helper(fresh, monkeypatch):
+    procs = []
+
+    def sleeper(integ, stem):
+        p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        procs.append(p)
+        return p, None
+
+    monkeypatch.setattr(_ahead, "_start_helper", sleeper)
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cvode.CvodeIntegrator, "_set_up", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _integ().integrate()
+    assert procs and procs[0].poll() is not None  # killed, not left running
