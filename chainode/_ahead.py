@@ -103,6 +103,10 @@ class _Ahead:
                 except subprocess.TimeoutExpired:
                     self._helper.kill()
                     _, err = self._helper.communicate()
+                except BaseException:  # (an interrupt: the helper goes too)
+                    self._helper.kill()
+                    self._helper.wait()
+                    raise
                 if self._helper.returncode == 0:
                     with open(self._marker, "w"):
                         pass
@@ -197,8 +201,20 @@ def _start_helper(integ, stem):
 
 def _helper() -> None:
     """The helper process: the ``helper`` part of the plan of the integrator described in argv[1]."""
+    import threading
+    import time
+
     from . import options
 
+    parent = os.getppid()
+
+    def watch():  # a helper never outlives the process it compiles for
+        while True:
+            time.sleep(0.2)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
     with open(sys.argv[1], "rb") as fh:
         job = pickle.load(fh)
     if job["source"] != _compile.SOURCE_HASH:

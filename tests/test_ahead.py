@@ -170,3 +170,40 @@ def test_an_interrupted_set_up_stops_the_helper(fresh, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         _integ().integrate()
     assert procs and procs[0].poll() is not None  # killed, not left running
+
+
+def test_a_helper_ends_with_the_process_it_compiles_for(tmp_path):
+    """A process killed while its helper compiles (a study's worker ended by Ctrl-C)
+    leaves no helper running."""
+    code = ("import os, sys, time; sys.argv = ['-c', sys.argv[1]]; "
+            "import chainode._ahead as a; a._compile_all = lambda jobs: time.sleep(60); "
+            "a._helper()")
+    job = tmp_path / "job"
+    import pickle
+
+    with open(job, "wb") as fh:  # (a valid description: the helper gets to its work)
+        pickle.dump({"source": _compile.SOURCE_HASH, "vector_ops": None,
+                     "cls": cn.CvodeIntegrator, "chain": CHAINS["paper"][0], "t_end": 1e-4,
+                     "t_eval": np.linspace(0, 1e-4, 3), "options": cn.CvodeOptions(),
+                     "record": "auto"}, fh)
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "import subprocess, sys, time; "
+         f"p = subprocess.Popen([sys.executable, '-c', {code!r}, {str(job)!r}]); "
+         "print(p.pid, flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    pid = int(parent.stdout.readline())
+    time.sleep(2.0)  # the helper is importing or sleeping in its "compile"
+    assert _alive(pid)
+    parent.kill()
+    parent.wait()
+    deadline = time.time() + 10
+    while _alive(pid) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not _alive(pid)
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
