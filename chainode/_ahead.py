@@ -200,7 +200,7 @@ def _start_helper(integ, stem):
 
 
 def _helper() -> None:
-    """The helper process: the ``helper`` part of the plan of the integrator described in argv[1]."""
+    """The helper process: the ``helper`` part of the plan of the integrator in argv[1]."""
     import threading
     import time
 

@@ -218,6 +218,13 @@ def test_a_scheduler_without_workers_times_out_with_a_message(monkeypatch, tmp_p
         assert time.perf_counter() - t0 < 30  # waits 1 s: 30 says only that it does not hang
 
 
+def _sigint_default():
+    """In the child: Ctrl-C as at a terminal, whatever this process inherited (a shell
+    without job control starts a background command, the suite, with SIGINT ignored,
+    and a Python started so ignores it too)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
     cfg = tmp_path / "plan.toml"
     # 48 cases of 0.15-0.2 s each (compiled) on 2 workers: seconds of work left when
@@ -228,7 +235,7 @@ def test_ctrl_c_stops_a_sweep_at_once_and_keeps_what_finished(tmp_path):
     out = tmp_path / "s"
     proc = subprocess.Popen([sys.executable, "-m", "chainode.sweep", str(cfg), "--out",
                              str(out), "--jobs", "2", "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default)
     folder = out / "cases"
     deadline = time.time() + 300
     while time.time() < deadline and not (folder.is_dir() and any(folder.glob("*.json"))):
@@ -253,7 +260,8 @@ def test_ctrl_c_stops_a_study_at_once_and_keeps_what_finished(tmp_path):
     # depth_map alone could finish before the signal came); two groups in a pool
     proc = subprocess.Popen([sys.executable, "-m", "chainode.study", "all", "--quick",
                              "--jobs", "2", "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_sigint_default)
     cache = out / ".cache"
 
     def kept():

@@ -50,6 +50,7 @@ def _timed(chain, method, **kw):
 
 
 def measure(name, make, repeats):
+    """Every setting of the grid on one case: its error, depth, residual and cost."""
     chain = make()
     ref = cn.simulate(chain, T_END, rtol=1e-13, restart="always", n_out=11)
     limit = cn.central.stability_limit(chain)
@@ -94,6 +95,7 @@ def envelope(rows, method):
 
 
 def main():
+    """Measure, print, and with --write write the model."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--write", action="store_true")
