@@ -91,6 +91,7 @@ def to_xarray(result):
              "momentum_residual": result.momentum_residual,
              "chain": json.dumps(result.chain.as_dict()),
              "stats": json.dumps(result.stats.as_dict()), "notes": json.dumps(result.notes),
+             "error_estimate": json.dumps(result.error_estimate),
              "versions": json.dumps(versions()), "complete": 1}
     return xr.Dataset(data, coords=coords, attrs=attrs)
 

@@ -41,7 +41,7 @@ __all__ = ["Case", "CaseError", "summary", "load_toml", "CHAIN_KEYS", "RUN_KEYS"
 #: the Chain parameters, as flat keys
 CHAIN_KEYS = [f.name for f in fields(Chain) if f.init]
 #: the keys of a run that are neither the chain's nor the integrator's
-RUN_KEYS = ["t_end", "method", "n_out", "record"]
+RUN_KEYS = ["t_end", "method", "n_out", "record", "accuracy"]
 #: every flat key of any registered method
 ALL_KEYS = CHAIN_KEYS + RUN_KEYS + all_option_keys()
 #: the frames a result may keep (the others are dropped after the run)
@@ -61,8 +61,9 @@ class Case:
     chain : Chain
     t_end : float
         Final time (s).
-    method : str or Integrator subclass
-        A name of :data:`chainode.registry.METHODS` (default ``"cvode"``).
+    method : str or Integrator subclass, optional
+        A name of :data:`chainode.registry.METHODS`; default ``"cvode"``, or
+        with ``accuracy`` the cheaper method for it (then None).
     options : option record or dict, optional
         The method's option record, or a dict of its fields (checked).
     n_out : int
@@ -75,23 +76,33 @@ class Case:
         need only the ledgers keep none).
     label : str
         A name for progress lines and reports (not part of the case).
+    accuracy : float, optional
+        The error of the dissipated fraction wanted: the method (unless
+        given) and its ``rtol`` or ``dt`` are chosen at the run
+        (``simulate(accuracy=)``, :mod:`chainode.work_precision`).
     """
 
     chain: Chain
     t_end: float
-    method: object = "cvode"
+    method: object = None
     options: object = None
     n_out: int = 301
     record: object = "auto"
     frames: tuple = FRAMES
     label: str = ""
+    accuracy: float | None = None
 
     def __post_init__(self):
         try:
             if not isinstance(self.chain, Chain):
                 raise TypeError(f"chain must be a chainode.Chain, got {type(self.chain).__name__}")
             positive("t_end", self.t_end)
-            cls = integrator_class(self.method)
+            method = self.method
+            if self.accuracy is not None:
+                method = self._check_accuracy()
+            elif method is None:
+                method = "cvode"
+            cls = integrator_class(method)
             opts = options_for(cls, self.options)
             n_out = self.n_out
             if isinstance(n_out, bool) or not isinstance(n_out, numbers.Integral) or n_out < 2:
@@ -108,8 +119,30 @@ class Case:
             record = tuple(int(i) for i in record)  # (so that cases compare and hash)
         object.__setattr__(self, "record", record)
         object.__setattr__(self, "t_end", float(self.t_end))
+        if self.accuracy is None:
+            object.__setattr__(self, "method", method)
+        else:
+            object.__setattr__(self, "accuracy", float(self.accuracy))
         object.__setattr__(self, "options", opts)
         object.__setattr__(self, "frames", frames)
+
+    def _check_accuracy(self):
+        """The method the accuracy's choice runs (chainode.work_precision); its conflicts."""
+        from .work_precision import choose
+
+        method = None if self.method is None else method_name(self.method)
+        choice = choose(self.chain, self.t_end, self.accuracy, method)
+        opts = self.options
+        given = set(opts) if isinstance(opts, dict) else set() if opts is None else {
+            k for k, v in opts.as_dict().items() if v != getattr(type(opts)(), k)}
+        if method is None and given:
+            raise ValueError(f"accuracy without method: the method is chosen, so no option of "
+                             f"one may be set (got {', '.join(sorted(given))}); give method too")
+        clash = sorted(given & {"rtol", "dt"})
+        if clash:
+            raise ValueError(f"accuracy sets the {choice.option} itself; do not set "
+                             f"{clash[0]} too")
+        return choice.method
 
     # ---------------------------------------------------------- flat keys
     @classmethod
@@ -117,13 +150,14 @@ class Case:
         """The case of a flat dict of keys (see the module docstring); ``extra``: frames, label."""
         if not isinstance(values, dict):
             raise CaseError(f"a case must be a dict of keys, got {type(values).__name__}")
-        method = values.get("method", "cvode")
-        if method not in METHODS:
+        method = values.get("method", None if values.get("accuracy") is not None else "cvode")
+        if method is not None and method not in METHODS:
             raise CaseError(f"method must be one of {METHODS}, got {method!r}")
-        allowed = set(CHAIN_KEYS) | set(RUN_KEYS) | set(option_keys(method))
+        allowed = set(CHAIN_KEYS) | set(RUN_KEYS) | set(option_keys(method or "cvode"))
         unknown = sorted(set(values) - allowed)
         if unknown:
-            raise CaseError(f"unknown key(s) for method {method!r}: {', '.join(unknown)}")
+            raise CaseError(f"unknown key(s) for method {method or 'cvode'!r}: "
+                            f"{', '.join(unknown)}")
         if "t_end" not in values:
             raise CaseError("t_end is required (seconds), e.g. --t-end 3e-3")
         try:
@@ -132,8 +166,9 @@ class Case:
             raise CaseError(str(exc)) from None
         record = values.get("record", "auto")
         return cls(chain, values["t_end"], method,
-                   {k: values[k] for k in option_keys(method) if k in values},
-                   values.get("n_out", 301), "none" if record is None else record, **extra)
+                   {k: values[k] for k in option_keys(method or "cvode") if k in values},
+                   values.get("n_out", 301), "none" if record is None else record,
+                   accuracy=values.get("accuracy"), **extra)
 
     def keys(self) -> dict:
         """The case as flat keys: every chain parameter, the run's keys, the options set.
@@ -145,7 +180,11 @@ class Case:
         rec = self.record
         if isinstance(rec, (np.ndarray, tuple, range)):
             rec = [int(i) for i in rec]
-        out.update(t_end=self.t_end, method=self.method_name, n_out=int(self.n_out), record=rec)
+        out.update(t_end=self.t_end, n_out=int(self.n_out), record=rec)
+        if self.method is not None:
+            out["method"] = self.method_name
+        if self.accuracy is not None:
+            out["accuracy"] = self.accuracy
         defaults = type(self.options)()
         out.update({k: v for k, v in self.options.as_dict().items()
                     if v != getattr(defaults, k)})
@@ -153,8 +192,8 @@ class Case:
 
     @property
     def method_name(self) -> str:
-        """The method's registered name."""
-        return method_name(self.method)
+        """The method's registered name (``"auto"``: chosen for ``accuracy`` at the run)."""
+        return "auto" if self.method is None else method_name(self.method)
 
     def params(self) -> dict:
         """Everything that determines the result (JSON-friendly; for cache keys)."""
@@ -165,8 +204,9 @@ class Case:
         """Simulate the case (:func:`chainode.simulate`); frames not in ``frames`` dropped."""
         from .simulate import simulate
 
-        r = simulate(self.chain, self.t_end, self.method, n_out=self.n_out,
-                     options=self.options, record=self.record, progress=progress)
+        opts = None if self.method is None else self.options  # (with accuracy alone: none)
+        r = simulate(self.chain, self.t_end, self.method, n_out=self.n_out, options=opts,
+                     record=self.record, progress=progress, accuracy=self.accuracy)
         for name in FRAMES:
             if name not in self.frames:
                 a = getattr(r, name)
@@ -209,4 +249,5 @@ def summary(r) -> dict:
             "momentum_residual": r.momentum_residual,
             "wave_speed": None if speed != speed else speed, "wave_speed_spheres": [first, last],
             "events": int(r.events.size), "steps": r.stats.steps,
-            "wall_time": r.stats.wall_time, "notes": list(r.notes)}
+            "wall_time": r.stats.wall_time, "notes": list(r.notes),
+            **({"error_estimate": r.error_estimate} if r.error_estimate else {})}

@@ -166,6 +166,10 @@ class CentralDifferenceIntegrator(Integrator):
         """Steps times spheres at ~4 ns per sphere-step, over the spheres the wave may reach."""
         return self.t_end / self.options.dt * self.reach() * 4e-9
 
+    def final_time(self) -> float:
+        """The step nearest ``t_end`` (``dt`` need not divide it)."""
+        return round(self.t_end / self.options.dt) * self.options.dt
+
     def integrate(self) -> RunRecord:
         """Run the fixed-step scheme (see :mod:`chainode._leapfrog`)."""
         chain, opt, n = self.chain, self.options, self.chain.n
@@ -215,6 +219,9 @@ class CentralDifferenceIntegrator(Integrator):
                                   st.first_slip),
             events=tuple(a[:min(nev, log.t.size)] for a in log),
             cost=RunCost(steps=done, rhs_evals=done + 1))
+        if done == nsteps and abs(nsteps * dt - self.t_end) > 1e-12 * self.t_end:
+            out.notes.append(f"dt={dt:.6g} s does not divide t_end: the run ends at the step "
+                             f"nearest it, t = {nsteps * dt:.9g} s")
         self.decided["final_window"] = int(pg["active"])
         if interrupted is not None:
             interrupted.partial = self._result(out, float("nan"))

@@ -277,6 +277,10 @@ class Integrator(ABC):
     def check(self):
         """Checks that need the chain and the options together (subclasses)."""
 
+    def final_time(self) -> float:
+        """Where a complete run ends: ``t_end`` (a fixed-step scheme: its step nearest it)."""
+        return self.t_end
+
     def compile_plan(self):
         """Kernels a helper process may compile while this one sets the run up.
 
@@ -397,7 +401,7 @@ class Integrator(ABC):
             restarts=int(cost.restarts), rebuilds=int(cost.rebuilds), wall_time=wall,
             settings=_plain(self.effective()))
         notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
-        if float(rec.t_end) < self.t_end * (1 - 1e-12):
+        if float(rec.t_end) < self.final_time() * (1 - 1e-12):
             notes.append(f"partial result: the run stopped at t = {float(rec.t_end):.9g} s, "
                          f"before t_end = {self.t_end:.9g} s (the error it came with says why)")
         res = Result(

@@ -72,6 +72,7 @@ def from_xarray(ds):
         friction_work=float(meta["friction_work"]),
         **{k: ds[k].values for k in (*_SPHERES, *_CONTACTS)}, events=events,
         stats=SolverStats(**json.loads(meta["stats"])), notes=json.loads(meta["notes"]),
+        error_estimate=json.loads(meta.get("error_estimate", "null")),
         recorded=(ds["recorded_sphere"].values - 1 if "recorded_sphere" in ds.dims
                   else np.arange(ds.sizes["sphere"])))
 

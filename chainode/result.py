@@ -120,6 +120,13 @@ class Result:
         The mode-switch log.
     stats : SolverStats
         Cost of the run.
+    notes : list of str
+        What the run wants its user to know (a recording cut short, ...).
+    error_estimate : dict or None
+        For a run given ``accuracy=``: the accuracy requested, what was
+        chosen (``method`` and its ``rtol`` or ``dt``) and the model's error
+        of the dissipated fraction there (``estimate``; how it is made:
+        ``basis``, :mod:`chainode.work_precision`).
     """
 
     chain: Chain
@@ -141,6 +148,7 @@ class Result:
     events: np.ndarray
     stats: SolverStats
     notes: list = field(default_factory=list)
+    error_estimate: dict | None = None
     momentum: dict = field(default_factory=dict)
     momentum_residual: float = float("nan")
     recorded: np.ndarray = None
@@ -262,7 +270,8 @@ def result_to_arrays(r: Result) -> tuple[dict, dict]:
         arrays[f"momentum_{k}"] = v
     meta = {"chain": r.chain.as_dict(), "t_end": r.t_end, "energy_residual": r.energy_residual,
             "momentum_residual": r.momentum_residual,
-            "friction_work": r.friction_work, "stats": r.stats.as_dict(), "notes": r.notes}
+            "friction_work": r.friction_work, "stats": r.stats.as_dict(), "notes": r.notes,
+            "error_estimate": r.error_estimate}
     return arrays, meta
 
 
@@ -277,5 +286,6 @@ def result_from_arrays(arrays: dict, meta: dict) -> Result:
         momentum_residual=meta["momentum_residual"],
         energy_residual=meta["energy_residual"], friction_work=meta["friction_work"],
         stats=SolverStats(**meta["stats"]), notes=list(meta.get("notes", [])),
+        error_estimate=meta.get("error_estimate"),
         **{k: np.asarray(arrays[k]) for k in _ARRAYS if k in arrays},
     )

@@ -45,8 +45,9 @@ def output_times(t_end: float, t_eval=None, n_out: int = 301) -> np.ndarray:
     return t_eval
 
 
-def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
-             n_out: int = 301, record="auto", options=None, progress=False, **kwargs):
+def simulate(chain: Chain, t_end: float, method=None, *, t_eval=None,
+             n_out: int = 301, record="auto", options=None, progress=False, accuracy=None,
+             **kwargs):
     """Simulate the impact on a chain.
 
     Parameters
@@ -56,7 +57,8 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
     t_end : float
         Final time in seconds.
     method : {"cvode", "central_difference", "scipy"} or Integrator subclass
-        ``"cvode"``: the hybrid stick/slip ODE on SUNDIALS CVODE with exact
+        Default ``"cvode"`` (with ``accuracy``: the cheaper of CVODE and the
+        central difference).  ``"cvode"``: the hybrid stick/slip ODE on SUNDIALS CVODE with exact
         switch times.  ``"central_difference"``: the paper's fixed-step
         leapfrog scheme (shear increment clipped at ``s_max``).  ``"scipy"``:
         an independent, slow cross-check on scipy's solvers
@@ -81,6 +83,13 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
         ``True``: a progress bar on stderr (simulated time, rate, time left;
         tqdm, silent when stderr is not a terminal).  A callable is called
         with the simulated time about every 0.1-0.3 s of computing.
+    accuracy : float, optional
+        The error of the dissipated fraction wanted (for example ``1e-6``),
+        with the depth exact: the method (unless ``method`` is given) and
+        its ``rtol`` or ``dt`` are chosen for it at least cost from the
+        package's work-precision model (:mod:`chainode.work_precision`);
+        ``Result.error_estimate`` says what was chosen and the model's error
+        there.  Not with ``rtol`` / ``dt`` set too.
     **kwargs
         Fields of the option record of ``method``: see
         :class:`chainode.CvodeOptions` (``rtol``, ``atol``, ``integrator``,
@@ -108,18 +117,50 @@ def simulate(chain: Chain, t_end: float, method: str = "cvode", *, t_eval=None,
     if not isinstance(chain, Chain):
         raise TypeError(f"chain must be a chainode.Chain, got {type(chain).__name__}")
     t_end = positive("t_end", t_end)
-    cls = integrator_class(method)
-    opts = options_for(cls, options, **kwargs)
-    t_out = output_times(t_end, t_eval, n_out)
-    integ = cls(chain, t_end, t_out, opts, record=record)
-    if progress is True:
-        return _with_bar(integ, t_end)
-    if callable(progress):
-        integ.progress = progress
-    elif progress is not False and progress is not None:
+    if progress is not True and progress is not False and progress is not None \
+            and not callable(progress):
         raise TypeError(f"progress must be True, False or a callable, "
                         f"got {type(progress).__name__}")
-    return integ.run()
+    t_out = output_times(t_end, t_eval, n_out)
+
+    def run(method, kwargs):
+        cls = integrator_class("cvode" if method is None else method)
+        integ = cls(chain, t_end, t_out, options_for(cls, options, **kwargs), record=record)
+        if progress is True:
+            return _with_bar(integ, t_end)
+        if callable(progress):
+            integ.progress = progress
+        return integ.run()
+
+    if accuracy is None:
+        return run(method, kwargs)
+    from .work_precision import run_for_accuracy
+
+    choice = _for_accuracy(chain, t_end, accuracy, method, options, kwargs)
+    return run_for_accuracy(lambda c: run(c.method, {**kwargs, c.option: c.value}), choice,
+                            float(accuracy))
+
+
+def _for_accuracy(chain, t_end, accuracy, method, options, kwargs):
+    """The choice for ``accuracy`` (chainode.work_precision); a conflicting setting refused."""
+    from .registry import method_name
+    from .work_precision import choose
+
+    choice = choose(chain, t_end, accuracy, None if method is None else method_name(method))
+    if options is None or isinstance(options, dict):
+        given = set(options or {})
+    else:  # a record: the fields it sets away from their defaults
+        if not isinstance(options, integrator_class(choice.method).Options):
+            raise TypeError(f"accuracy={accuracy!r} chose method={choice.method!r}, whose "
+                            f"options are not a {type(options).__name__}; pass a dict, or "
+                            "method= too")
+        blank = type(options)()
+        given = {k for k, v in options.as_dict().items() if v != getattr(blank, k)}
+    clash = sorted((given | set(kwargs)) & {"rtol", "dt"})
+    if clash:
+        raise ValueError(f"accuracy={accuracy!r} sets the {choice.option} itself; "
+                         f"do not set {clash[0]} too")
+    return choice
 
 
 def _with_bar(integ, t_end):

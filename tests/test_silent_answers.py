@@ -105,6 +105,7 @@ CHANGES = {
     "window_growth": "restart", "sample_dt": 0.0, "zeno_switches": 4, "zeno_window": 1e-9,
     "settle_rounds": 3, "max_steps": 1000, "dt": 1e-9, "end_gap": 1e-7, "ledger_every": 7,
     "wall_poisson_ratio": 0.3, "wall_youngs_modulus": 200e9, "peak_samples": 8,
+    "accuracy": 1e-6,
 }
 
 
