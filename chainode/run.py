@@ -91,6 +91,12 @@ def _print(s, as_json):
           f"momentum residual {s['momentum_residual']:.2e}, "
           f"wave speed {ws} (spheres {s['wave_speed_spheres'][0]}-{s['wave_speed_spheres'][1]}),"
           f" {s['events']} switches, {s['steps']} steps, {s['wall_time']:.2f} s")
+    est = s.get("error_estimate")
+    if est:
+        setting = "rtol" if "rtol" in est else "dt"
+        print(f"accuracy {est['requested']:.1e} asked: {est['method']} at {setting} "
+              f"{est[setting]:.3g}, estimated error of the dissipated fraction "
+              f"{est['estimate']:.1e} ({est['runs']} run{'s' if est['runs'] > 1 else ''})")
 
 
 def plot(r, folder) -> list:
