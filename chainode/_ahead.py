@@ -34,6 +34,8 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from . import _compile
 
 __all__ = ["CompilePlan", "compile_ahead", "enabled", "last_failure"]
@@ -58,6 +60,10 @@ class CompilePlan:
     here: list = field(default_factory=list)
     tag: str = ""
 
+    def fingerprint(self) -> tuple:
+        """What decides :meth:`key`, cheaply (dtypes, shapes' ranks, layouts; no numba typing)."""
+        return (tuple((kern, _fingerprint(args)) for kern, args in self.helper), self.tag)
+
     def key(self) -> str:
         """Names the plan's compiled code: the types, the tag, numba's target, the sources."""
         from numba import typeof
@@ -70,6 +76,18 @@ class CompilePlan:
         h.update(self.tag.encode())
         h.update(repr(cpu_target.target_context.codegen().magic_tuple()).encode())
         return h.hexdigest()[:16]
+
+
+def _fingerprint(x):
+    if isinstance(x, np.ndarray):
+        return (x.dtype, x.ndim, x.flags.c_contiguous, x.flags.writeable, x.flags.aligned)
+    if isinstance(x, tuple):
+        return (type(x), tuple(_fingerprint(a) for a in x))
+    return type(x)
+
+
+#: fingerprints of the plans this process found compiled (a run checks in microseconds)
+_DONE: set = set()
 
 
 def enabled() -> bool:
@@ -150,10 +168,14 @@ def compile_ahead(integrator) -> _Ahead:
     plan = integrator.compile_plan()
     if plan is None or not plan.helper:
         return _Ahead()
+    fp = plan.fingerprint()
+    if fp in _DONE:
+        return _Ahead()
     stem = os.path.join(_compile.CACHE_DIR, f"ahead-{plan.key()}-"
                                             f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
     marker = stem + ".ahead"
     if os.path.exists(marker):
+        _DONE.add(fp)
         return _Ahead()
     try:
         import fcntl

@@ -86,6 +86,7 @@ def fresh(tmp_path, monkeypatch):
     """An empty directory as the compile cache, compiling ahead on."""
     monkeypatch.setattr(_compile, "CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(_ahead, "last_failure", None)
+    monkeypatch.setattr(_ahead, "_DONE", set())  # (what this process found compiled)
     monkeypatch.setenv("CHAINODE_COMPILE_AHEAD", "1")
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     return tmp_path
@@ -207,3 +208,21 @@ def _alive(pid):
             return fh.read().split()[2] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_the_fingerprint_tells_plans_apart_as_the_key_does():
+    """A process remembers the plans it found compiled by fingerprint (no numba typing):
+    two plans share one exactly when they share a key."""
+    plans = []
+    for chain, kw, record in CHAINS.values():
+        for vector_ops in (None, "sundials"):
+            opts = cn.CvodeOptions(vector_ops=vector_ops, **kw)
+            integ = cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3), opts,
+                                       record=record)
+            plans.append(integ.compile_plan())
+    keys = [p.key() for p in plans]
+    fps = [p.fingerprint() for p in plans]
+    assert len(set(keys)) > 4  # (several kinds among them)
+    for i in range(len(plans)):
+        for j in range(len(plans)):
+            assert (fps[i] == fps[j]) == (keys[i] == keys[j]), (i, j)
