@@ -8,11 +8,30 @@ would:
 
 * ``scipy``: ``solve_ivp`` (DOP853), one terminal event per walled sphere,
   restarted after every switch.
+* ``assimulo``: Assimulo's CVode (SUNDIALS; Adams, fixed-point iteration,
+  ``maxh`` = contact time / 20 as chainode's), the guards as state events,
+  the switches in ``handle_event``, the right-hand side and guards compiled
+  by numba (``assimulo-np``: the same with the numpy model).
+* ``diffrax``: Tsit5 with a PID controller (JAX, jit-compiled), a terminal
+  boolean event when a guard reaches zero, the crossing bisected on the dense
+  output inside the same compiled function; restarted after every switch
+  from a Python loop (a segment is one compiled call).  Its compile (once
+  per process) is not timed.
 
-Left for later (issue 18, item 5): diffrax, whose event root find (Bisection
-or Newton of optimistix 0.1.0 on the smallest guard) stopped with "maximum
-number of steps reached in the nonlinear solver" at the first switches in
-the version tried, and Assimulo, which has no wheel on PyPI for this Python.
+Each peer runs only where its package is installed
+(``pip install -e ".[peers]"``: assimulo-testing, the only Assimulo with a
+wheel for this Python, and diffrax with jax); the others are skipped.  Each
+runs in a process of its own: Assimulo's SUNDIALS and the scikit-sundae
+wheel's (which chainode loads) crash in one process.
+
+Measured (this machine kind, 2 cores, 3 interleaved repeats; x chainode's
+default at the same rtol; F_y 4 / 8 N): Assimulo with numba callbacks
+14.5 / 15.1x at rtol 1e-8 and 14.3 / 14.0x at 1e-10; with numpy callbacks
+38-41x; diffrax 18.4 / 13.1x and 10.8 / 8.2x; scipy 37-42x.  Every peer
+gives chainode's switch count and depth (325 / 80, 267 / 56).  The diffrax
+peer here restarts from Python after every switch; a restart loop written
+inside ``lax.while_loop`` (measured at 1.5-2x in issue 18) is not
+implemented yet.
 
 Each peer must reproduce chainode's switch count and depth; its dissipated
 fraction is compared with chainode at rtol 1e-13 (``restart="always"``,
@@ -135,41 +154,262 @@ def run_scipy(fy, rtol):
     return model.result(y)
 
 
+def _njit_model():
+    """The right-hand side and the guards compiled by numba (Assimulo's numba peer)."""
+    from numba import njit
+
+    @njit(cache=False)
+    def rhs(y, mode, anchor, m, kt, f_slip, out):
+        x, v = y[:N], y[N:]
+        for i in range(N):
+            out[i] = v[i]
+            out[N + i] = 0.0
+        for i in range(N - 1):
+            d = x[i] - x[i + 1]
+            if d > 0.0:
+                f = KN * d * np.sqrt(d)
+                out[N + i] -= f / m
+                out[N + i + 1] += f / m
+        for i in range(1, N):
+            w = -2 * kt * (x[i] - anchor[i]) if mode[i] == 0 else -mode[i] * f_slip
+            out[N + i] += w / m
+
+    @njit(cache=False)
+    def guards(y, mode, anchor, limit, out):
+        for i in range(1, N):
+            out[i - 1] = (limit - abs(y[i] - anchor[i]) if mode[i] == 0
+                          else mode[i] * y[N + i])
+
+    return rhs, guards
+
+
+_NJIT = None
+
+
+def run_assimulo(fy, rtol, compiled=True):
+    global _NJIT
+    from assimulo.problem import Explicit_Problem
+    from assimulo.solvers import CVode
+
+    model = Model(fy)
+    if compiled and _NJIT is None:
+        _NJIT = _njit_model()
+    buf, gbuf = np.zeros(2 * N), np.zeros(N - 1)
+
+    if compiled:
+        rhs_c, guards_c = _NJIT
+
+        def rhs(t, y):
+            rhs_c(y, model.mode, model.anchor, model.m, model.kt, model.f_slip, buf)
+            return buf.copy()
+
+        def state_events(t, y, sw):
+            guards_c(y, model.mode, model.anchor, model.limit, gbuf)
+            return gbuf.copy()
+    else:
+        def rhs(t, y):
+            return model.rhs(t, y)
+
+        def state_events(t, y, sw):
+            return np.array([model.guard(i, y) for i in range(1, N)])
+
+    def handle_event(solver, info):
+        state = info[0]
+        model.switch(solver.y, [i + 1 for i, s in enumerate(state) if s != 0])
+
+    prob = Explicit_Problem(lambda t, y: rhs(t, y), model.y0(), 0.0)
+    prob.state_events = state_events
+    prob.handle_event = handle_event
+    sim = CVode(prob)
+    sim.discr, sim.iter = "Adams", "FixedPoint"
+    sim.rtol = rtol
+    sim.atol = np.concatenate([np.full(N, 1e-2 * rtol * model.smax),
+                               np.full(N, 1e-2 * rtol * V0)])
+    sim.maxh = cn.Chain(n=N, mu=MU, normal_force=fy).contact_time / 20
+    sim.maxsteps = 10**7
+    sim.verbosity = 50
+    sim.store_event_points = False
+    t, y = sim.simulate(T_END, 1)
+    return model.result(y[-1])
+
+
+_DIFFRAX = {}
+#: steps of one diffrax segment at most (then it goes on from where it stopped)
+SEGMENT_STEPS = 2048
+
+
+def _diffrax_segment(fy):
+    """A jit-compiled segment: from (t0, y0) in the given modes to the first guard <= 0."""
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+    model = Model(fy)
+    m, kt, f_slip, limit = model.m, model.kt, model.f_slip, model.limit
+    walled = jnp.arange(N) > 0
+
+    def field(t, y, args):
+        mode, anchor = args
+        x, v = y[:N], y[N:]
+        d = jnp.maximum(x[:-1] - x[1:], 0.0)
+        f = KN * d * jnp.sqrt(d)
+        a = jnp.zeros(N).at[:-1].add(-f).at[1:].add(f)
+        wall = jnp.where(mode == 0, -2 * kt * (x - anchor), -mode * f_slip)
+        return jnp.concatenate([v, (a + jnp.where(walled, wall, 0.0)) / m])
+
+    def guards(y, args):
+        mode, anchor = args
+        g = jnp.where(mode == 0, limit - jnp.abs(y[:N] - anchor), mode * y[N:])
+        return jnp.where(walled, g, jnp.inf)
+
+    def cond(t, y, args, **kw):
+        return jnp.min(guards(y, args)) <= 0.0
+
+    @jax.jit
+    def segment(t0, y0, mode, anchor, rtol, atol):
+        args = (mode, anchor)
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(field), diffrax.Tsit5(), t0, T_END, None, y0, args=args,
+            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol,
+                                                      dtmax=model_tc / 20),
+            saveat=diffrax.SaveAt(t1=True, dense=True), event=diffrax.Event(cond),
+            max_steps=SEGMENT_STEPS, throw=False)  # (dense output: buffers of max_steps)
+        t1 = sol.ts[-1]
+
+        def body(c):
+            lo, hi = c
+            mid = 0.5 * (lo + hi)
+            bad = jnp.min(guards(sol.evaluate(mid), args)) <= 0.0
+            return jnp.where(bad, lo, mid), jnp.where(bad, mid, hi)
+
+        def more(c):
+            lo, hi = c
+            return hi - lo > 4e-16 * jnp.maximum(jnp.abs(hi), 1e-300)
+
+        hit = (jnp.min(guards(sol.ys[-1], args)) <= 0.0) & (sol.result ==
+                                                             diffrax.RESULTS.event_occurred)
+        lo, hi = jax.lax.while_loop(more, body, (jnp.maximum(t0, t1 - model_tc / 20), t1))
+        t_root = jnp.where(hit, hi, t1)
+        return t_root, jnp.where(hit, sol.evaluate(t_root), sol.ys[-1]), hit
+
+    model_tc = cn.Chain(n=N, mu=MU, normal_force=fy).contact_time
+    return segment
+
+
+def run_diffrax(fy, rtol):
+    import jax.numpy as jnp
+
+    if fy not in _DIFFRAX:
+        _DIFFRAX[fy] = _diffrax_segment(fy)
+    segment = _DIFFRAX[fy]
+    model = Model(fy)
+    atol = jnp.concatenate([jnp.full(N, 1e-2 * rtol * model.smax),
+                            jnp.full(N, 1e-2 * rtol * V0)])
+    t, y = 0.0, jnp.asarray(model.y0())
+    while t < T_END:
+        t_new, y, hit = segment(t, y, jnp.asarray(model.mode), jnp.asarray(model.anchor),
+                                rtol, atol)
+        t = float(t_new)
+        if not bool(hit):
+            break
+        yn = np.asarray(y)
+        model.switch(yn)
+        y = jnp.asarray(yn)
+    return model.result(np.asarray(y))
+
+
+def _installed(name):
+    import importlib.util
+
+    return importlib.util.find_spec(name) is not None
+
+
 def timed(f, *a):
     t0 = time.perf_counter()
     out = f(*a)
     return time.perf_counter() - t0, out
 
 
+PEERS = {"chainode": None, "scipy": None, "assimulo": "assimulo", "assimulo-np": "assimulo",
+         "diffrax": "diffrax"}
+
+
+def _run_peer(peer, fy, rtol):
+    if peer == "chainode":
+        return _chainode(cn.Chain(n=N, mu=MU, normal_force=fy), rtol)
+    if peer == "scipy":
+        return run_scipy(fy, rtol)
+    if peer == "assimulo":
+        return run_assimulo(fy, rtol)
+    if peer == "assimulo-np":
+        return run_assimulo(fy, rtol, compiled=False)
+    return run_diffrax(fy, rtol)
+
+
+def _worker(peer, conn):
+    """One peer in a process of its own (Assimulo's SUNDIALS and scikit-sundae's, which
+    chainode loads, crash in one process): (fy, rtol) in, (seconds, result) out."""
+    while True:
+        job = conn.recv()
+        if job is None:
+            return
+        fy, rtol, warm = job
+        if warm:
+            _run_peer(peer, fy, rtol)  # (numba's and JAX's compiles are not timed)
+        t0 = time.perf_counter()
+        out = _run_peer(peer, fy, rtol)
+        conn.send((time.perf_counter() - t0, tuple(float(x) for x in out)))
+
+
 def main():
+    import multiprocessing as mp
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rtols", nargs="+", type=float, default=[1e-8, 1e-10])
     ap.add_argument("--forces", nargs="+", type=float, default=[4.0, 8.0])
+    ap.add_argument("--peers", nargs="+", default=list(PEERS), choices=list(PEERS))
     args = ap.parse_args()
-    for fy in args.forces:
-        chain = cn.Chain(n=N, mu=MU, normal_force=fy)
-        best = cn.simulate(chain, T_END, rtol=1e-13, restart="always",
-                           n_out=2).dissipated_fraction
-        print(f"F_y = {fy:g} N: reference dissipated fraction {best:.13f} "
-              "(chainode, rtol 1e-13, restart='always')")
-        print(f"{'peer':>9} {'rtol':>7} {'median s':>9} {'x chainode':>10} {'switches':>8} "
-              f"{'depth':>5} {'fraction err':>12}")
-        for rtol in args.rtols:
-            peers = {"chainode": lambda f, r=rtol, c=chain: _chainode(c, r),
-                     "scipy": lambda f, r=rtol: run_scipy(f, r)}
-            times = {p: [] for p in peers}
-            outs = {}
-            for _ in range(args.repeats):
-                for p, f in peers.items():  # interleaved: the same load on all
-                    dt, outs[p] = timed(f, fy)
-                    times[p].append(dt)
-            base = statistics.median(times["chainode"])
-            for p, ts in times.items():
-                frac, depth, nsw = outs[p]
-                med = statistics.median(ts)
-                print(f"{p:>9} {rtol:7.0e} {med:9.3f} {med / base:10.1f} {nsw:8d} {depth:5d} "
-                      f"{frac - best:12.2e}")
+    peers = [p for p in args.peers if PEERS[p] is None or _installed(PEERS[p])]
+    skipped = [p for p in args.peers if p not in peers]
+    if skipped:
+        print(f"not installed, skipped: {', '.join(skipped)} (pip install -e '.[peers]')")
+    ctx = mp.get_context("spawn")
+    workers = {}
+    for p in peers:
+        a, b = ctx.Pipe()
+        proc = ctx.Process(target=_worker, args=(p, b), daemon=True)
+        proc.start()
+        workers[p] = (proc, a)
+    try:
+        for fy in args.forces:
+            chain = cn.Chain(n=N, mu=MU, normal_force=fy)
+            best = cn.simulate(chain, T_END, rtol=1e-13, restart="always",
+                               n_out=2).dissipated_fraction
+            print(f"F_y = {fy:g} N: reference dissipated fraction {best:.13f} "
+                  "(chainode, rtol 1e-13, restart='always')")
+            print(f"{'peer':>11} {'rtol':>7} {'median s':>9} {'x chainode':>10} "
+                  f"{'switches':>8} {'depth':>5} {'fraction err':>12}")
+            for rtol in args.rtols:
+                times = {p: [] for p in peers}
+                outs = {}
+                for rep in range(args.repeats):
+                    for p in peers:  # interleaved: the same load on all
+                        workers[p][1].send((fy, rtol, rep == 0))
+                        dt, outs[p] = workers[p][1].recv()
+                        times[p].append(dt)
+                base = statistics.median(times["chainode"]) if "chainode" in times else None
+                for p, ts in times.items():
+                    frac, depth, nsw = outs[p]
+                    med = statistics.median(ts)
+                    ratio = f"{med / base:10.1f}" if base else f"{'-':>10}"
+                    print(f"{p:>11} {rtol:7.0e} {med:9.3f} {ratio} {int(nsw):8d} "
+                          f"{int(depth):5d} {frac - best:12.2e}", flush=True)
+    finally:
+        for proc, conn in workers.values():
+            conn.send(None)
+            proc.join(timeout=10)
 
 
 def _chainode(chain, rtol):
