@@ -12,11 +12,13 @@ would:
   ``maxh`` = contact time / 20 as chainode's), the guards as state events,
   the switches in ``handle_event``, the right-hand side and guards compiled
   by numba (``assimulo-np``: the same with the numpy model).
-* ``diffrax``: Tsit5 with a PID controller (JAX, jit-compiled), a terminal
-  boolean event when a guard reaches zero, the crossing bisected on the dense
-  output inside the same compiled function; restarted after every switch
-  from a Python loop (a segment is one compiled call).  Its compile (once
-  per process) is not timed.
+* ``diffrax``: Tsit5 with a PID controller (JAX, jit-compiled; ``dtmax`` =
+  contact time / 20 as chainode's), a terminal boolean event when a guard
+  reaches zero, the crossing bisected on the dense output inside the same
+  compiled function; restarted after every switch from a Python loop (a
+  segment is one compiled call).  ``diffrax-jit``: the whole run, segments
+  and switches, in one compiled ``lax.while_loop``.  Their compiles (once
+  per process) are not timed.
 
 Each peer runs only where its package is installed
 (``pip install -e ".[peers]"``: assimulo-testing, the only Assimulo with a
@@ -24,14 +26,22 @@ wheel for this Python, and diffrax with jax); the others are skipped.  Each
 runs in a process of its own: Assimulo's SUNDIALS and the scikit-sundae
 wheel's (which chainode loads) crash in one process.
 
-Measured (this machine kind, 2 cores, 3 interleaved repeats; x chainode's
-default at the same rtol; F_y 4 / 8 N): Assimulo with numba callbacks
-14.5 / 15.1x at rtol 1e-8 and 14.3 / 14.0x at 1e-10; with numpy callbacks
-38-41x; diffrax 18.4 / 13.1x and 10.8 / 8.2x; scipy 37-42x.  Every peer
-gives chainode's switch count and depth (325 / 80, 267 / 56).  The diffrax
-peer here restarts from Python after every switch; a restart loop written
-inside ``lax.while_loop`` (measured at 1.5-2x in issue 18) is not
-implemented yet.
+Measured (``python benchmarks/bench_peers.py --repeats 5``, this machine
+kind, 2 cores; x chainode's default at the same rtol, F_y 4 / 8 N):
+
+=============  ==============  ==============
+peer           rtol 1e-8       rtol 1e-10
+=============  ==============  ==============
+diffrax-jit    2.9 / 2.6x      2.2 / 2.3x
+diffrax        9.2 / 7.6x      5.4 / 5.8x
+assimulo       15.5 / 15.0x    14.5 / 13.7x
+assimulo-np    43.1 / 42.3x    39.4 / 36.9x
+scipy          39.7 / 42.6x    40.3 / 39.7x
+=============  ==============  ==============
+
+Every peer gives chainode's switch count and depth (325 / 80, 267 / 56).
+diffrax's fraction error at rtol 1e-10 is 3.0e-9 / 1.2e-8 against
+chainode's 3.8e-9 / 3.2e-9: at equal accuracy its ratio is larger.
 
 Each peer must reproduce chainode's switch count and depth; its dissipated
 fraction is compared with chainode at rtol 1e-13 (``restart="always"``,
@@ -235,7 +245,9 @@ def run_assimulo(fy, rtol, compiled=True):
 
 _DIFFRAX = {}
 #: steps of one diffrax segment at most (then it goes on from where it stopped)
-SEGMENT_STEPS = 2048
+#: (a restart there starts the step controller afresh; 256 gave the same fractions as 2048
+#: at rtol 1e-8 in 0.4x the time: the dense output's buffers are max_steps long)
+SEGMENT_STEPS = 256
 
 
 def _diffrax_segment(fy):
@@ -291,10 +303,110 @@ def _diffrax_segment(fy):
                                                              diffrax.RESULTS.event_occurred)
         lo, hi = jax.lax.while_loop(more, body, (jnp.maximum(t0, t1 - model_tc / 20), t1))
         t_root = jnp.where(hit, hi, t1)
-        return t_root, jnp.where(hit, sol.evaluate(t_root), sol.ys[-1]), hit
+        done = ~hit & (sol.result == diffrax.RESULTS.successful)
+        return t_root, jnp.where(hit, sol.evaluate(t_root), sol.ys[-1]), hit, done
 
     model_tc = cn.Chain(n=N, mu=MU, normal_force=fy).contact_time
     return segment
+
+
+def _diffrax_loop(fy):
+    """The whole run in one jit-compiled ``lax.while_loop``: segments and switches in JAX."""
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+    model = Model(fy)
+    m, kt, f_slip, limit, smax = model.m, model.kt, model.f_slip, model.limit, model.smax
+    tc = cn.Chain(n=N, mu=MU, normal_force=fy).contact_time
+    walled = jnp.arange(N) > 0
+
+    def field(t, y, args):
+        mode, anchor = args
+        x, v = y[:N], y[N:]
+        d = jnp.maximum(x[:-1] - x[1:], 0.0)
+        f = KN * d * jnp.sqrt(d)
+        a = jnp.zeros(N).at[:-1].add(-f).at[1:].add(f)
+        wall = jnp.where(mode == 0, -2 * kt * (x - anchor), -mode * f_slip)
+        return jnp.concatenate([v, (a + jnp.where(walled, wall, 0.0)) / m])
+
+    def guards(y, mode, anchor):
+        g = jnp.where(mode == 0, limit - jnp.abs(y[:N] - anchor), mode * y[N:])
+        return jnp.where(walled, g, jnp.inf)
+
+    def switch(y, st):  # Model.switch, vectorised (a re-anchored guard is off zero)
+        mode, anchor, start, work, slipped, count = st
+        x, v = y[:N], y[N:]
+        hit = guards(y, mode, anchor) <= 0.0
+        new = jnp.where(x - anchor > 0, 1, -1).astype(mode.dtype)
+        stick = hit & (mode == 0)
+        graze = stick & (new * v <= 0.0)
+        slip_on = stick & ~graze
+        slip_off = hit & (mode != 0)
+        work = work + jnp.sum(jnp.where(slip_off, f_slip * jnp.abs(x - start), 0.0))
+        anchor = jnp.where(graze, x - new * smax,
+                           jnp.where(slip_off, x - mode * smax, anchor))
+        start = jnp.where(slip_on, x, start)
+        slipped = slipped | slip_on
+        mode = jnp.where(slip_on, new, jnp.where(slip_off, 0, mode))
+        count = count + jnp.sum(slip_on) + jnp.sum(slip_off)
+        return mode, anchor, start, work, slipped, count
+
+    @jax.jit
+    def run(rtol, atol):
+        def segment(c):
+            t0, y0, st, _ = c
+            mode, anchor = st[0], st[1]
+            sol = diffrax.diffeqsolve(
+                diffrax.ODETerm(field), diffrax.Tsit5(), t0, T_END, None, y0,
+                args=(mode, anchor),
+                stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol,
+                                                          dtmax=tc / 20),
+                saveat=diffrax.SaveAt(t1=True, dense=True),
+                event=diffrax.Event(lambda t, y, a, **k: jnp.min(guards(y, *a)) <= 0.0),
+                max_steps=SEGMENT_STEPS, throw=False)
+            t1, y1 = sol.ts[-1], sol.ys[-1]
+            hit = (jnp.min(guards(y1, mode, anchor)) <= 0.0) & (
+                sol.result == diffrax.RESULTS.event_occurred)
+
+            def body(b):
+                lo, hi = b
+                mid = 0.5 * (lo + hi)
+                bad = jnp.min(guards(sol.evaluate(mid), mode, anchor)) <= 0.0
+                return jnp.where(bad, lo, mid), jnp.where(bad, mid, hi)
+
+            lo, hi = jax.lax.while_loop(
+                lambda b: b[1] - b[0] > 4e-16 * jnp.abs(b[1]), body,
+                (jnp.maximum(t0, t1 - tc / 20), t1))
+            t_new = jnp.where(hit, hi, t1)
+            y_new = jnp.where(hit, sol.evaluate(t_new), y1)
+            st = jax.lax.cond(hit, lambda s: switch(y_new, s), lambda s: s, st)
+            done = ~hit & (sol.result == diffrax.RESULTS.successful)
+            return t_new, y_new, st, done
+
+        y0 = jnp.asarray(model.y0())
+        st0 = (jnp.zeros(N, jnp.int32), jnp.zeros(N), jnp.zeros(N), 0.0,
+               jnp.zeros(N, bool), 0)
+        t, y, st, _ = jax.lax.while_loop(lambda c: ~c[3], segment, (0.0, y0, st0, False))
+        return y, st
+
+    return run
+
+
+def run_diffrax_jit(fy, rtol):
+    import jax.numpy as jnp
+
+    if ("jit", fy) not in _DIFFRAX:
+        _DIFFRAX["jit", fy] = _diffrax_loop(fy)
+    model = Model(fy)
+    atol = jnp.concatenate([jnp.full(N, 1e-2 * rtol * model.smax),
+                            jnp.full(N, 1e-2 * rtol * V0)])
+    y, (mode, anchor, start, work, slipped, count) = _DIFFRAX["jit", fy](rtol, atol)
+    y = np.asarray(y)
+    model.mode, model.slip_start = np.asarray(mode), np.asarray(start)
+    model.work, model.slipped, model.switches = float(work), np.asarray(slipped), int(count)
+    return model.result(y)
 
 
 def run_diffrax(fy, rtol):
@@ -307,15 +419,15 @@ def run_diffrax(fy, rtol):
     atol = jnp.concatenate([jnp.full(N, 1e-2 * rtol * model.smax),
                             jnp.full(N, 1e-2 * rtol * V0)])
     t, y = 0.0, jnp.asarray(model.y0())
-    while t < T_END:
-        t_new, y, hit = segment(t, y, jnp.asarray(model.mode), jnp.asarray(model.anchor),
-                                rtol, atol)
-        t = float(t_new)
-        if not bool(hit):
-            break
-        yn = np.asarray(y)
-        model.switch(yn)
-        y = jnp.asarray(yn)
+    done = False
+    while not done:
+        t_new, y, hit, done = segment(t, y, jnp.asarray(model.mode),
+                                      jnp.asarray(model.anchor), rtol, atol)
+        t, done = float(t_new), bool(done)
+        if bool(hit):
+            yn = np.asarray(y)
+            model.switch(yn)
+            y = jnp.asarray(yn)
     return model.result(np.asarray(y))
 
 
@@ -332,7 +444,7 @@ def timed(f, *a):
 
 
 PEERS = {"chainode": None, "scipy": None, "assimulo": "assimulo", "assimulo-np": "assimulo",
-         "diffrax": "diffrax"}
+         "diffrax": "diffrax", "diffrax-jit": "diffrax"}
 
 
 def _run_peer(peer, fy, rtol):
@@ -344,6 +456,8 @@ def _run_peer(peer, fy, rtol):
         return run_assimulo(fy, rtol)
     if peer == "assimulo-np":
         return run_assimulo(fy, rtol, compiled=False)
+    if peer == "diffrax-jit":
+        return run_diffrax_jit(fy, rtol)
     return run_diffrax(fy, rtol)
 
 
