@@ -250,9 +250,8 @@ _DIFFRAX = {}
 SEGMENT_STEPS = 256
 
 
-def _diffrax_segment(fy):
-    """A jit-compiled segment: from (t0, y0) in the given modes to the first guard <= 0."""
-    import diffrax
+def _jax_model(fy):
+    """The model in JAX (both diffrax peers): the numbers, the vector field, the guards."""
     import jax
     import jax.numpy as jnp
 
@@ -270,13 +269,23 @@ def _diffrax_segment(fy):
         wall = jnp.where(mode == 0, -2 * kt * (x - anchor), -mode * f_slip)
         return jnp.concatenate([v, (a + jnp.where(walled, wall, 0.0)) / m])
 
-    def guards(y, args):
-        mode, anchor = args
+    def guards(y, mode, anchor):
         g = jnp.where(mode == 0, limit - jnp.abs(y[:N] - anchor), mode * y[N:])
         return jnp.where(walled, g, jnp.inf)
 
+    return model, field, guards, cn.Chain(n=N, mu=MU, normal_force=fy).contact_time
+
+
+def _diffrax_segment(fy):
+    """A jit-compiled segment: from (t0, y0) in the given modes to the first guard <= 0."""
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+
+    _, field, guards, model_tc = _jax_model(fy)
+
     def cond(t, y, args, **kw):
-        return jnp.min(guards(y, args)) <= 0.0
+        return jnp.min(guards(y, *args)) <= 0.0
 
     @jax.jit
     def segment(t0, y0, mode, anchor, rtol, atol):
@@ -292,21 +301,20 @@ def _diffrax_segment(fy):
         def body(c):
             lo, hi = c
             mid = 0.5 * (lo + hi)
-            bad = jnp.min(guards(sol.evaluate(mid), args)) <= 0.0
+            bad = jnp.min(guards(sol.evaluate(mid), *args)) <= 0.0
             return jnp.where(bad, lo, mid), jnp.where(bad, mid, hi)
 
         def more(c):
             lo, hi = c
             return hi - lo > 4e-16 * jnp.maximum(jnp.abs(hi), 1e-300)
 
-        hit = (jnp.min(guards(sol.ys[-1], args)) <= 0.0) & (sol.result ==
+        hit = (jnp.min(guards(sol.ys[-1], *args)) <= 0.0) & (sol.result ==
                                                              diffrax.RESULTS.event_occurred)
         lo, hi = jax.lax.while_loop(more, body, (jnp.maximum(t0, t1 - model_tc / 20), t1))
         t_root = jnp.where(hit, hi, t1)
         done = ~hit & (sol.result == diffrax.RESULTS.successful)
         return t_root, jnp.where(hit, sol.evaluate(t_root), sol.ys[-1]), hit, done
 
-    model_tc = cn.Chain(n=N, mu=MU, normal_force=fy).contact_time
     return segment
 
 
@@ -316,24 +324,8 @@ def _diffrax_loop(fy):
     import jax
     import jax.numpy as jnp
 
-    jax.config.update("jax_enable_x64", True)
-    model = Model(fy)
-    m, kt, f_slip, limit, smax = model.m, model.kt, model.f_slip, model.limit, model.smax
-    tc = cn.Chain(n=N, mu=MU, normal_force=fy).contact_time
-    walled = jnp.arange(N) > 0
-
-    def field(t, y, args):
-        mode, anchor = args
-        x, v = y[:N], y[N:]
-        d = jnp.maximum(x[:-1] - x[1:], 0.0)
-        f = KN * d * jnp.sqrt(d)
-        a = jnp.zeros(N).at[:-1].add(-f).at[1:].add(f)
-        wall = jnp.where(mode == 0, -2 * kt * (x - anchor), -mode * f_slip)
-        return jnp.concatenate([v, (a + jnp.where(walled, wall, 0.0)) / m])
-
-    def guards(y, mode, anchor):
-        g = jnp.where(mode == 0, limit - jnp.abs(y[:N] - anchor), mode * y[N:])
-        return jnp.where(walled, g, jnp.inf)
+    model, field, guards, tc = _jax_model(fy)
+    f_slip, smax = model.f_slip, model.smax
 
     def switch(y, st):  # Model.switch, vectorised (a re-anchored guard is off zero)
         mode, anchor, start, work, slipped, count = st

@@ -155,6 +155,12 @@ class _Ahead:
             self._lock = None
 
 
+def plan_stem(plan) -> str:
+    """The path of a plan's files in the cache, without the suffix (.ahead, .lock)."""
+    return os.path.join(_compile.CACHE_DIR, f"ahead-{plan.key()}-"
+                                            f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
+
+
 def compile_ahead(integrator) -> _Ahead:
     """Start compiling ``integrator``'s plan (see the module docstring); ``.wait()`` it.
 
@@ -171,8 +177,7 @@ def compile_ahead(integrator) -> _Ahead:
     fp = plan.fingerprint()
     if fp in _DONE:
         return _Ahead()
-    stem = os.path.join(_compile.CACHE_DIR, f"ahead-{plan.key()}-"
-                                            f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
+    stem = plan_stem(plan)
     marker = stem + ".ahead"
     if os.path.exists(marker):
         _DONE.add(fp)

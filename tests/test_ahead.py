@@ -112,9 +112,8 @@ def test_a_failing_helper_leaves_no_marker_and_says_why(fresh, monkeypatch):
 def test_a_marker_means_nothing_to_do(fresh, monkeypatch):
     started = []
     monkeypatch.setattr(_ahead, "_start_helper", lambda *a: started.append(a))
-    plan = _integ().compile_plan()
-    stem = os.path.join(str(fresh), f"ahead-{plan.key()}-"
-                                    f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
+    stem = _ahead.plan_stem(_integ().compile_plan())
+    assert stem.startswith(str(fresh))
     open(stem + ".ahead", "w").close()
     _ahead.compile_ahead(_integ()).wait()
     assert started == [] and _ahead.last_failure is None
@@ -137,9 +136,8 @@ def test_a_second_process_waits_for_the_first_then_compiles_nothing(fresh, monke
 
     started = []
     monkeypatch.setattr(_ahead, "_start_helper", lambda *a: started.append(a))
-    plan = _integ().compile_plan()
-    stem = os.path.join(str(fresh), f"ahead-{plan.key()}-"
-                                    f"{_compile.SOURCE_HASH[:_compile.STAMP_CHARS]}")
+    stem = _ahead.plan_stem(_integ().compile_plan())
+    assert stem.startswith(str(fresh))
     holder = open(stem + ".lock", "a")  # the other process (flock: per open file)
     fcntl.flock(holder, fcntl.LOCK_EX)
     done = threading.Event()
