@@ -41,7 +41,11 @@ scipy          39.7 / 42.6x    40.3 / 39.7x
 
 Every peer gives chainode's switch count and depth (325 / 80, 267 / 56).
 diffrax's fraction error at rtol 1e-10 is 3.0e-9 / 1.2e-8 against
-chainode's 3.8e-9 / 3.2e-9: at equal accuracy its ratio is larger.
+chainode's 3.8e-9 / 3.2e-9.  At equal accuracy (``--rtols --target 1e-9``:
+each at the loosest rtol of a half-decade scan with an error <= 1e-9;
+chainode 3e-11 at both forces): diffrax-jit 2.2 / 2.6x (rtol 3e-11 /
+3e-12), diffrax 4.4 / 4.9x, Assimulo with numba callbacks 19.0 / 11.7x
+(3e-12 / 1e-10).
 
 Each peer must reproduce chainode's switch count and depth; its dissipated
 fraction is compared with chainode at rtol 1e-13 (``restart="always"``,
@@ -473,9 +477,13 @@ def main():
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--rtols", nargs="+", type=float, default=[1e-8, 1e-10])
+    ap.add_argument("--rtols", nargs="*", type=float, default=[1e-8, 1e-10])
     ap.add_argument("--forces", nargs="+", type=float, default=[4.0, 8.0])
     ap.add_argument("--peers", nargs="+", default=list(PEERS), choices=list(PEERS))
+    ap.add_argument("--target", type=float, default=None,
+                    help="also compare at equal accuracy: each peer at the loosest rtol of "
+                         "1e-8 .. 1e-13 (half decades) whose dissipated-fraction error is "
+                         "at most this (the issue's must-reach: 1e-9)")
     args = ap.parse_args()
     peers = [p for p in args.peers if PEERS[p] is None or _installed(PEERS[p])]
     skipped = [p for p in args.peers if p not in peers]
@@ -498,24 +506,48 @@ def main():
             print(f"{'peer':>11} {'rtol':>7} {'median s':>9} {'x chainode':>10} "
                   f"{'switches':>8} {'depth':>5} {'fraction err':>12}")
             for rtol in args.rtols:
-                times = {p: [] for p in peers}
-                outs = {}
-                for rep in range(args.repeats):
-                    for p in peers:  # interleaved: the same load on all
-                        workers[p][1].send((fy, rtol, rep == 0))
-                        dt, outs[p] = workers[p][1].recv()
-                        times[p].append(dt)
-                base = statistics.median(times["chainode"]) if "chainode" in times else None
-                for p, ts in times.items():
-                    frac, depth, nsw = outs[p]
-                    med = statistics.median(ts)
-                    ratio = f"{med / base:10.1f}" if base else f"{'-':>10}"
-                    print(f"{p:>11} {rtol:7.0e} {med:9.3f} {ratio} {int(nsw):8d} "
-                          f"{int(depth):5d} {frac - best:12.2e}", flush=True)
+                _compare(workers, peers, {p: rtol for p in peers}, fy, best, args.repeats)
+            if args.target:
+                rtols = {p: _loosest(workers[p][1], fy, best, args.target) for p in peers}
+                print(f"at equal accuracy (dissipated-fraction error <= {args.target:g}):")
+                _compare(workers, [p for p in peers if rtols[p]], rtols, fy, best,
+                         args.repeats)
     finally:
         for proc, conn in workers.values():
             conn.send(None)
             proc.join(timeout=10)
+
+
+#: the rtols an equal-accuracy comparison tries, loose to tight
+SCAN = [1e-8, 3e-9, 1e-9, 3e-10, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12, 3e-13, 1e-13]
+
+
+def _loosest(conn, fy, best, target):
+    """The loosest rtol of SCAN at which the peer's error is at most ``target`` (or None)."""
+    for rtol in SCAN:
+        conn.send((fy, rtol, False))
+        _, (frac, _, _) = conn.recv()
+        if abs(frac - best) <= target:
+            return rtol
+    return None
+
+
+def _compare(workers, peers, rtols, fy, best, repeats):
+    """Each peer at its rtol: median time (interleaved repeats), ratio to chainode's."""
+    times = {p: [] for p in peers}
+    outs = {}
+    for rep in range(repeats):
+        for p in peers:  # interleaved: the same load on all
+            workers[p][1].send((fy, rtols[p], rep == 0))
+            dt, outs[p] = workers[p][1].recv()
+            times[p].append(dt)
+    base = statistics.median(times["chainode"]) if "chainode" in times else None
+    for p, ts in times.items():
+        frac, depth, nsw = outs[p]
+        med = statistics.median(ts)
+        ratio = f"{med / base:10.1f}" if base else f"{'-':>10}"
+        print(f"{p:>11} {rtols[p]:7.0e} {med:9.3f} {ratio} {int(nsw):8d} "
+              f"{int(depth):5d} {frac - best:12.2e}", flush=True)
 
 
 def _chainode(chain, rtol):
