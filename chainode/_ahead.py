@@ -65,7 +65,8 @@ class CompilePlan:
         return (tuple((kern, _fingerprint(args)) for kern, args in self.helper), self.tag)
 
     def key(self) -> str:
-        """Names the plan's compiled code: the types, the tag, numba's target, the sources."""
+        """Names the plan's compiled code: the types, the tag, numba (target CPU, version)."""
+        import numba
         from numba import typeof
         from numba.core.registry import cpu_target
 
@@ -75,6 +76,7 @@ class CompilePlan:
             h.update(repr(tuple(typeof(a) for a in args)).encode())
         h.update(self.tag.encode())
         h.update(repr(cpu_target.target_context.codegen().magic_tuple()).encode())
+        h.update(f"{numba.__version__} {sys.version_info[:2]}".encode())  # (as numba's index)
         return h.hexdigest()[:16]
 
 

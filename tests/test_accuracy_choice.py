@@ -197,3 +197,23 @@ def test_a_step_that_does_not_divide_t_end_is_not_called_a_partial_result():
     # accuracy= picks a dt that divides t_end
     r = cn.simulate(cn.Chain(n=60, mu=0.3, normal_force=6.0), 3e-3, accuracy=1e-4, n_out=3)
     assert r.stats.method == "central_difference" and r.t_end == pytest.approx(3e-3, rel=1e-12)
+
+
+def test_the_run_command_says_what_the_accuracy_chose():
+    out = subprocess.run([sys.executable, "-m", "chainode", "run", "--n", "30", "--mu", "0.3",
+                          "--normal-force", "4", "--t-end", "5e-4", "--accuracy", "1e-7"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("accuracy 1.0e-07 asked: ")]
+    assert line and "estimated error of the dissipated fraction" in line[0], out.stdout
+
+
+def test_a_sweep_takes_accuracy_as_an_axis(tmp_path):
+    cases = [{"n": 20, "mu": 0.3, "normal_force": 4.0, "t_end": 2e-4, "accuracy": a}
+             for a in (1e-4, 1e-8)]
+    out = cn.sweep(cases, tmp_path / "s", jobs=1, quiet=True)
+    recs = out.records
+    assert [r["status"] for r in recs] == ["ok", "ok"]
+    assert len({r["key"] for r in recs}) == 2  # the accuracy is part of the case's key
+    # each within its accuracy of the true value: within their sum of each other
+    assert abs(recs[0]["dissipated_fraction"] - recs[1]["dissipated_fraction"]) <= 1e-4 + 1e-8
