@@ -194,6 +194,7 @@ def compile_ahead(integrator) -> _Ahead:
         return _Ahead()
     if os.path.exists(marker):  # (it was)
         lock.close()
+        _DONE.add(fp)
         return _Ahead()
     try:
         helper, payload = _start_helper(integrator, stem)
@@ -215,11 +216,12 @@ def _start_helper(integ, stem):
     from . import options
 
     payload = stem + f".{os.getpid()}.job"
+    job = {"source": _compile.SOURCE_HASH, "vector_ops": options.DEFAULT_VECTOR_OPS,
+           "parent": os.getpid(), "cls": type(integ), "chain": integ.chain,
+           "t_end": integ.t_end, "t_eval": integ.t_eval, "options": integ.options,
+           "record": integ.record}
     with open(payload, "wb") as fh:
-        pickle.dump({
-        "source": _compile.SOURCE_HASH, "vector_ops": options.DEFAULT_VECTOR_OPS,
-        "cls": type(integ), "chain": integ.chain, "t_end": integ.t_end,
-            "t_eval": integ.t_eval, "options": integ.options, "record": integ.record}, fh)
+        pickle.dump(job, fh)
     parent = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     code = (f"import sys; sys.path.insert(0, {parent!r}); "
             "from chainode._ahead import _helper; _helper()")
@@ -230,22 +232,12 @@ def _start_helper(integ, stem):
 
 def _helper() -> None:
     """The helper process: the ``helper`` part of the plan of the integrator in argv[1]."""
-    import threading
-    import time
-
     from . import options
+    from ._pool import die_with_parent
 
-    parent = os.getppid()
-
-    def watch():  # a helper never outlives the process it compiles for
-        while True:
-            time.sleep(0.2)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
     with open(sys.argv[1], "rb") as fh:
         job = pickle.load(fh)
+    die_with_parent(job["parent"])  # a helper never outlives the process it compiles for
     if job["source"] != _compile.SOURCE_HASH:
         sys.exit("chainode._ahead: the helper imported other sources than its parent")
     options.DEFAULT_VECTOR_OPS = job["vector_ops"]

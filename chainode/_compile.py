@@ -136,7 +136,7 @@ def prune_stale(folder, now=None) -> int:
     removed = 0
     for root, _, files in os.walk(folder):
         for f in files:
-            if not f.endswith((".nbi", ".nbc", ".ahead", ".lock")) or tag in f:
+            if not f.endswith((".nbi", ".nbc", ".ahead", ".lock", ".job")) or tag in f:
                 continue
             path = os.path.join(root, f)
             try:

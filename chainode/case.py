@@ -128,20 +128,13 @@ class Case:
 
     def _check_accuracy(self):
         """The method the accuracy's choice runs (chainode.work_precision); its conflicts."""
-        from .work_precision import choose
+        from .work_precision import accuracy_choice
 
-        method = None if self.method is None else method_name(self.method)
-        choice = choose(self.chain, self.t_end, self.accuracy, method)
-        opts = self.options
-        given = set(opts) if isinstance(opts, dict) else set() if opts is None else {
-            k for k, v in opts.as_dict().items() if v != getattr(type(opts)(), k)}
-        if method is None and given:
+        choice, given = accuracy_choice(self.chain, self.t_end, self.accuracy, self.method,
+                                        self.options)
+        if self.method is None and given:
             raise ValueError(f"accuracy without method: the method is chosen, so no option of "
                              f"one may be set (got {', '.join(sorted(given))}); give method too")
-        clash = sorted(given & {"rtol", "dt"})
-        if clash:
-            raise ValueError(f"accuracy sets the {choice.option} itself; do not set "
-                             f"{clash[0]} too")
         return choice.method
 
     # ---------------------------------------------------------- flat keys
@@ -185,9 +178,7 @@ class Case:
             out["method"] = self.method_name
         if self.accuracy is not None:
             out["accuracy"] = self.accuracy
-        defaults = type(self.options)()
-        out.update({k: v for k, v in self.options.as_dict().items()
-                    if v != getattr(defaults, k)})
+        out.update(self.options.changed())
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in out.items()}
 
     @property

@@ -166,15 +166,19 @@ class CentralDifferenceIntegrator(Integrator):
         """Steps times spheres at ~4 ns per sphere-step, over the spheres the wave may reach."""
         return self.t_end / self.options.dt * self.reach() * 4e-9
 
+    def _steps(self) -> int:
+        """The steps of a complete run: to the step nearest ``t_end``."""
+        return int(round(self.t_end / self.options.dt))
+
     def final_time(self) -> float:
         """The step nearest ``t_end`` (``dt`` need not divide it)."""
-        return round(self.t_end / self.options.dt) * self.options.dt
+        return self._steps() * self.options.dt
 
     def integrate(self) -> RunRecord:
         """Run the fixed-step scheme (see :mod:`chainode._leapfrog`)."""
         chain, opt, n = self.chain, self.options, self.chain.n
         dt = opt.dt
-        nsteps = int(round(self.t_end / dt))
+        nsteps = self._steps()
         steps = np.unique(np.clip(np.rint(self.t_eval / dt), 0, nsteps).astype(np.int64))
         k = steps.size
         st = new_state(chain.initial_positions, chain.v0)

@@ -185,6 +185,11 @@ class _Options:
         """The options as a plain dict."""
         return {f.name: getattr(self, f.name) for f in self.FIELDS}
 
+    def changed(self) -> dict:
+        """The options set away from their defaults (as ``as_dict``)."""
+        blank = type(self)()
+        return {k: v for k, v in self.as_dict().items() if v != getattr(blank, k)}
+
     def __eq__(self, other):
         return type(other) is type(self) and other.as_dict() == self.as_dict()
 

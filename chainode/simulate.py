@@ -134,33 +134,11 @@ def simulate(chain: Chain, t_end: float, method=None, *, t_eval=None,
 
     if accuracy is None:
         return run(method, kwargs)
-    from .work_precision import run_for_accuracy
+    from .work_precision import accuracy_choice, run_for_accuracy
 
-    choice = _for_accuracy(chain, t_end, accuracy, method, options, kwargs)
+    choice, _ = accuracy_choice(chain, t_end, accuracy, method, options, kwargs)
     return run_for_accuracy(lambda c: run(c.method, {**kwargs, c.option: c.value}), choice,
                             float(accuracy))
-
-
-def _for_accuracy(chain, t_end, accuracy, method, options, kwargs):
-    """The choice for ``accuracy`` (chainode.work_precision); a conflicting setting refused."""
-    from .registry import method_name
-    from .work_precision import choose
-
-    choice = choose(chain, t_end, accuracy, None if method is None else method_name(method))
-    if options is None or isinstance(options, dict):
-        given = set(options or {})
-    else:  # a record: the fields it sets away from their defaults
-        if not isinstance(options, integrator_class(choice.method).Options):
-            raise TypeError(f"accuracy={accuracy!r} chose method={choice.method!r}, whose "
-                            f"options are not a {type(options).__name__}; pass a dict, or "
-                            "method= too")
-        blank = type(options)()
-        given = {k for k, v in options.as_dict().items() if v != getattr(blank, k)}
-    clash = sorted((given | set(kwargs)) & {"rtol", "dt"})
-    if clash:
-        raise ValueError(f"accuracy={accuracy!r} sets the {choice.option} itself; "
-                         f"do not set {clash[0]} too")
-    return choice
 
 
 def _with_bar(integ, t_end):

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 from ._work_precision_data import CASES, RESIDUAL_FACTOR, TABLE
 
-__all__ = ["Choice", "choose", "run_for_accuracy", "ACCURACY_RANGE", "RESIDUAL_FACTOR",
+__all__ = ["Choice", "choose", "accuracy_choice", "run_for_accuracy", "RESIDUAL_FACTOR",
            "ORDER", "RETRIES"]
 
 #: runs repeated (tighter) at most this many times when the estimate exceeds the request
@@ -65,11 +65,13 @@ class Choice:
     cost: float
 
     def tightened(self, by: float) -> Choice:
-        """The same method, its setting tightened for an error ``by`` times smaller."""
+        """The same method, its setting tightened for an error ``by`` times smaller.
+
+        (Its cost is not modelled there: NaN.)
+        """
         scale = by ** (1.0 / ORDER[self.method])
         return Choice(self.method, self.option, self.value / scale, self.estimate / by,
-                      self.cost * scale ** (1.0 if self.method == "central_difference"
-                                            else 0.1))
+                      math.nan)
 
 
 def _order(method):
@@ -127,24 +129,9 @@ def _setting(method, accuracy):
         if e1 <= accuracy < e0:
             if e1 == 0.0:
                 return t1, e1, c1
-            f = (math.log(accuracy) - math.log(e0)) / (math.log(e1) - math.log(e0))
-            tol = math.exp(math.log(t0) + f * (math.log(t1) - math.log(t0)))
+            tol = _interp(accuracy, e0, e1, t0, t1)  # (the setting, log-log in the error)
             return tol, accuracy, _interp(tol, t0, t1, c0, c1)
     return rows[-1]  # pragma: no cover - (the envelope is monotone)
-
-
-def _range():
-    los, his = [], []
-    for m in TABLE:
-        rows = _rows(m)
-        if rows:
-            los.append(rows[-1][1])
-            his.append(rows[0][1])
-    return min(los), max(his)
-
-
-#: (tightest, loosest) accuracy the model covers
-ACCURACY_RANGE = _range()
 
 
 def choose(chain, t_end: float, accuracy: float, method: str | None = None) -> Choice:
@@ -184,6 +171,31 @@ def choose(chain, t_end: float, accuracy: float, method: str | None = None) -> C
                          f"(down to {lo:.1e}" + (f" for method={method!r}" if method else "")
                          + "); set rtol or dt yourself")
     return best
+
+
+def accuracy_choice(chain, t_end, accuracy, method=None, options=None, kwargs=()):
+    """The :func:`choose` of a request, and the fields its options set.
+
+    ``options`` (a record or a dict) and ``kwargs`` (option names) may not
+    set ``rtol`` or ``dt`` too (ValueError naming it); a record must be the
+    chosen method's (TypeError).  Returns ``(choice, fields the options set)``.
+    """
+    from .registry import integrator_class, method_name
+
+    choice = choose(chain, t_end, accuracy, None if method is None else method_name(method))
+    if options is None or isinstance(options, dict):
+        given = set(options or {})
+    else:
+        if not isinstance(options, integrator_class(choice.method).Options):
+            raise TypeError(f"accuracy={accuracy!r} chose method={choice.method!r}, whose "
+                            f"options are not a {type(options).__name__}; pass a dict, or "
+                            "method= too")
+        given = set(options.changed())
+    clash = sorted((given | set(kwargs)) & {"rtol", "dt"})
+    if clash:
+        raise ValueError(f"accuracy={accuracy!r} sets the {choice.option} itself; "
+                         f"do not set {clash[0]} too")
+    return choice, given
 
 
 def run_for_accuracy(run, choice: Choice, accuracy: float):

@@ -27,6 +27,9 @@ HELD_OUT = {
     "tapered 0.99": cn.Chain.tapered(n=50, q=0.99, mu=0.3, normal_force=4.0),
 }
 ACCURACIES = [1e-4, 1e-6, 1e-8]
+#: each request also made 0.8 .. 1.25 times as large: an error moves with rounding
+#: (on another CPU, by up to its own size), so the bounds below are on medians
+PERTURB = [0.8, 0.9, 1.0, 1.1, 1.25]
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +38,8 @@ def held_out():
     for name, chain in HELD_OUT.items():
         ref = cn.simulate(chain, T_END, rtol=1e-13, restart="always", n_out=11)
         for acc in ACCURACIES:
-            out[name, acc] = (ref, cn.simulate(chain, T_END, accuracy=acc, n_out=11))
+            out[name, acc] = (ref, [cn.simulate(chain, T_END, accuracy=acc * f, n_out=11)
+                                    for f in PERTURB])
     return out
 
 
@@ -47,29 +51,33 @@ def test_the_held_out_cases_are_not_training_cases():
 @pytest.mark.parametrize("name", list(HELD_OUT))
 def test_the_requested_accuracy_is_reached_on_cases_the_model_has_not_seen(held_out, name,
                                                                            acc):
-    ref, r = held_out[name, acc]
-    est = r.error_estimate
-    actual = abs(r.dissipated_fraction - ref.dissipated_fraction)
-    assert r.depth == ref.depth  # exact (the depth is the same on every machine)
-    # measured actual / requested at most 0.56 over these nine: the model's envelope
-    # holds the error well below the request (the bound is the promise itself)
-    assert actual <= acc
-    # the run's estimate: below the request by construction (or a note says not)
-    assert est["estimate"] <= acc
-    assert not [n for n in r.notes if n.startswith(("accuracy", "partial", "dt="))]
-    # and an upper estimate of the error: measured actual / estimate 0.02-0.89; 1.5
-    # leaves room for the rounding of errors near 1e-10 on other CPUs
-    assert actual <= 1.5 * est["estimate"]
-    assert est["requested"] == acc and est["runs"] >= 1
-    assert est["method"] in ("cvode", "central_difference")
+    ref, runs = held_out[name, acc]
+    to_request, to_estimate = [], []
+    for f, r in zip(PERTURB, runs):
+        est = r.error_estimate
+        actual = abs(r.dissipated_fraction - ref.dissipated_fraction)
+        assert r.depth == ref.depth  # exact (the depth is the same on every machine)
+        # the run's estimate: below the request by construction (a rerun, or a note says not)
+        assert est["estimate"] <= acc * f
+        assert not [n for n in r.notes if n.startswith(("accuracy", "partial", "dt="))]
+        assert est["requested"] == acc * f and est["runs"] >= 1
+        assert est["method"] in ("cvode", "central_difference")
+        to_request.append(actual / (acc * f))
+        to_estimate.append(actual / est["estimate"])
+    # measured over these nine groups of five: medians of actual / request 0.003-0.44
+    # (single runs up to 0.62): the bound is the promise itself
+    assert np.median(to_request) <= 1.0
+    # the estimate is an upper estimate of the error: medians of actual / estimate
+    # 0.011-0.89 (single runs up to 0.95); 1.5 leaves room for other CPUs
+    assert np.median(to_estimate) <= 1.5
 
 
 def test_loose_accuracy_goes_to_the_central_difference_and_tight_to_cvode(held_out):
     """Where the model says each is cheaper (tools/fit_work_precision.py's table)."""
-    name = "N 100, mu 0.3, F_y 6"
-    assert held_out[name, 1e-4][1].error_estimate["method"] == "central_difference"
-    assert held_out[name, 1e-8][1].error_estimate["method"] == "cvode"
-    assert held_out[name, 1e-8][1].stats.method == "cvode"
+    name, plain = "N 100, mu 0.3, F_y 6", PERTURB.index(1.0)
+    assert held_out[name, 1e-4][1][plain].error_estimate["method"] == "central_difference"
+    assert held_out[name, 1e-8][1][plain].error_estimate["method"] == "cvode"
+    assert held_out[name, 1e-8][1][plain].stats.method == "cvode"
 
 
 def _table(cd_cost):
@@ -143,8 +151,10 @@ def test_a_run_short_of_the_request_is_repeated_tighter_then_noted():
     r = wp.run_for_accuracy(run, choice, 1e-7)
     est = r.error_estimate
     assert est["runs"] == len(run.rtols) == 2  # tightened once, by the measured order
-    assert run.rtols[1] == pytest.approx(1e-8 / (11.1 / wp.AIM) ** (1 / wp.ORDER["cvode"]),
-                                         rel=1e-3)
+    est1 = wp.RESIDUAL_FACTOR["cvode"] * 100.0 * 1e-8  # the first run's estimate
+    # (the same arithmetic as run_for_accuracy's: rel 1e-12 is rounding only)
+    assert run.rtols[1] == pytest.approx(
+        1e-8 / (est1 / (wp.AIM * 1e-7)) ** (1 / wp.ORDER["cvode"]), rel=1e-12)
     assert est["estimate"] <= 1e-7 and not r.notes and est["rtol"] == run.rtols[-1]
     run = _Run(gain=100.0, floor=1e-6)  # never reached: RETRIES more runs, then a note
     r = wp.run_for_accuracy(run, choice, 1e-7)
@@ -196,6 +206,7 @@ def test_a_step_that_does_not_divide_t_end_is_not_called_a_partial_result():
     assert r.t_end == 1e-4 and not r.notes
     # accuracy= picks a dt that divides t_end
     r = cn.simulate(cn.Chain(n=60, mu=0.3, normal_force=6.0), 3e-3, accuracy=1e-4, n_out=3)
+    # (t_end / n steps x n: equal to t_end but for the rounding of one division)
     assert r.stats.method == "central_difference" and r.t_end == pytest.approx(3e-3, rel=1e-12)
 
 

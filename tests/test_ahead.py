@@ -174,19 +174,22 @@ def test_an_interrupted_set_up_stops_the_helper(fresh, monkeypatch):
 def test_a_helper_ends_with_the_process_it_compiles_for(tmp_path):
     """A process killed while its helper compiles (a study's worker ended by Ctrl-C)
     leaves no helper running."""
+    import pickle
+
     code = ("import os, sys, time; sys.argv = ['-c', sys.argv[1]]; "
             "import chainode._ahead as a; a._compile_all = lambda jobs: time.sleep(60); "
             "a._helper()")
-    job = tmp_path / "job"
-    import pickle
-
-    with open(job, "wb") as fh:  # (a valid description: the helper gets to its work)
+    template = tmp_path / "template"
+    with open(template, "wb") as fh:  # (a valid description: the helper gets to its work)
         pickle.dump({"source": _compile.SOURCE_HASH, "vector_ops": None,
                      "cls": cn.CvodeIntegrator, "chain": CHAINS["paper"][0], "t_end": 1e-4,
                      "t_eval": np.linspace(0, 1e-4, 3), "options": cn.CvodeOptions(),
                      "record": "auto"}, fh)
-    parent = subprocess.Popen(
-        [sys.executable, "-c", "import subprocess, sys, time; "
+    job = tmp_path / "job"
+    parent = subprocess.Popen(  # writes the job with its own pid, as _start_helper does
+        [sys.executable, "-c", "import os, pickle, subprocess, sys, time; "
+         f"j = pickle.load(open({str(template)!r}, 'rb')); j['parent'] = os.getpid(); "
+         f"pickle.dump(j, open({str(job)!r}, 'wb')); "
          f"p = subprocess.Popen([sys.executable, '-c', {code!r}, {str(job)!r}]); "
          "print(p.pid, flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
     pid = int(parent.stdout.readline())
