@@ -26,6 +26,7 @@ from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
+from .laws.thornton import ThorntonContacts
 from .physics import PARAMS, SPHERE, SphereColumns
 
 __all__ = ["available", "can_resize", "CApiStepper", "load_error", "CALLBACK_DATA", "column_table"]
@@ -178,6 +179,8 @@ CALLBACK_DATA = np.dtype([
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
     ("atol", "i8"), ("rtol", "f8"),  # (a resizable stepper's error weights: see _ewt_c)
+    # a contact law with history: the addresses of its state's arrays (0: Hertz)
+    ("law_arrays", "i8"),
 ])
 
 
@@ -217,11 +220,25 @@ def _numbers(cb):
 
 
 @inline
-def _unpack(ud, uniform):
+def _thornton(cb):
+    """The Thornton contacts' state (:class:`~chainode.laws.thornton.ThorntonContacts`), from C."""
+    a = carray(as_pointer(cb.law_arrays), (7,), np.int64)
+    m = cb.n - 1
+    f = np.float64
+    return ThorntonContacts(carray(as_pointer(a[0]), (m,), f),
+                            carray(as_pointer(a[1]), (m,), np.int8),
+                            carray(as_pointer(a[2]), (m,), f), carray(as_pointer(a[3]), (m,), f),
+                            carray(as_pointer(a[4]), (m,), f), carray(as_pointer(a[5]), (m,), f),
+                            carray(as_pointer(a[6]), (m,), f))
+
+
+@inline
+def _unpack(ud, uniform, law):
     """(callback data, parameters, spheres, HybridState) from the callbacks' user data.
 
     The two records come as arrays of one (numba cannot return a record);
-    the spheres as numbers (``uniform``) or arrays.
+    the spheres as numbers (``uniform``) or arrays; the contact law's state
+    None (``law`` 0: Hertz) or Thornton's (``law`` 1).
     """
     cbs = carray(ud, (1,), CALLBACK_DATA)
     cb = cbs[0]
@@ -237,21 +254,22 @@ def _unpack(ud, uniform):
                      carray(as_pointer(cb.slip_start), (n,), np.float64),
                      carray(as_pointer(cb.closed_work), (n,), np.float64),
                      carray(as_pointer(cb.first_slip), (n,), np.float64),
-                     carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64))
+                     carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64),
+                     _thornton(cb) if law == 1 else None)
     return cbs, pars, sp, hs
 
 
 @inline
-def _rhs_body(yv, ypv, ud, uniform):
-    cbs, pars, sp, hs = _unpack(ud, uniform)
+def _rhs_body(yv, ypv, ud, uniform, law):
+    cbs, pars, sp, hs = _unpack(ud, uniform, law)
     cb = cbs[0]
     rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs,
         nvector_data(ypv, cb.nv_offset, cb.neq))
 
 
 @inline
-def _root_body(yv, gout, ud, uniform):
-    cbs, pars, sp, hs = _unpack(ud, uniform)
+def _root_body(yv, gout, ud, uniform, law):
+    cbs, pars, sp, hs = _unpack(ud, uniform, law)
     cb = cbs[0]
     guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs, carray(gout, (cb.ng,)))
 
@@ -265,25 +283,50 @@ ROOT = types.int32(types.float64, types.voidptr, types.CPointer(types.float64), 
 
 @callback(RHS)
 def _rhs_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, False)
+    _rhs_body(yv, ypv, ud, False, 0)
     return 0
 
 
 @callback(RHS)
 def _rhs_uniform_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, True)
+    _rhs_body(yv, ypv, ud, True, 0)
     return 0
 
 
 @callback(ROOT)
 def _root_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, False)
+    _root_body(yv, gout, ud, False, 0)
     return 0
 
 
 @callback(ROOT)
 def _root_uniform_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, True)
+    _root_body(yv, gout, ud, True, 0)
+    return 0
+
+
+# Thornton's contacts (chainode.laws.thornton): compiled only when a run needs them
+@callback(RHS)
+def _rhs_thornton_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, False, 1)
+    return 0
+
+
+@callback(RHS)
+def _rhs_thornton_uniform_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, True, 1)
+    return 0
+
+
+@callback(ROOT)
+def _root_thornton_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, False, 1)
+    return 0
+
+
+@callback(ROOT)
+def _root_thornton_uniform_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, True, 1)
     return 0
 
 
@@ -312,6 +355,9 @@ def _ewt_c(yv, wv, ud):
 
 #: (rhs, root) callbacks by ``uniform``: numba compiles the model once for each kind
 CALLBACKS = {True: (_rhs_uniform_c, _root_uniform_c), False: (_rhs_c, _root_c)}
+#: the same for Thornton's contacts
+THORNTON_CALLBACKS = {True: (_rhs_thornton_uniform_c, _root_thornton_uniform_c),
+                      False: (_rhs_thornton_c, _root_thornton_c)}
 
 
 def column_table(cols):
@@ -357,11 +403,18 @@ class CApiStepper:
         d["columns"] = addresses.ctypes.data
         d["uniform_record"] = uniform.ctypes.data
         for name in HybridState._fields:
-            d[name] = getattr(hs, name).ctypes.data
+            if name != "contacts":
+                d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
         d["neq"], d["ng"], d["nv_offset"] = neq, ng, L["_offset"]
+        table = CALLBACKS
+        if hs.contacts is not None:  # (the only law with history so far: Thornton's)
+            law = np.array([a.ctypes.data for a in hs.contacts], np.int64)
+            self._keep += (law,)
+            d["law_arrays"] = law.ctypes.data
+            table = THORNTON_CALLBACKS
         self._vectors(neq, settings, atol)
-        self._set_up_cvode(CALLBACKS[bool(params[0]["uniform"])], settings, atol, neq, ng,
+        self._set_up_cvode(table[bool(params[0]["uniform"])], settings, atol, neq, ng,
                            max_num_steps, resizable)
         self._make_record(neq, rebuild)
 

@@ -39,7 +39,15 @@ from ._cinterop import (
     nvector_data,
 )
 from ._compile import kernel
-from ._hybrid import SWITCH_OK, edge_guard, rhs, switch_modes, window_size
+from ._hybrid import (
+    SWITCH_OK,
+    SWITCH_UNSETTLED,
+    edge_guard,
+    rhs,
+    switch_contacts,
+    switch_modes,
+    window_size,
+)
 from ._integrals import damping_work_at, integrals_at
 from ._observer import close_segment, observe_step_end, open_segment
 from .physics import (
@@ -125,6 +133,7 @@ DRIVER = np.dtype([
     ("hist_n", "i8"),       # (resize, rebuild) step ends held in the history ring, ...
     ("hist_head", "i8"),    # ... and where the latest is
     ("rebuilds", "i8"),     # switches at which CVODE's history was rebuilt (no restart)
+    ("contact_switches", "i8"),  # branch changes of a contact law with history (chainode.laws)
 ])
 
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
@@ -220,7 +229,7 @@ def write_frame(j, z, par, sp, hs, frames):
     wk = frames.zw[:k]
     shears(x, hs.mode, hs.anchor, sp, sk)
     friction_work(x, hs.mode, hs.slip_start, hs.closed_work, sp, wk)
-    ledger_row(frames.rows[j], x, z[1::2], sk, wk, par, sp, 0.0)
+    ledger_row(frames.rows[j], x, z[1::2], sk, wk, par, sp, 0.0, hs.contacts)
     for c in range(frames.cols.size):  # element loops: kernels allocate nothing
         i = frames.cols[c]
         if i >= k:  # (cols ascend; beyond the window: the rest state the frames were made with)
@@ -414,13 +423,21 @@ def _on_root(stp, lp, drv, ya, par, sp, hs, tr, log, frames, first, hist):
             drv.flag = status
             drv.sphere = who
             return False
+    changed, unsettled = switch_contacts(ya, hs, lp.settle_rounds)  # (none for Hertz)
+    if unsettled:
+        drv.exit = EXIT_SWITCH_FAILED
+        drv.flag = SWITCH_UNSETTLED
+        drv.sphere = unsettled  # (the contact behind that sphere + 1: array index of it + 1)
+        return False
+    if changed:
+        drv.contact_switches += changed
     if drv.events > lp.max_events:
         drv.exit = EXIT_TOO_MANY_EVENTS
         drv.sphere = log.index[drv.events - 1] + 1  # the one too many
         return False
     k = drv.window
     grow = k < lp.n and edge_guard(ya) <= 0.0  # the window's edge guard fired
-    restart = new_slip or lp.restart_always or grow
+    restart = new_slip or changed > 0 or lp.restart_always or grow
     if restart and lp.window and k < lp.n:
         k_new = window_size(ya, k, lp.n, grow, lp.window_margin, lp.window_slack)
         if k_new > k:

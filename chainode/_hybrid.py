@@ -17,6 +17,13 @@ from collections import namedtuple
 import numpy as np
 
 from ._compile import inline, kernel
+from .laws import (
+    contact_guard_count,
+    contact_law_force,
+    contact_law_guard,
+    contact_law_stiffness,
+    contact_law_switch,
+)
 from .physics import (
     at,
     contact_force,
@@ -31,7 +38,8 @@ from .physics import (
 )
 
 __all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "jacobian",
-           "guards", "edge_guard", "switch_modes", "window_size", "SWITCH_OK", "SWITCH_ZENO",
+           "guards", "edge_guard", "switch_modes", "switch_contacts", "window_size", "SWITCH_OK",
+           "SWITCH_ZENO",
            "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
 
 #: The discrete state of the walled spheres, one entry per sphere.
@@ -43,6 +51,7 @@ HybridState = namedtuple("HybridState", [
     "closed_work",  # friction work of the slips already ended (J)
     "first_slip",   # time of the first slip (NaN: never)
     "recent",       # (n, zeno_switches): times of the last switches (storm detection)
+    "contacts",     # the contact law's state (chainode.laws; None: Hertz, no history)
 ])
 
 #: The switch log (grown by the caller, see :data:`SWITCH_LOG_FULL`).
@@ -58,8 +67,11 @@ EDGE_X = 1e-30
 EDGE_LAG = 4
 
 
-def new_hybrid_state(x0, s_max, zeno_switches: int) -> HybridState:
-    """All spheres in stick at zero shear at ``x0``, no slip yet (``s_max`` per sphere)."""
+def new_hybrid_state(x0, s_max, zeno_switches: int, contacts=None) -> HybridState:
+    """All spheres in stick at zero shear at ``x0``, no slip yet (``s_max`` per sphere).
+
+    ``contacts``: the contact law's state (None: Hertz).
+    """
     anchor = np.array(x0, float)  # (a copy: the anchors move, x0 does not)
     n = anchor.size
     limit = np.empty(n)
@@ -67,7 +79,7 @@ def new_hybrid_state(x0, s_max, zeno_switches: int) -> HybridState:
     return HybridState(mode=np.zeros(n, np.int8), anchor=anchor, limit=limit,
                        slip_start=np.zeros(n), closed_work=np.zeros(n),
                        first_slip=np.full(n, np.nan),
-                       recent=np.full((n, zeno_switches), -np.inf))
+                       recent=np.full((n, zeno_switches), -np.inf), contacts=contacts)
 
 
 @kernel
@@ -98,7 +110,7 @@ def rhs(y, par, sp, hs, yp):
     n = y.size // 2
     w0 = par.first_wall
     damp = par.damping
-    mode, anchor = hs.mode, hs.anchor
+    mode, anchor, law = hs.mode, hs.anchor, hs.contacts
     carry = 0.0  # force of the contact behind sphere i, per unit stiffness
     for i in range(n):
         x = y[2 * i]
@@ -107,7 +119,7 @@ def rhs(y, par, sp, hs, yp):
         if i < n - 1:
             d = x - y[2 * i + 2]
             if in_contact(d):
-                f = contact_force(d, 1.0)
+                f = contact_law_force(law, i, d, 1.0)
                 if damp > 0.0:
                     f += damping_force(d, y[2 * i + 1] - y[2 * i + 3], 1.0, damp, f)
                 a -= at(sp.kf, i) * f
@@ -143,7 +155,7 @@ def jacobian(y, par, sp, hs, jj):
             jj[r + 1, r + 2] = 0.0
     for i in range(n - 1):
         d = y[2 * i] - y[2 * i + 2]
-        g = contact_stiffness(d, 1.0)
+        g = contact_law_stiffness(hs.contacts, i, d, 1.0)
         a, b = 2 * i, 2 * i + 2
         jj[a + 1, a] -= g * at(sp.kf, i)
         jj[a + 1, b] += g * at(sp.kf, i)
@@ -180,22 +192,55 @@ def guards(y, par, sp, hs, g):
     """The root functions: ``g[k]`` is the guard of sphere ``k + 1``.
 
     A frictionless chain has one constant guard (CVODE then still calls back
-    once per step).  When ``g`` has one more entry than switching guards, the
-    last one is the edge guard of the active window, ``EDGE_X - |x|`` of the
-    sphere ``EDGE_LAG`` before the window's end.
+    once per step).  A contact law with branches (:mod:`chainode.laws`) adds
+    the guard of each contact next (``g[ns + j]``, contact ``j``).  When
+    ``g`` has one more entry than these, the last one is the edge guard of
+    the active window, ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before
+    the window's end.
     """
     n = y.size // 2
     frictionless = par.first_wall >= hs.mode.size
     ns = 1 if frictionless else n - 1
+    nc = contact_guard_count(hs.contacts, n)
     # the edge guard first: written after the loop, numba's IR inlining into
     # the C root callback dropped it (the callback then left gout[ns] unset)
-    if g.size > ns:
-        g[ns] = edge_guard(y)
+    if g.size > ns + nc:
+        g[ns + nc] = edge_guard(y)
     if frictionless:
         g[0] = 1.0
     else:
         for i in range(1, n):
             g[i - 1] = sphere_guard(i, y, sp, hs)
+    for j in range(nc):
+        g[ns + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
+                                      y[2 * j + 1] - y[2 * j + 3])
+
+
+@kernel
+def switch_contacts(y, hs, rounds):
+    """At a root: every contact whose guard is <= 0 to its next branch, until none is.
+
+    Returns (contacts switched, the first contact still unsettled + 1 or 0).
+    A law without branches (Hertz) switches nothing.
+    """
+    n = y.size // 2
+    nc = contact_guard_count(hs.contacts, n)
+    switched = 0
+    for _ in range(rounds):
+        any_switch = False
+        for j in range(nc):
+            d = y[2 * j] - y[2 * j + 2]
+            if contact_law_guard(hs.contacts, j, d, y[2 * j + 1] - y[2 * j + 3]) <= 0.0:
+                contact_law_switch(hs.contacts, j, d)
+                switched += 1
+                any_switch = True
+        if not any_switch:
+            return switched, 0
+    for j in range(nc):
+        if contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
+                             y[2 * j + 1] - y[2 * j + 3]) <= 0.0:
+            return switched, j + 1
+    return switched, 0
 
 
 @kernel

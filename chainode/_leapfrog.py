@@ -17,6 +17,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._compile import inline, kernel
+from .laws import contact_law, contact_law_force, contact_law_step, contact_law_work
 from .physics import (
     LEDGER_ROW,
     at,
@@ -40,7 +41,8 @@ __all__ = ["LeapfrogState", "LeapfrogFrames", "Peaks", "PROGRESS", "new_state", 
 #: accelerations, and what the peak parabolas need (the last two samples).
 LeapfrogState = namedtuple("LeapfrogState", [
     "x", "v", "s", "mode", "acc", "v_half", "v_back", "v_now", "d_back", "d_now",
-    "work_sphere", "first_slip", "f_damp", "v_pred"])
+    "work_sphere", "first_slip", "f_damp", "v_pred",
+    "contacts"])  # the contact law's state (chainode.laws; None: Hertz)
 #: Recorded steps and the frames at them: the spheres ``cols`` (widened by
 #: :func:`grown` once the wave reaches ``grow_at``; 0: fixed), the ledger of each frame
 #: (``rows``: :func:`chainode.physics.ledger_row`, damping work included) and
@@ -63,8 +65,11 @@ PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work"
                      ("max_p_residual", "f8")])            # of the momentum ledger
 
 
-def new_state(x0, v0: float) -> LeapfrogState:
-    """The chain at the impact: striker at ``v0``, all else at rest at ``x0``, all in stick."""
+def new_state(x0, v0: float, contacts=None) -> LeapfrogState:
+    """The chain at the impact: striker at ``v0``, all else at rest at ``x0``, all in stick.
+
+    ``contacts``: the contact law's state (None: Hertz).
+    """
     n = x0.size
     v = np.zeros(n)
     v[0] = v0
@@ -74,7 +79,7 @@ def new_state(x0, v0: float) -> LeapfrogState:
     return LeapfrogState(x=np.array(x0, float), v=v, s=z(n), mode=z(n, np.int8), acc=z(n),
                          v_half=z(n), v_back=v.copy(), v_now=v.copy(), d_back=d.copy(),
                          d_now=d, work_sphere=z(n), first_slip=np.full(n, np.nan),
-                         f_damp=z(n), v_pred=z(n))
+                         f_damp=z(n), v_pred=z(n), contacts=contacts)
 
 
 def new_leapfrog_frames(steps, st, width: int, cols=None, cap: int = 0):
@@ -171,7 +176,7 @@ def _forces(st, par, sp):
     for i in range(n):
         st.acc[i] = 0.0
     for i in range(n - 1):
-        f = contact_force(st.x[i] - st.x[i + 1], at(sp.kn, i))
+        f = contact_law_force(st.contacts, i, st.x[i] - st.x[i + 1], at(sp.kn, i))
         st.acc[i] -= f
         st.acc[i + 1] += f
     fw = 0.0
@@ -215,7 +220,7 @@ def _save_frame(k, st, rec, par, sp, na, dwork):
         rec.s[k, c] = st.s[i]
         rec.mode[k, c] = st.mode[i]
     ledger_row(rec.rows[k], st.x[:na], st.v[:na], st.s[:na], st.work_sphere[:na], par, sp,
-               dwork)
+               dwork, st.contacts)
 
 
 #: fixed-point passes for the damping force at the new step: the velocity it
@@ -295,6 +300,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     d_back, d_now, v_back, v_now, work_sphere = st.d_back, st.d_now, st.v_back, st.v_now, \
         st.work_sphere
     f_damp = st.f_damp
+    law = st.contacts
     kn, inv_m, mass, wall_k, wall_f, s_max, walled = sp.kn, sp.inv_m, sp.mass, sp.wall_k, \
         sp.wall_f, sp.s_max, sp.walled
 
@@ -345,13 +351,16 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             acc[na] = 0.0
             na += 1
         he = 0.0
+        pw = 0.0
         for i in range(min(na, n - 1)):  # contact forces and energy, overlap maxima
             d = x[i] - x[i + 1]
+            contact_law_step(law, i, d, d_now[i])  # (the law's branch: nothing for Hertz)
             if in_contact(d):  # most contacts are open: skip their zero force
-                f, e = contact(d, at(kn, i))
+                f, e = contact_law(law, i, d, at(kn, i))
                 acc[i] -= f
                 acc[i + 1] += f
                 he += e
+            pw += contact_law_work(law, i, d, at(kn, i))
             dm = d_now[i]
             if dm > dmax[i] and dm >= d_back[i] and dm >= d:
                 dmax[i], tdmax[i] = _peak(d_back[i], dm, d, t, dt)
@@ -394,7 +403,8 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 for i in range(na):
                     p += at(mass, i) * v[i]
                 max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
-            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + dwork, lw, par)))
+            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + pw + dwork, lw,
+                                                       par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
             _save_frame(krec, st, rec, par, sp, na, dwork)
             _record_integrals(krec, wall_j, end_j, rec)

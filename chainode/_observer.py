@@ -22,6 +22,7 @@ import numpy as np
 
 from ._compile import inline, kernel
 from ._integrals import advance_integrals, end_wall_force, restart_integrals
+from .laws import contact_law, contact_law_energy, contact_law_stiffness, contact_law_work
 from .options import SAMPLE_FRACTION
 from .physics import (
     at,
@@ -104,7 +105,8 @@ def fill_sample(y, par, sp, hs, smp, sums):
     n = y.size // 2
     w0 = par.first_wall
     mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
-    ke = he = se = work = 0.0
+    law = hs.contacts
+    ke = he = se = work = pw = 0.0
     carry_a = 0.0  # acceleration from the contact behind sphere i
     carry_j = 0.0
     a_prev = 0.0
@@ -122,13 +124,14 @@ def fill_sample(y, par, sp, hs, smp, sums):
             smp.d_rate[i] = dd
             if in_contact(d):
                 kn = at(sp.kn, i)
-                fc, ec = contact(d, kn)
-                df = contact_stiffness(d, kn) * dd
+                fc, ec = contact_law(law, i, d, kn)
+                df = contact_law_stiffness(law, i, d, kn) * dd
                 a -= fc * at(sp.inv_m, i)
                 jk -= df * at(sp.inv_m, i)
                 carry_a = fc * at(sp.inv_m, i + 1)
                 carry_j = df * at(sp.inv_m, i + 1)
                 he += ec
+            pw += contact_law_work(law, i, d, at(sp.kn, i))  # (done, whether open or not)
         if i >= w0:
             m = mode[i]
             a += wall_force(x, m, anchor[i], at(sp.wall_km, i), at(sp.wall_fm, i))
@@ -142,7 +145,7 @@ def fill_sample(y, par, sp, hs, smp, sums):
             smp.d_accel[i - 1] = a_prev - a
         a_prev = a
         ke += kinetic_energy(v, at(sp.mass, i))
-    sums[SUM_TOTAL] = ke + he + se + work
+    sums[SUM_TOTAL] = ke + he + se + work + pw
 
 
 @kernel(fastmath={"reassoc", "nsz"})
@@ -202,8 +205,11 @@ def _fill_extras(y, par, sp, smp, he, damped):
 
 
 @kernel(fastmath={"reassoc", "nsz"})
-def _moving_energy(y, par, sp):
-    """Kinetic plus Hertz energy (far-end wall included) and momentum of the interleaved state."""
+def _moving_energy(y, par, sp, law):
+    """Kinetic plus contact energy (far-end wall and plastic work included), and momentum.
+
+    (Of the interleaved state; ``law``: the contact law's state, None: Hertz.)
+    """
     n = y.size // 2
     ke = 0.0
     p = 0.0
@@ -213,7 +219,9 @@ def _moving_energy(y, par, sp):
         p += at(sp.mass, i) * v
     he = 0.0
     for k in range(n - 1):
-        he += contact_energy(y[2 * k] - y[2 * k + 2], at(sp.kn, k))
+        d = y[2 * k] - y[2 * k + 2]
+        he += contact_law_energy(law, k, d, at(sp.kn, k)) + \
+            contact_law_work(law, k, d, at(sp.kn, k))
     if n == par.n:
         he += contact_energy(end_overlap(y[2 * n - 2], par), par.end_k)
     return ke + he, p
@@ -288,7 +296,7 @@ def observe_step_end(t, y, par, sp, hs, tr):
     if c.has_pending == 0 or t - c.t_pending >= c.sample_dt:
         _take_sample(t, y, par, sp, hs, tr)
     else:
-        e, p = _moving_energy(y, par, sp)
+        e, p = _moving_energy(y, par, sp, hs.contacts)
         w, f, df = _wall_energy(y, par, sp, hs)
         advance_integrals(t, y, par, sp, hs, tr, f, df)
         lw = par.load * (y[2] - par.load_x0) if y.size == 2 * par.n else 0.0

@@ -113,7 +113,9 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     ``force_scale`` times the head-on collision overlap (the contact force in
     the chain stays below that).  In a heterogeneous chain the stiffest
     contact, the stiffest wall and the lightest sphere are combined (a
-    bound); a precompressed chain adds its static overlap.
+    bound); a precompressed chain adds its static overlap.  A contact law
+    with a stiffer branch says how stiff it gets (Thornton's unloading:
+    :func:`chainode.laws.thornton.stiffness_bound`).
 
     Contact damping (``Chain(damping=A)``) shortens the stable step: its
     force is ``A k_c`` times the overlap rate, a damping rate ``A omega^2``
@@ -127,6 +129,9 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     wall = float(np.max(2.0 * chain.k_t_spheres)) if chain.frictional else 0.0
     kn = max(float(chain.kn_contacts.max()), chain.end_kn)
     k_hertz = 1.5 * kn * math.sqrt(delta)
+    if chain.contact == "thornton":  # (its unloading branch is stiffer: what the law says)
+        from .laws.thornton import stiffness_bound
+        k_hertz = max(k_hertz, kn * stiffness_bound(delta, chain.yield_overlaps))
     m = float(chain.masses.min())
     omega = math.sqrt(4.0 * (k_hertz + wall) / m)
     limit = 2.0 / omega
@@ -181,7 +186,7 @@ class CentralDifferenceIntegrator(Integrator):
         nsteps = self._steps()
         steps = np.unique(np.clip(np.rint(self.t_eval / dt), 0, nsteps).astype(np.int64))
         k = steps.size
-        st = new_state(chain.initial_positions, chain.v0)
+        st = new_state(chain.initial_positions, chain.v0, chain.contact_state())
         pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
         # the log grows between calls (a step logs at most one switch per sphere)
         log = new_event_log(min(opt.max_events, EVENT_LOG_START) + n)
@@ -222,7 +227,7 @@ class CentralDifferenceIntegrator(Integrator):
             spheres=SphereRecords(st.work_sphere, pk.vmax, pk.tvmax, pk.dmax, pk.tdmax,
                                   st.first_slip),
             events=tuple(a[:min(nev, log.t.size)] for a in log),
-            cost=RunCost(steps=done, rhs_evals=done + 1))
+            cost=RunCost(steps=done, rhs_evals=done + 1), contacts=st.contacts)
         if done == nsteps and abs(nsteps * dt - self.t_end) > 1e-12 * self.t_end:
             out.notes.append(f"dt={dt:.6g} s does not divide t_end: the run ends at the step "
                              f"nearest it, t = {nsteps * dt:.9g} s")

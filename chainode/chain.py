@@ -204,6 +204,17 @@ class Chain:
         ``Kn (delta^1.5 + 1.5 A delta^0.5 d(delta)/dt)``, never tensile, with
         the dissipative constant ``A = damping`` in seconds.  None (default)
         or 0: elastic contacts.
+    contact : {"hertz", "thornton"}
+        The law of the neighbour contacts (a sub-model, :mod:`chainode.laws`):
+        elastic Hertz (the paper), or Thornton's elastic-perfectly-plastic
+        contact (J Appl Mech 64, 383, 1997), which yields at the contact
+        pressure ``yield_pressure`` and unloads elastically to a permanent
+        overlap; its plastic work is the ledger's ``plastic`` term.  Not with
+        ``damping``.
+    yield_pressure : float, array of n, or None
+        Thornton's limiting contact pressure p_y (Pa), per sphere: a contact
+        yields at the smaller of its two spheres'.  Only with
+        ``contact="thornton"`` (which needs it).
 
     Raises
     ------
@@ -230,6 +241,8 @@ class Chain:
     wall_youngs_modulus: float = 210e9
     wall_poisson_ratio: float = 0.3
     damping: float | None = None
+    contact: str = "hertz"
+    yield_pressure: float | tuple | None = None
     _derived: dict = field(init=False, repr=False, compare=False, hash=False)
     _kn_spec: object = field(init=False, repr=False, compare=False, hash=False)
     notes: tuple = field(init=False, repr=False, compare=False, hash=False)
@@ -257,6 +270,21 @@ class Chain:
         }
         if self.damping is not None:
             vals["damping"] = _check_real("damping", self.damping, nonneg=True)
+        from .laws import NORMAL_LAWS
+        vals["contact"] = _choice("contact", self.contact, tuple(NORMAL_LAWS))
+        if vals["contact"] == "thornton":
+            if self.yield_pressure is None:
+                raise ValueError("contact='thornton' needs yield_pressure (the limiting contact "
+                                 "pressure p_y, Pa)")
+            vals["yield_pressure"] = _check_values("yield_pressure", self.yield_pressure, n,
+                                                   positive=True)
+            if vals.get("damping"):
+                raise ValueError(f"damping={vals['damping']} with contact='thornton': the "
+                                 "viscoelastic damping is a law of Hertz contacts; use one or "
+                                 "the other")
+        elif self.yield_pressure is not None:
+            raise ValueError(f"yield_pressure={self.yield_pressure!r} needs contact='thornton' "
+                             f"(contact={vals['contact']!r} has no yield)")
         for name in ("poisson_ratio", "wall_poisson_ratio"):
             nu = vals[name]
             for i, v in enumerate(nu if isinstance(nu, tuple) else (nu,)):
@@ -300,6 +328,14 @@ class Chain:
         object.__setattr__(self, "kn", float(kn[0]) if np.all(kn == kn[0]) else math.nan)
         object.__setattr__(self, "notes", notes)
         self._check_derived()
+        if self.contact == "thornton" and self.precompression > 0.0:
+            over = self.static_overlaps >= self.yield_overlaps
+            if over.any():
+                j = int(np.argmax(over))
+                raise ValueError(f"precompression={self.precompression} with yield_pressure="
+                                 f"{self.yield_pressure!r}: the static overlap of contact {j} "
+                                 "already exceeds the yield overlap (the chain would start "
+                                 "yielded); lower the precompression or raise the yield pressure")
 
     def _check_derived(self):
         """The quantities the integrators divide by: finite and > 0, or the error naming them.
@@ -524,6 +560,45 @@ class Chain:
         return float(math.sqrt(self.values("radius")[-1]) / (self.thetas[-1] + self.wall_theta))
 
     @property
+    def contact_radii(self) -> np.ndarray:
+        """Effective radius R* = R_i R_j / (R_i + R_j) of each contact (m), shape (n - 1,)."""
+        r = self.values("radius")
+        return r[:-1] * r[1:] / (r[:-1] + r[1:])
+
+    @property
+    def yield_overlaps(self) -> np.ndarray:
+        """Thornton's yield overlap of each contact (m; inf for Hertz), shape (n - 1,).
+
+        ``d_y = (pi p_y / (2 E*))^2 R*`` with ``E* = 3 Kn / (4 sqrt(R*))``, the
+        modulus the contact's Kn implies, and ``p_y`` the smaller of the two
+        spheres' ``yield_pressure``.
+        """
+        if self.contact != "thornton":
+            return np.full(self.n - 1, np.inf)
+        from .laws.thornton import yield_overlap
+        p = np.broadcast_to(np.asarray(self.yield_pressure, float), (self.n,))
+        return yield_overlap(self.kn_contacts, self.contact_radii, np.minimum(p[:-1], p[1:]))
+
+    def contact_state(self):
+        """A new state of the contact law for a run (None: Hertz, no history)."""
+        if self.contact == "hertz":
+            return None
+        from .laws import thornton
+        return thornton.new_state(self.yield_overlaps)
+
+    def loading_force(self, overlap) -> np.ndarray:
+        """The contacts' force on their loading curve at ``overlap`` (n - 1 values, N).
+
+        Hertz ``Kn d^1.5``; Thornton's elastic then plastic branch.  The
+        largest force a contact felt is this at its largest overlap.
+        """
+        d = np.clip(np.asarray(overlap, float), 0.0, None)
+        if self.contact == "hertz":
+            return self.kn_contacts * d**1.5
+        from .laws.thornton import loading_force
+        return loading_force(d, self.yield_overlaps, self.kn_contacts)
+
+    @property
     def static_overlaps(self) -> np.ndarray:
         """Overlaps of the n - 1 contacts and the far-end wall under F_0 (m), shape (n,).
 
@@ -690,6 +765,8 @@ class Chain:
         """The constructor parameters as a plain dict (JSON-friendly); ``kn`` as given."""
         d = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
         d["kn"] = self._kn_spec
+        if d["contact"] == "hertz":  # (the default law: left out, so that the records of
+            del d["contact"], d["yield_pressure"]  # Hertz chains read as before the laws)
         for k, v in d.items():
             if isinstance(v, tuple):
                 d[k] = list(v)

@@ -204,6 +204,10 @@ class CvodeIntegrator(Integrator):
                                  f"is unavailable here: {_capi.load_error()}")
         elif backend == "capi" and not _capi.available():
             raise ValueError(f"backend 'capi' unavailable here: {_capi.load_error()}")
+        if backend != "capi" and self.chain.contact != "hertz":
+            raise ValueError(f"contact={self.chain.contact!r} needs backend 'capi' (the "
+                             f"compiled callbacks); backend {backend!r} runs Hertz contacts "
+                             "only")
         capi = backend == "capi"
         self.decided.update(
             backend=backend,
@@ -218,6 +222,7 @@ class CvodeIntegrator(Integrator):
         """A new CVODE instance for a window of ``k`` spheres."""
         n, st = self.chain.n, self.effective()
         ns = k - 1 if self.chain.frictional else 1  # switching guards (or one constant guard)
+        ns += k - 1 if self.chain.contact != "hertz" else 0  # a contact law's branches
         # plus the edge guard (a resized window grows at a step end instead)
         ng = ns + (1 if k < n and not self._resize else 0)
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
@@ -296,7 +301,8 @@ class CvodeIntegrator(Integrator):
         if st["restart"] == "rebuild" and chain.frictional and not self._rebuild:
             self.decided["restart"] = "always"  # (what this backend or SUNDIALS does instead)
         x0 = chain.initial_positions
-        self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"])
+        self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"],
+                                        chain.contact_state())
         self.tracker = new_tracker(n, st["sample_dt"], par["damping"] > 0.0)
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
         y[0::2] = x0
@@ -541,4 +547,5 @@ class CvodeIntegrator(Integrator):
             spheres=SphereRecords(work_sphere, vmax, tr.tvmax.copy(), dmax[:n - 1],
                                   tr.tdmax[:n - 1].copy(), hs.first_slip.copy()),
             events=tuple(a[:nev].copy() for a in log),
-            cost=RunCost(steps, nfev, njev, int(d["restarts"]), int(d["rebuilds"])))
+            cost=RunCost(steps, nfev, njev, int(d["restarts"]), int(d["rebuilds"])),
+            contacts=hs.contacts)

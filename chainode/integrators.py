@@ -188,6 +188,7 @@ class RunRecord:
     events: tuple
     cost: RunCost
     notes: list = field(default_factory=list)
+    contacts: object = None  # the contact law's state at the end (None: Hertz)
 
 
 class Integrator(ABC):
@@ -414,11 +415,23 @@ class Integrator(ABC):
             peak_velocity=sph.peak_velocity, peak_time=sph.peak_time,
             max_overlap=sph.max_overlap, max_overlap_time=sph.max_overlap_time,
             first_slip_time=sph.first_slip_time, events=event_log(*rec.events),
-            stats=stats, notes=notes, recorded=idx)
+            stats=stats, notes=notes, recorded=idx, contact_state=contact_state(rec.contacts))
         if chain.frictional and res.depth == chain.n:
             res.notes.append(f"the slip front reached the far end (depth = n = {chain.n}): the "
                              "depth is a lower bound; a longer chain gives the true depth")
         return res
+
+
+def contact_state(state) -> dict | None:
+    """The contact law's state at the end as a dict of copies (None: Hertz, no history).
+
+    ``branch`` (the law's ``BRANCH_NAMES`` codes), ``max_overlap`` (where the
+    last unloading began), ``permanent_overlap``.
+    """
+    if state is None:
+        return None
+    return {"branch": state.mode.copy(), "unload_overlap": state.d_max.copy(),
+            "permanent_overlap": state.d_p.copy()}
 
 
 def _model(chain):

@@ -65,7 +65,7 @@ def from_xarray(ds):
     return Result(
         chain=chain, t_end=float(meta["t_end"]),
         t=ds["time"].values, **{k: ds[k].values for k in _FRAMES},
-        energy={k: ds[f"energy_{k}"].values for k in _ENERGY},
+        energy={k: ds[f"energy_{k}"].values for k in _ENERGY if f"energy_{k}" in ds},
         energy_residual=float(meta["energy_residual"]),
         momentum={k: ds[f"momentum_{k}"].values for k in _MOMENTUM},
         momentum_residual=float(meta["momentum_residual"]),

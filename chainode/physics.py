@@ -26,6 +26,8 @@ from numba import types
 from numba.extending import overload
 
 from ._compile import inline, kernel
+from .laws import contact_law, contact_law_work
+from .laws.hertz import contact, contact_energy, contact_force, contact_stiffness, in_contact
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "ENERGY_TERMS", "MOMENTUM_TERMS",
            "PARAMS", "SPHERE", "pack_model",
@@ -41,7 +43,10 @@ STICK, SLIP_POS, SLIP_NEG = 0, 1, -1
 MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
 
 #: the energy ledger's terms, in the order of :func:`ledger`'s row
-ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "damping", "load")
+#: (``hertz``: the elastic energy stored in the neighbour contacts, whatever
+#: their law; ``plastic``: the work their law dissipated, 0 for Hertz)
+ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "plastic", "damping",
+                "load")
 #: the momentum ledger's terms
 MOMENTUM_TERMS = ("momentum", "wall_impulse", "end_impulse", "load_impulse")
 
@@ -176,42 +181,9 @@ def pack_model(chain):
 
 
 # ------------------------------------------------------------ contact (Hertz)
-@inline
-def in_contact(d):
-    """Whether a contact with overlap ``d`` is closed (no tension: force only for d > 0)."""
-    return d > 0.0
-
-
-@inline
-def contact(d, k):
-    """Hertz contact with overlap ``d`` (1): (force ``k d^1.5``, energy ``2/5 k d^2.5``).
-
-    The force law and its energy, together (one square root); 0 when open.
-    """
-    if in_contact(d):
-        sq = math.sqrt(d)
-        return k * d * sq, 0.4 * k * (d * d * sq)
-    return 0.0, 0.0
-
-
-@inline
-def contact_force(d, k):
-    """The force of :func:`contact`."""
-    return contact(d, k)[0]
-
-
-@inline
-def contact_energy(d, k):
-    """The elastic energy of :func:`contact`."""
-    return contact(d, k)[1]
-
-
-@inline
-def contact_stiffness(d, k):
-    """d(force)/d(overlap) of :func:`contact`: ``1.5 k d^0.5``."""
-    if in_contact(d):
-        return 1.5 * k * math.sqrt(d)
-    return 0.0
+# The normal law is a sub-model (chainode.laws): Hertz's functions live in
+# chainode.laws.hertz (re-exported here: the far-end wall and the damping use
+# them too), every other law in its own module, dispatched on its state.
 
 
 @inline
@@ -318,14 +290,15 @@ def ledger_residual(total, load_work, par):
 
 
 @kernel
-def ledger(x, v, s, par, sp, work, damp_work):
+def ledger(x, v, s, par, sp, work, damp_work, contacts):
     """Energy ledger of a state (``sp``: :class:`SphereColumns`).
 
-    Returns (kinetic, Hertz, far-end wall, wall shear, friction work, damping
-    work, load work, residual); ``x``, ``v``, ``s``: displacements,
-    velocities, shear displacements; ``par``, ``sp``: :data:`PARAMS` record
-    and :data:`SPHERE` array; ``work``, ``damp_work``: friction and damping
-    work so far.  The load work ``F_0 (x_2 - x_2(0))`` is the energy the
+    Returns (kinetic, Hertz, far-end wall, wall shear, friction work, plastic
+    work, damping work, load work, residual); ``x``, ``v``, ``s``:
+    displacements, velocities, shear displacements; ``par``, ``sp``:
+    :data:`PARAMS` record and :data:`SPHERE` array; ``work``, ``damp_work``:
+    friction and damping work so far; ``contacts``: the contact law's state
+    (None: Hertz).  The load work ``F_0 (x_2 - x_2(0))`` is the energy the
     precompression puts in.
     """
     n = x.size
@@ -333,16 +306,19 @@ def ledger(x, v, s, par, sp, work, damp_work):
     for i in range(n):
         ke += kinetic_energy(v[i], at(sp.mass, i))
     he = 0.0
+    pw = 0.0
     for i in range(n - 1):
-        he += contact_energy(x[i] - x[i + 1], at(sp.kn, i))
+        d = x[i] - x[i + 1]
+        he += contact_law(contacts, i, d, at(sp.kn, i))[1]
+        pw += contact_law_work(contacts, i, d, at(sp.kn, i))
     # (a prefix of the chain: the spheres beyond it are at rest, the end wall open)
     ee = contact_energy(end_overlap(x[n - 1], par), par.end_k) if n == par.n else 0.0
     se = 0.0
     for i in range(par.first_wall, n):
         se += shear_energy(s[i], at(sp.wall_k, i))
     lw = par.load * (x[1] - par.load_x0)
-    res = ledger_residual(ke + he + ee + se + work + damp_work, lw, par)
-    return ke, he, ee, se, work, damp_work, lw, res
+    res = ledger_residual(ke + he + ee + se + work + pw + damp_work, lw, par)
+    return ke, he, ee, se, work, pw, damp_work, lw, res
 
 
 #: a frame's ledger row by name: the energy terms, the residual, the momentum
@@ -368,19 +344,20 @@ def row_residual(rows, j, par):
 
 
 @kernel
-def ledger_row(row, x, v, s, work_sphere, par, sp, damp_work):
+def ledger_row(row, x, v, s, work_sphere, par, sp, damp_work, contacts):
     """A frame's ledger into ``row`` (:data:`LEDGER_ROW` entries).
 
     :func:`ledger` with the friction work summed over ``work_sphere``, then
     the momentum ``sum m v``; ``x`` .. ``work_sphere`` may be a prefix of the
-    chain (the spheres beyond at rest add nothing).
+    chain (the spheres beyond at rest add nothing); ``contacts``: the contact
+    law's state (None: Hertz).
     """
     w = 0.0
     p = 0.0
     for i in range(x.size):
         w += work_sphere[i]
         p += at(sp.mass, i) * v[i]
-    terms = ledger(x, v, s, par, sp, w, damp_work)
+    terms = ledger(x, v, s, par, sp, w, damp_work, contacts)
     for q in range(ROW_RESIDUAL + 1):
         row[q] = terms[q]
     row[ROW_MOMENTUM] = p

@@ -127,6 +127,11 @@ class Result:
         chosen (``method`` and its ``rtol`` or ``dt``) and the model's error
         of the dissipated fraction there (``estimate``; how it is made:
         ``basis``, :mod:`chainode.work_precision`).
+    contact_state : dict or None
+        A contact law with history (``Chain(contact="thornton")``): per
+        contact at ``t_end``, its ``branch`` (0 elastic, 1 plastic, 2
+        unloaded), ``unload_overlap`` (the overlap its last unloading began
+        at) and ``permanent_overlap`` (m).  None for Hertz.
     """
 
     chain: Chain
@@ -152,6 +157,7 @@ class Result:
     momentum: dict = field(default_factory=dict)
     momentum_residual: float = float("nan")
     recorded: np.ndarray = None
+    contact_state: dict | None = None
 
     def __post_init__(self):
         if self.recorded is None:
@@ -172,10 +178,18 @@ class Result:
         return self.friction_work / self.chain.energy_in
 
     @property
+    def plastic_work(self) -> float:
+        """Plastic work of the contacts at the last frame (J; 0 for Hertz)."""
+        w = self.energy.get("plastic")
+        return float(w[-1]) if w is not None and len(w) else 0.0
+
+    @property
     def max_contact_force(self) -> np.ndarray:
-        """Maximum Hertz force of each contact, ``Kn max_overlap^1.5`` (N; elastic part)."""
-        d = np.clip(self.max_overlap, 0.0, None)
-        return self.chain.kn_contacts * d**1.5
+        """Maximum force of each contact: its law's loading curve at the largest overlap (N).
+
+        Hertz: ``Kn max_overlap^1.5``; with damping, the elastic part.
+        """
+        return self.chain.loading_force(self.max_overlap)
 
     @property
     def slipped(self) -> np.ndarray:

@@ -171,7 +171,7 @@ class _Model:
         res = (ke + he + ee + se + work + wd - lw - self.e_static - self.e0) / self.e0
         p = float(self.m @ v)
         p_res = (p - self.p0 - y[2 * n + 1] - y[2 * n + 2] - self.load * t) / self.p0
-        return (ke, he, ee, se, work, wd, lw, res, p), p_res
+        return (ke, he, ee, se, work, 0.0, wd, lw, res, p), p_res  # (no plastic work: Hertz)
 
 
 class ScipyIntegrator(Integrator):
@@ -184,6 +184,10 @@ class ScipyIntegrator(Integrator):
 
     def check(self):
         """The atol array must match the state; max_step must leave a finite run."""
+        if self.chain.contact != "hertz":
+            raise ValueError(f"contact={self.chain.contact!r} is not in method 'scipy' (its "
+                             "numpy model is Hertz's); use method 'cvode' or "
+                             "'central_difference'")
         self.check_step_count("max_step", self.settings["max_step"])
         atol = self.options.atol
         if isinstance(atol, tuple) and len(atol) != 2 * self.chain.n:

@@ -1,0 +1,170 @@
+"""Contact laws as sub-models: Thornton's elastoplastic contact against its closed forms.
+
+Every expected value here is computed in the test from Thornton's published
+equations (C. Thornton, "Coefficient of restitution for collinear collisions
+of elastic-perfectly plastic spheres", J Appl Mech 64, 383-386, 1997):
+
+* the yield overlap and velocity (eqs. 8, 12): ``d_y = (pi p_y / (2 E*))^2 R*``,
+  ``1/2 m* V_y^2 = 8/15 E* sqrt(R*) d_y^2.5``;
+* the loading curve (eq. 9) ``F = F_y + pi p_y R* (d - d_y)``;
+* the unloading radius and permanent overlap (eqs. 15, 16);
+* the coefficient of restitution (eq. 24):
+  ``e = sqrt(6 sqrt(3) / 5) sqrt(1 - (V_y/V)^2 / 6)
+  [(V_y/V) / (V_y/V + 2 sqrt(6/5 - (V_y/V)^2 / 5))]^(1/4)``.
+
+``E*`` is the modulus the chain's Kn implies, ``Kn = 4/3 E* sqrt(R*)`` (the
+dynamics use Kn); two identical spheres, ``R* = R / 2``, ``m* = m / 2``.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import chainode as cn
+from chainode.chain import PAPER_KN
+
+R = 9e-3
+RHO = 2200.0
+KN = PAPER_KN
+M_EFF = RHO * 4.0 / 3.0 * math.pi * R**3 / 2.0
+R_EFF = R / 2.0
+E_EFF = 3.0 * KN / (4.0 * math.sqrt(R_EFF))
+V0 = 0.88
+
+
+def yield_velocity(p_y):
+    """Thornton's V_y of two identical spheres (eqs. 8 and 12)."""
+    d_y = (math.pi * p_y / (2.0 * E_EFF)) ** 2 * R_EFF
+    return math.sqrt(2.0 * (8.0 / 15.0) * E_EFF * math.sqrt(R_EFF) * d_y**2.5 / M_EFF)
+
+
+def pressure_for(ratio):
+    """The yield pressure at which the striker's V0 is ``ratio`` V_y (V_y ~ p_y^2.5)."""
+    return 1e9 * (V0 / ratio / yield_velocity(1e9)) ** 0.4
+
+
+def thornton_e(ratio):
+    """Thornton's closed-form coefficient of restitution (eq. 24) at V / V_y = ratio."""
+    q = 1.0 / ratio
+    return math.sqrt(6.0 * math.sqrt(3.0) / 5.0) * math.sqrt(1.0 - q * q / 6.0) \
+        * (q / (q + 2.0 * math.sqrt(6.0 / 5.0 - q * q / 5.0))) ** 0.25
+
+
+def thornton_overlaps(p_y):
+    """(d_max, d_p): the largest overlap from the energy of the impact on the loading
+    curve (eqs. 8-9), the permanent overlap of its unloading (eqs. 15-16)."""
+    d_y = (math.pi * p_y / (2.0 * E_EFF)) ** 2 * R_EFF
+    f_y = 4.0 / 3.0 * E_EFF * math.sqrt(R_EFF) * d_y**1.5
+    slope = math.pi * p_y * R_EFF
+    w = 0.5 * M_EFF * V0**2 - 0.4 * f_y * d_y  # the work done on the plastic line
+    # f_y e + slope e^2 / 2 = w, e = d_max - d_y
+    e = (-f_y + math.sqrt(f_y * f_y + 2.0 * slope * w)) / slope
+    d_max = d_y + e
+    f_max = f_y + slope * e
+    r_p = 4.0 * E_EFF / (3.0 * f_max) * ((2.0 * f_max + f_y) / (2.0 * math.pi * p_y)) ** 1.5
+    d_p = d_max - (3.0 * f_max / (4.0 * E_EFF * math.sqrt(r_p))) ** (2.0 / 3.0)
+    return d_max, d_p
+
+
+def collide(ratio, method, **kw):
+    """Striker on one sphere at rest (no walls), long enough to separate: (e, result)."""
+    chain = cn.Chain(n=2, mu=0.0, v0=V0, contact="thornton", yield_pressure=pressure_for(ratio))
+    r = cn.simulate(chain, 2e-4, method=method, t_eval=np.array([0.0, 2e-4]), **kw)
+    return (r.v[-1, 1] - r.v[-1, 0]) / V0, r
+
+
+# the issue's bound (1e-6); measured 2e-10 .. 1.1e-9 at rtol 1e-10 on this grid
+@pytest.mark.parametrize("ratio", [1.01, 1.5, 3.0, 10.0, 30.0, 100.0])
+def test_restitution_cvode_is_thorntons(ratio):
+    e, r = collide(ratio, "cvode", rtol=1e-10)
+    assert abs(e - thornton_e(ratio)) < 1e-6
+    # the ledger closes with the plastic work as its own term: 1 - e^2 of the
+    # relative motion's energy, half of E0 (a striker on an equal sphere at rest)
+    assert r.energy_residual < 1e-8  # (measured <= 1.6e-9)
+    assert r.plastic_work / r.chain.energy_in == pytest.approx(
+        0.5 * (1.0 - thornton_e(ratio) ** 2), abs=2e-6)
+
+
+# the central difference resolves each branch change to its step (first order in
+# dt): measured |error| <= 5e-11 at dt = 1e-9 (t_c ~ 5e-5 s); 1e-8 leaves 200x
+@pytest.mark.parametrize("ratio", [1.5, 10.0, 100.0])
+def test_restitution_central_difference_is_thorntons(ratio):
+    e, r = collide(ratio, "central_difference", dt=1e-9)
+    assert abs(e - thornton_e(ratio)) < 1e-8
+    assert r.energy_residual < 1e-8  # (measured <= 2.7e-10)
+
+
+@pytest.mark.parametrize("method,kw", [("cvode", {"rtol": 1e-10}),
+                                       ("central_difference", {"dt": 1e-9})])
+def test_permanent_overlap_is_thorntons(method, kw):
+    ratio = 10.0
+    _, r = collide(ratio, method, **kw)
+    d_max, d_p = thornton_overlaps(pressure_for(ratio))
+    cs = r.contact_state
+    assert cs["branch"][0] == 2  # unloaded
+    # CVODE: the root at the turning point to rtol; CD: d_max of the last plastic
+    # step, within (v dt)^2-ish of the peak (measured 4e-9 relative at dt 1e-9)
+    assert r.max_overlap[0] == pytest.approx(d_max, rel=1e-7)
+    assert cs["permanent_overlap"][0] == pytest.approx(d_p, rel=1e-6)
+
+
+def test_thornton_tends_to_hertz_as_the_yield_pressure_grows():
+    """No contact of the paper's chain reaches a yield overlap of ~1 m: Hertz's run exactly."""
+    hertz = cn.Chain(n=30, normal_force=8.0)
+    hard = cn.Chain(n=30, normal_force=8.0, contact="thornton", yield_pressure=1e14)
+    assert np.all(hard.yield_overlaps > 1e-2)
+    for method, kw in (("cvode", {"rtol": 1e-8}), ("central_difference", {"dt": 2e-8})):
+        a = cn.simulate(hertz, 5e-4, method=method, **kw)
+        b = cn.simulate(hard, 5e-4, method=method, **kw)
+        assert b.plastic_work == 0.0
+        # the same arithmetic on the elastic branch; CVODE's extra (never firing) roots
+        # change nothing in its steps
+        assert b.friction_work == a.friction_work
+        assert b.events.tobytes() == a.events.tobytes()
+        assert np.array_equal(b.max_contact_force, a.max_contact_force)
+
+
+def test_frictional_chain_both_integrators_and_ledgers():
+    """The paper's chain (shortened) with yielding contacts: plastic and friction work
+    both there, both ledgers closed, the two integrators agreeing."""
+    chain = cn.Chain(n=30, normal_force=8.0, contact="thornton", yield_pressure=2e8)
+    a = cn.simulate(chain, 5e-4, rtol=1e-10)
+    b = cn.simulate(chain, 5e-4, method="central_difference", dt=2e-9)
+    e0 = chain.energy_in
+    assert a.plastic_work / e0 > 0.01 and a.friction_work / e0 > 0.01
+    assert a.energy_residual < 1e-8 and b.energy_residual < 1e-6
+    # first order in dt at the branch changes and the stick/slip switches:
+    # measured |difference| 2.3e-6 (plastic) and 8.6e-6 (friction) of E0 at dt 2e-9
+    assert abs(a.plastic_work - b.plastic_work) / e0 < 1e-4
+    assert abs(a.friction_work - b.friction_work) / e0 < 1e-4
+    assert a.depth == b.depth
+    # the largest force is the loading curve's at the largest overlap: below Hertz's
+    assert np.all(a.max_contact_force <= chain.kn_contacts * a.max_overlap**1.5 * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"contact": "thornton"}, "needs yield_pressure"),
+    ({"yield_pressure": 1e8}, "needs contact='thornton'"),
+    ({"contact": "plastic"}, "contact must be one of"),
+    ({"contact": "thornton", "yield_pressure": -1.0}, "yield_pressure must be > 0"),
+    ({"contact": "thornton", "yield_pressure": 1e8, "damping": 1e-7}, "damping"),
+])
+def test_bad_contact_parameters_are_named(kw, match):
+    with pytest.raises(ValueError, match=match):
+        cn.Chain(n=5, **kw)
+
+
+def test_thornton_is_refused_where_the_model_is_hertz_only():
+    chain = cn.Chain(n=5, contact="thornton", yield_pressure=1e8)
+    with pytest.raises(ValueError, match="contact='thornton'"):
+        cn.simulate(chain, 1e-5, method="scipy")
+    with pytest.raises(ValueError, match="contact='thornton'"):
+        cn.simulate(chain, 1e-5, backend="sksundae")
+
+
+def test_a_hertz_chain_keeps_its_record():
+    """The law's fields are left out of a Hertz chain's record (studies' keys unchanged)."""
+    assert "contact" not in cn.Chain().as_dict()
+    d = cn.Chain(contact="thornton", yield_pressure=1e8).as_dict()
+    assert d["contact"] == "thornton" and cn.Chain(**d).yield_pressure == 1e8
