@@ -29,6 +29,7 @@ from .integrators import (
     SphereRecords,
     recorded_frames,
 )
+from .laws import NORMAL_LAWS
 from .options import DEFAULT_DT, CentralDifferenceOptions
 from .physics import MODE_NAMES
 from .recording import frame_columns
@@ -115,7 +116,7 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     contact, the stiffest wall and the lightest sphere are combined (a
     bound); a precompressed chain adds its static overlap.  A contact law
     with a stiffer branch says how stiff it gets (Thornton's unloading:
-    :func:`chainode.laws.thornton.stiffness_bound`).
+    :func:`chainode.laws.thornton.stiffness_bound`, each law's ``stiffest``).
 
     Contact damping (``Chain(damping=A)``) shortens the stable step: its
     force is ``A k_c`` times the overlap rate, a damping rate ``A omega^2``
@@ -129,9 +130,8 @@ def stability_limit(chain, force_scale: float = 2.0) -> float:
     wall = float(np.max(2.0 * chain.k_t_spheres)) if chain.frictional else 0.0
     kn = max(float(chain.kn_contacts.max()), chain.end_kn)
     k_hertz = 1.5 * kn * math.sqrt(delta)
-    if chain.contact == "thornton":  # (its unloading branch is stiffer: what the law says)
-        from .laws.thornton import stiffness_bound
-        k_hertz = max(k_hertz, kn * stiffness_bound(delta, chain.yield_overlaps))
+    # a law with a stiffer branch (Thornton's unloading) says how stiff it gets
+    k_hertz = max(k_hertz, kn * NORMAL_LAWS[chain.contact].stiffest(chain, delta))
     m = float(chain.masses.min())
     omega = math.sqrt(4.0 * (k_hertz + wall) / m)
     limit = 2.0 / omega

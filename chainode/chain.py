@@ -581,10 +581,8 @@ class Chain:
 
     def contact_state(self):
         """A new state of the contact law for a run (None: Hertz, no history)."""
-        if self.contact == "hertz":
-            return None
-        from .laws import thornton
-        return thornton.new_state(self.yield_overlaps)
+        from .laws import NORMAL_LAWS
+        return NORMAL_LAWS[self.contact].state_for(self)
 
     def loading_force(self, overlap) -> np.ndarray:
         """The contacts' force on their loading curve at ``overlap`` (n - 1 values, N).

@@ -423,15 +423,9 @@ class Integrator(ABC):
 
 
 def contact_state(state) -> dict | None:
-    """The contact law's state at the end as a dict of copies (None: Hertz, no history).
-
-    ``branch`` (the law's ``BRANCH_NAMES`` codes), ``max_overlap`` (where the
-    last unloading began), ``permanent_overlap``.
-    """
-    if state is None:
-        return None
-    return {"branch": state.mode.copy(), "unload_overlap": state.d_max.copy(),
-            "permanent_overlap": state.d_p.copy()}
+    """The contact law's state at the end, as its module describes it (None: Hertz)."""
+    from .laws import law_module
+    return law_module(state).describe(state)
 
 
 def _model(chain):

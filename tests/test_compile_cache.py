@@ -3,7 +3,7 @@
 A copy of the package, given a copy of this package's compile cache, must
 load its kernels from it (the cache is keyed on the sources, not on where
 they live).  Then the copy gets a variant force law, edited in one place
-(``physics.py``: a linear term added to the Hertz contact, with its energy
+(``laws/hertz.py``: a linear term added to the Hertz contact, with its energy
 and stiffness); with the compile cache of the unedited sources still on
 disk, both integrators must change, agree with each other, and close their
 ledger.
@@ -82,7 +82,7 @@ def runs(tmp_path_factory):
         shutil.copytree(warm, cache / "chainode")
     base = _run(root, cache)  # with a copy of the warm cache: loaded from it
     again = _run(root, cache)  # (a second process: the loaded kernels give the same numbers)
-    phys = dst / "physics.py"
+    phys = dst / "laws" / "hertz.py"  # (the Hertz law's own module)
     text = phys.read_text()
     for old, new in EDITS:
         assert text.count(old) == 1, old
@@ -116,7 +116,7 @@ def test_an_unchanged_package_loads_its_kernels_from_the_cache(runs):
     base, variant, again, _ = runs
     # unchanged sources: both loops loaded from the cache
     assert again["loop_hits"] == 1 and again["cd_hits"] == 1
-    assert variant["cd_hits"] == 0  # the edit to physics.py recompiled the central difference
+    assert variant["cd_hits"] == 0  # the edit to laws/hertz.py recompiled the central difference
     assert again["cvode"] == base["cvode"] and again["cd"] == base["cd"]
 
 

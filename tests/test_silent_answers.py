@@ -106,7 +106,12 @@ CHANGES = {
     "settle_rounds": 3, "max_steps": 1000, "dt": 1e-9, "end_gap": 1e-7, "ledger_every": 7,
     "wall_poisson_ratio": 0.3, "wall_youngs_modulus": 200e9, "peak_samples": 8,
     "accuracy": 1e-6,
+    # a law and its parameter come together (Thornton needs its yield pressure)
+    "contact": {"contact": "thornton", "yield_pressure": 1e9},
+    "yield_pressure": {"contact": "thornton", "yield_pressure": 2e9},
 }
+#: what a change in JOINT is measured against (the same law, another parameter)
+JOINT_BASE = {"yield_pressure": {"contact": "thornton", "yield_pressure": 1e9}}
 
 
 def test_every_case_parameter_changes_the_key():
@@ -116,7 +121,9 @@ def test_every_case_parameter_changes_the_key():
     assert sorted(ALL_KEYS) == sorted(CHANGES)
     base = case_key(CASE)
     for k, v in CHANGES.items():
-        assert case_key(dict(CASE, **{k: v})) != base, k
+        change = v if isinstance(v, dict) else {k: v}
+        assert case_key(dict(CASE, **change)) != case_key(dict(CASE, **JOINT_BASE.get(k, {}))), k
+    assert case_key(dict(CASE, **JOINT_BASE["yield_pressure"])) != base
 
 
 # ---------------------------------------------------------------- records

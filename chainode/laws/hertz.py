@@ -58,3 +58,19 @@ def contact_stiffness(d, k):
     if in_contact(d):
         return 1.5 * k * math.sqrt(d)
     return 0.0
+
+
+# ---------------------------------------------- what the engine asks of a law
+def state_for(chain):
+    """The law's state for a run of ``chain``: none (no history)."""
+    return None
+
+
+def stiffest(chain, delta):
+    """The stiffest a contact gets (Kn units) at forces up to Hertz's at ``delta``."""
+    return 1.5 * math.sqrt(delta)
+
+
+def describe(state):
+    """The law's state at the end of a run, for ``Result.contact_state``: none."""
+    return None

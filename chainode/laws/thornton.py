@@ -265,3 +265,20 @@ def stiffness_bound(delta, d_y):
     sy = math.sqrt(d_y)
     kp = ((2.0 * phi + d_y * sy) / (3.0 * sy)) ** 0.75 / math.sqrt(phi)
     return 1.5 * kp ** (2.0 / 3.0) * phi ** (1.0 / 3.0)
+
+
+# ---------------------------------------------- what the engine asks of a law
+def state_for(chain) -> ThorntonContacts:
+    """The law's state for a run of ``chain`` (its yield overlaps, see Chain.yield_overlaps)."""
+    return new_state(chain.yield_overlaps)
+
+
+def stiffest(chain, delta):
+    """:func:`stiffness_bound` for the chain's softest-yielding contact."""
+    return stiffness_bound(delta, chain.yield_overlaps)
+
+
+def describe(state) -> dict:
+    """The state at the end of a run, for ``Result.contact_state`` (copies)."""
+    return {"branch": state.mode.copy(), "unload_overlap": state.d_max.copy(),
+            "permanent_overlap": state.d_p.copy()}
