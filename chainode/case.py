@@ -241,4 +241,7 @@ def summary(r) -> dict:
             "wave_speed": None if speed != speed else speed, "wave_speed_spheres": [first, last],
             "events": int(r.events.size), "steps": r.stats.steps,
             "wall_time": r.stats.wall_time, "notes": list(r.notes),
-            **({"error_estimate": r.error_estimate} if r.error_estimate else {})}
+            **({"error_estimate": r.error_estimate} if r.error_estimate else {}),
+            # a contact law that yields: its share of the input energy
+            **({"plastic_fraction": r.plastic_work / r.chain.energy_in}
+               if r.chain.contact != "hertz" else {})}

@@ -239,8 +239,13 @@ class Result:
         return save(self, path)
 
     def summary(self) -> dict:
-        """Headline numbers as a JSON-friendly dict."""
-        return {
+        """Headline numbers as a JSON-friendly dict.
+
+        With a contact law that yields, its plastic work over E0 too (``plastic_fraction``).
+        """
+        extra = {} if self.chain.contact == "hertz" else {
+            "plastic_fraction": self.plastic_work / self.chain.energy_in}
+        return {**extra, **{
             "method": self.stats.method,
             "t_end": self.t_end,
             "dissipated_fraction": self.dissipated_fraction,
@@ -250,7 +255,7 @@ class Result:
             "events": int(self.events.size),
             "max_contact_force": float(np.max(self.max_contact_force)),
             "stats": self.stats.as_dict(),
-        }
+        }}
 
 
 def event_log(t, index, from_mode, to_mode) -> np.ndarray:

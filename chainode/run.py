@@ -86,8 +86,10 @@ def _print(s, as_json):
     ws = "-" if s["wave_speed"] is None else f"{s['wave_speed']:.1f} m/s"
     depth = (f">= {s['depth']} (the slip front reached the far end)"
              if s.get("depth_is_lower_bound") else f"{s['depth']}")
+    plastic = (f", plastic fraction {s['plastic_fraction']:.6f}" if "plastic_fraction" in s
+               else "")  # (a contact law that yields)
     print(f"{s['method']} to t = {s['t_end']:.4g} s: depth {depth}, dissipated fraction "
-          f"{s['dissipated_fraction']:.6f}, energy residual {s['energy_residual']:.2e}, "
+          f"{s['dissipated_fraction']:.6f}{plastic}, energy residual {s['energy_residual']:.2e}, "
           f"momentum residual {s['momentum_residual']:.2e}, "
           f"wave speed {ws} (spheres {s['wave_speed_spheres'][0]}-{s['wave_speed_spheres'][1]}),"
           f" {s['events']} switches, {s['steps']} steps, {s['wall_time']:.2f} s")

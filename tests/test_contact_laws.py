@@ -168,3 +168,27 @@ def test_a_hertz_chain_keeps_its_record():
     assert "contact" not in cn.Chain().as_dict()
     d = cn.Chain(contact="thornton", yield_pressure=1e8).as_dict()
     assert d["contact"] == "thornton" and cn.Chain(**d).yield_pressure == 1e8
+
+
+# --------------------------------------------- the run command, sweeps, NetCDF
+def test_run_command_sweep_and_netcdf_take_the_law(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    args = ["--n", "12", "--t-end", "2e-4", "--contact", "thornton", "--yield-pressure", "2e8",
+            "--json", "--save", str(tmp_path / "r.nc")]
+    out = subprocess.run([sys.executable, "-m", "chainode", "run", *args], capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert 0.0 < s["plastic_fraction"] < 1.0
+    r = cn.load(tmp_path / "r.nc")
+    assert r.chain.contact == "thornton" and r.chain.yield_pressure == 2e8
+    assert r.plastic_work / r.chain.energy_in == pytest.approx(s["plastic_fraction"], rel=1e-12)
+    # a sweep over the yield pressure: the plastic share falls as the contacts harden
+    cases = [{"n": 12, "t_end": 2e-4, "contact": "thornton", "yield_pressure": p}
+             for p in (2e8, 1e9)]
+    res = cn.sweep(cases, tmp_path / "s", jobs=1, quiet=True)
+    soft, hard = (rec["plastic_fraction"] for rec in res.records)
+    assert soft > hard > 0.0
