@@ -23,6 +23,7 @@ KEYS = {
     "extensions": ["variants"],
     "depth_map": ["exponent", "exponent_floor", "exponent_dominance_spread",
                   "velocity_exponent", "collapse_fit", "crest_gap_min_widths"],
+    "contact_laws": ["friction_case", "exponent", "exponent_change"],
 }
 
 
@@ -122,6 +123,18 @@ def test_committed_headline_values():
     lo, hi = dm["exponent_dominance_spread"]
     assert lo <= dm["exponent"] <= hi
     assert dm["crest_gap_min_widths"] > 1.0
+
+
+def test_contact_laws_shares_follow_the_yield_pressure(out):
+    s = json.loads((out / "contact_laws" / "summary.json").read_text())
+    rows = {r["law"]: r for r in s["friction_case"]}
+    assert rows["hertz"]["plastic_fraction"] == 0.0
+    # softer contacts (a lower yield pressure) take more of the impact's energy
+    plastic = [rows[k]["plastic_fraction"] for k in ("thornton_1.5GPa", "thornton_1GPa",
+                                                     "thornton_0.5GPa")]
+    assert 0.0 < plastic[0] < plastic[1] < plastic[2] < 1.0
+    for r in rows.values():  # every run's ledger closed, plastic work a term of it
+        assert r["energy_residual"] < 1e-6
 
 
 def test_rerun_comes_from_the_cache_and_damage_is_detected(tmp_path):

@@ -16,7 +16,7 @@ from ._runner import Runner
 __all__ = ["STUDIES", "Context", "study_module"]
 
 STUDIES = ["verification", "normal_force", "friction_coefficient", "depth", "wave_law",
-           "energy_balance", "accuracy", "extensions", "depth_map"]
+           "energy_balance", "accuracy", "extensions", "depth_map", "contact_laws"]
 
 
 @dataclass
