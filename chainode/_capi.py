@@ -26,6 +26,7 @@ from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
+from .laws.mindlin_deresiewicz import WallMemory
 from .laws.thornton import ThorntonContacts
 from .physics import PARAMS, SPHERE, SphereColumns
 
@@ -181,6 +182,8 @@ CALLBACK_DATA = np.dtype([
     ("atol", "i8"), ("rtol", "f8"),  # (a resizable stepper's error weights: see _ewt_c)
     # a contact law with history: the addresses of its state's arrays (0: Hertz)
     ("law_arrays", "i8"),
+    # a wall law with memory: the addresses of its arrays, its stack's depth (0: the paper's)
+    ("wall_arrays", "i8"), ("wall_depth", "i8"),
 ])
 
 
@@ -233,12 +236,27 @@ def _thornton(cb):
 
 
 @inline
+def _walls(cb):
+    """The walls' memory (:class:`~chainode.laws.mindlin_deresiewicz.WallMemory`), from C."""
+    a = carray(as_pointer(cb.wall_arrays), (9,), np.int64)
+    n = cb.n
+    k = cb.wall_depth
+    f = np.float64
+    return WallMemory(carray(as_pointer(a[0]), (n,), f), carray(as_pointer(a[1]), (n,), np.int64),
+                      carray(as_pointer(a[2]), (n,), np.int8),
+                      carray(as_pointer(a[3]), (n, k), f), carray(as_pointer(a[4]), (n, k), f),
+                      carray(as_pointer(a[5]), (n,), f), carray(as_pointer(a[6]), (n,), f),
+                      carray(as_pointer(a[7]), (n,), f), carray(as_pointer(a[8]), (n,), np.int64))
+
+
+@inline
 def _unpack(ud, uniform, law):
     """(callback data, parameters, spheres, HybridState) from the callbacks' user data.
 
     The two records come as arrays of one (numba cannot return a record);
     the spheres as numbers (``uniform``) or arrays; the contact law's state
-    None (``law`` 0: Hertz) or Thornton's (``law`` 1).
+    None or Thornton's (``law`` 1 or 3), the walls' memory None or
+    Mindlin-Deresiewicz's (``law`` 2 or 3).
     """
     cbs = carray(ud, (1,), CALLBACK_DATA)
     cb = cbs[0]
@@ -255,7 +273,8 @@ def _unpack(ud, uniform, law):
                      carray(as_pointer(cb.closed_work), (n,), np.float64),
                      carray(as_pointer(cb.first_slip), (n,), np.float64),
                      carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64),
-                     _thornton(cb) if law == 1 else None)
+                     _thornton(cb) if law == 1 or law == 3 else None,
+                     _walls(cb) if law >= 2 else None)
     return cbs, pars, sp, hs
 
 
@@ -305,7 +324,9 @@ def _root_uniform_c(t, yv, gout, ud):
     return 0
 
 
-# Thornton's contacts (chainode.laws.thornton): compiled only when a run needs them
+# the contact laws with state (chainode.laws), each kind its own functions,
+# compiled only when a run needs them: 1 Thornton, 2 Mindlin-Deresiewicz
+# walls, 3 both
 @callback(RHS)
 def _rhs_thornton_c(t, yv, ypv, ud):
     _rhs_body(yv, ypv, ud, False, 1)
@@ -327,6 +348,54 @@ def _root_thornton_c(t, yv, gout, ud):
 @callback(ROOT)
 def _root_thornton_uniform_c(t, yv, gout, ud):
     _root_body(yv, gout, ud, True, 1)
+    return 0
+
+
+@callback(RHS)
+def _rhs_md_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, False, 2)
+    return 0
+
+
+@callback(RHS)
+def _rhs_md_uniform_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, True, 2)
+    return 0
+
+
+@callback(ROOT)
+def _root_md_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, False, 2)
+    return 0
+
+
+@callback(ROOT)
+def _root_md_uniform_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, True, 2)
+    return 0
+
+
+@callback(RHS)
+def _rhs_thornton_md_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, False, 3)
+    return 0
+
+
+@callback(RHS)
+def _rhs_thornton_md_uniform_c(t, yv, ypv, ud):
+    _rhs_body(yv, ypv, ud, True, 3)
+    return 0
+
+
+@callback(ROOT)
+def _root_thornton_md_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, False, 3)
+    return 0
+
+
+@callback(ROOT)
+def _root_thornton_md_uniform_c(t, yv, gout, ud):
+    _root_body(yv, gout, ud, True, 3)
     return 0
 
 
@@ -355,9 +424,14 @@ def _ewt_c(yv, wv, ud):
 
 #: (rhs, root) callbacks by ``uniform``: numba compiles the model once for each kind
 CALLBACKS = {True: (_rhs_uniform_c, _root_uniform_c), False: (_rhs_c, _root_c)}
-#: the same for Thornton's contacts
-THORNTON_CALLBACKS = {True: (_rhs_thornton_uniform_c, _root_thornton_uniform_c),
-                      False: (_rhs_thornton_c, _root_thornton_c)}
+#: the same for the laws with state, by kind (1 Thornton, 2 Mindlin-Deresiewicz walls, 3 both)
+LAW_CALLBACKS = {
+    1: {True: (_rhs_thornton_uniform_c, _root_thornton_uniform_c),
+        False: (_rhs_thornton_c, _root_thornton_c)},
+    2: {True: (_rhs_md_uniform_c, _root_md_uniform_c), False: (_rhs_md_c, _root_md_c)},
+    3: {True: (_rhs_thornton_md_uniform_c, _root_thornton_md_uniform_c),
+        False: (_rhs_thornton_md_c, _root_thornton_md_c)},
+}
 
 
 def column_table(cols):
@@ -403,16 +477,23 @@ class CApiStepper:
         d["columns"] = addresses.ctypes.data
         d["uniform_record"] = uniform.ctypes.data
         for name in HybridState._fields:
-            if name != "contacts":
+            if name not in ("contacts", "walls"):
                 d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
         d["neq"], d["ng"], d["nv_offset"] = neq, ng, L["_offset"]
-        table = CALLBACKS
-        if hs.contacts is not None:  # (the only law with history so far: Thornton's)
+        kind = 0
+        if hs.contacts is not None:  # (the only normal law with history so far: Thornton's)
             law = np.array([a.ctypes.data for a in hs.contacts], np.int64)
             self._keep += (law,)
             d["law_arrays"] = law.ctypes.data
-            table = THORNTON_CALLBACKS
+            kind += 1
+        if hs.walls is not None:  # (the only wall law with memory: Mindlin-Deresiewicz's)
+            walls = np.array([a.ctypes.data for a in hs.walls], np.int64)
+            self._keep += (walls,)
+            d["wall_arrays"] = walls.ctypes.data
+            d["wall_depth"] = hs.walls.rx.shape[1]
+            kind += 2
+        table = LAW_CALLBACKS[kind] if kind else CALLBACKS
         self._vectors(neq, settings, atol)
         self._set_up_cvode(table[bool(params[0]["uniform"])], settings, atol, neq, ng,
                            max_num_steps, resizable)

@@ -227,9 +227,9 @@ def write_frame(j, z, par, sp, hs, frames):
     x = z[0::2]
     sk = frames.zs[:k]
     wk = frames.zw[:k]
-    shears(x, hs.mode, hs.anchor, sp, sk)
+    micro = shears(x, hs.mode, hs.anchor, sp, sk, hs.walls)
     friction_work(x, hs.mode, hs.slip_start, hs.closed_work, sp, wk)
-    ledger_row(frames.rows[j], x, z[1::2], sk, wk, par, sp, 0.0, hs.contacts)
+    ledger_row(frames.rows[j], x, z[1::2], sk, wk, par, sp, micro, 0.0, hs.contacts)
     for c in range(frames.cols.size):  # element loops: kernels allocate nothing
         i = frames.cols[c]
         if i >= k:  # (cols ascend; beyond the window: the rest state the frames were made with)

@@ -15,6 +15,8 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from ._compile import inline, kernel
 from .laws import (
@@ -23,18 +25,19 @@ from .laws import (
     contact_law_guard,
     contact_law_stiffness,
     contact_law_switch,
+    wall_law_force,
+    wall_law_guard,
+    wall_law_stiffness,
 )
+from .laws import mindlin_deresiewicz as _md
 from .physics import (
     at,
     contact_force,
     contact_stiffness,
     damping_force,
     end_overlap,
-    guard,
     in_contact,
     stick_limit,
-    wall_force,
-    wall_stiffness,
 )
 
 __all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "jacobian",
@@ -52,6 +55,7 @@ HybridState = namedtuple("HybridState", [
     "first_slip",   # time of the first slip (NaN: never)
     "recent",       # (n, zeno_switches): times of the last switches (storm detection)
     "contacts",     # the contact law's state (chainode.laws; None: Hertz, no history)
+    "walls",        # the wall law's memory (chainode.laws; None: the paper's linear spring)
 ])
 
 #: The switch log (grown by the caller, see :data:`SWITCH_LOG_FULL`).
@@ -67,10 +71,12 @@ EDGE_X = 1e-30
 EDGE_LAG = 4
 
 
-def new_hybrid_state(x0, s_max, zeno_switches: int, contacts=None) -> HybridState:
+def new_hybrid_state(x0, s_max, zeno_switches: int, contacts=None,
+                     walls=None) -> HybridState:
     """All spheres in stick at zero shear at ``x0``, no slip yet (``s_max`` per sphere).
 
-    ``contacts``: the contact law's state (None: Hertz).
+    ``contacts``: the contact law's state (None: Hertz); ``walls``: the wall
+    law's (None: the paper's).
     """
     anchor = np.array(x0, float)  # (a copy: the anchors move, x0 does not)
     n = anchor.size
@@ -79,7 +85,8 @@ def new_hybrid_state(x0, s_max, zeno_switches: int, contacts=None) -> HybridStat
     return HybridState(mode=np.zeros(n, np.int8), anchor=anchor, limit=limit,
                        slip_start=np.zeros(n), closed_work=np.zeros(n),
                        first_slip=np.full(n, np.nan),
-                       recent=np.full((n, zeno_switches), -np.inf), contacts=contacts)
+                       recent=np.full((n, zeno_switches), -np.inf), contacts=contacts,
+                       walls=walls)
 
 
 @kernel
@@ -125,7 +132,8 @@ def rhs(y, par, sp, hs, yp):
                 a -= at(sp.kf, i) * f
                 carry = f
         if i >= w0:
-            a += wall_force(x, mode[i], anchor[i], at(sp.wall_km, i), at(sp.wall_fm, i))
+            a += wall_law_force(hs.walls, i, x, mode[i], anchor[i], at(sp.wall_km, i),
+                                at(sp.wall_fm, i), at(sp.s_max, i))
         yp[2 * i] = y[2 * i + 1]
         yp[2 * i + 1] = a
     if n == par.n:
@@ -162,7 +170,8 @@ def jacobian(y, par, sp, hs, jj):
         jj[b + 1, a] += g * at(sp.kb, i + 1)
         jj[b + 1, b] -= g * at(sp.kb, i + 1)
     for i in range(par.first_wall, n):
-        jj[2 * i + 1, 2 * i] -= wall_stiffness(hs.mode[i], at(sp.wall_km, i))
+        jj[2 * i + 1, 2 * i] -= wall_law_stiffness(hs.walls, i, y[2 * i], hs.mode[i],
+                                                   at(sp.wall_km, i), at(sp.s_max, i))
     if n == par.n and par.end_k > 0.0:
         jj[2 * n - 1, 2 * n - 2] -= contact_stiffness(end_overlap(y[2 * n - 2], par),
                                                       par.end_k) * at(sp.inv_m, n - 1)
@@ -177,7 +186,8 @@ def sphere_guard(i, y, sp, hs):
     """
     g = 1.0
     if at(sp.walled, i) != 0:
-        g = guard(y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i], hs.limit[i])
+        g = wall_law_guard(hs.walls, i, y[2 * i], y[2 * i + 1], hs.mode[i], hs.anchor[i],
+                           hs.limit[i], at(sp.s_max, i))
     return g
 
 
@@ -278,6 +288,54 @@ def _switch_one(t, i, y, sp, hs, log, nev):
 
 
 @kernel
+def _switch_memory(t, i, y, sp, hs, log, nev):
+    """:func:`_switch_one` for a wall law with memory (Mindlin-Deresiewicz).
+
+    Returns (new mode, logged, restart): a reversal or the end of a slip
+    (at ``v = 0``, where the force's time derivative is continuous) needs no
+    restart; a memory point or full slip does.  Only the mode changes
+    (stick -> slip at full slip, slip -> stick) are logged.
+    """
+    m = hs.mode[i]
+    x = y[2 * i]
+    f = at(sp.wall_f, i)
+    ds = 1.5 * at(sp.s_max, i)
+    if m != 0:
+        hs.closed_work[i] += f * m * (x - hs.slip_start[i])
+    new, what = _md.switch(hs.walls, i, x, y[2 * i + 1], m, f, ds)
+    if new == m:  # a reversal or a memory point: no mode change
+        return new, False, True
+    if new != 0:
+        hs.slip_start[i] = x
+        if math.isnan(hs.first_slip[i]):
+            hs.first_slip[i] = t
+    log.t[nev] = t
+    log.index[nev] = i
+    log.from_mode[nev] = m
+    log.to_mode[nev] = new
+    hs.mode[i] = new
+    return new, True, new != 0
+
+
+def _switch(walls, t, i, y, sp, hs, log, nev):
+    """(new mode, logged, restart) of switching sphere ``i``, by the wall law (``hs.walls``)."""
+    if walls is None:
+        new, logged = _switch_one(t, i, y, sp, hs, log, nev)
+        return new, logged, new != 0
+    return _switch_memory(t, i, y, sp, hs, log, nev)
+
+
+@overload(_switch, inline="always")
+def _switch_nb(walls, t, i, y, sp, hs, log, nev):
+    if isinstance(walls, types.NoneType):
+        def paper(walls, t, i, y, sp, hs, log, nev):
+            new, logged = _switch_one(t, i, y, sp, hs, log, nev)
+            return new, logged, new != 0
+        return paper
+    return lambda walls, t, i, y, sp, hs, log, nev: _switch_memory(t, i, y, sp, hs, log, nev)
+
+
+@kernel
 def switch_modes(t, y, sp, hs, log, nev, zeno_window, rounds):
     """At a root: switch every sphere whose guard is <= 0, re-evaluating until none is.
 
@@ -301,10 +359,10 @@ def switch_modes(t, y, sp, hs, log, nev, zeno_window, rounds):
             if nev >= log.t.size:
                 return SWITCH_LOG_FULL, nev, new_slip, i + 1
             any_switch = True
-            new, logged = _switch_one(t, i, y, sp, hs, log, nev)
+            new, logged, restart = _switch(hs.walls, t, i, y, sp, hs, log, nev)
+            new_slip = new_slip or restart
             if not logged:
                 continue
-            new_slip = new_slip or new != 0
             nev += 1
             for k in range(depth - 1):
                 hs.recent[i, k] = hs.recent[i, k + 1]

@@ -15,9 +15,19 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from ._compile import inline, kernel
-from .laws import contact_law, contact_law_force, contact_law_step, contact_law_work
+from .laws import (
+    contact_law,
+    contact_law_force,
+    contact_law_step,
+    contact_law_work,
+    wall_law_microslip,
+    wall_memory_count,
+)
+from .laws import mindlin_deresiewicz as _md
 from .physics import (
     LEDGER_ROW,
     at,
@@ -42,7 +52,8 @@ __all__ = ["LeapfrogState", "LeapfrogFrames", "Peaks", "PROGRESS", "new_state", 
 LeapfrogState = namedtuple("LeapfrogState", [
     "x", "v", "s", "mode", "acc", "v_half", "v_back", "v_now", "d_back", "d_now",
     "work_sphere", "first_slip", "f_damp", "v_pred",
-    "contacts"])  # the contact law's state (chainode.laws; None: Hertz)
+    "contacts",  # the contact law's state (chainode.laws; None: Hertz)
+    "walls"])    # the wall law's memory (None: the paper's linear spring)
 #: Recorded steps and the frames at them: the spheres ``cols`` (widened by
 #: :func:`grown` once the wave reaches ``grow_at``; 0: fixed), the ledger of each frame
 #: (``rows``: :func:`chainode.physics.ledger_row`, damping work included) and
@@ -65,10 +76,11 @@ PROGRESS = np.dtype([("step", "i8"), ("frames", "i8"), ("events", "i8"), ("work"
                      ("max_p_residual", "f8")])            # of the momentum ledger
 
 
-def new_state(x0, v0: float, contacts=None) -> LeapfrogState:
+def new_state(x0, v0: float, contacts=None, walls=None) -> LeapfrogState:
     """The chain at the impact: striker at ``v0``, all else at rest at ``x0``, all in stick.
 
-    ``contacts``: the contact law's state (None: Hertz).
+    ``contacts``: the contact law's state (None: Hertz); ``walls``: the wall
+    law's memory (None: the paper's).
     """
     n = x0.size
     v = np.zeros(n)
@@ -79,7 +91,7 @@ def new_state(x0, v0: float, contacts=None) -> LeapfrogState:
     return LeapfrogState(x=np.array(x0, float), v=v, s=z(n), mode=z(n, np.int8), acc=z(n),
                          v_half=z(n), v_back=v.copy(), v_now=v.copy(), d_back=d.copy(),
                          d_now=d, work_sphere=z(n), first_slip=np.full(n, np.nan),
-                         f_damp=z(n), v_pred=z(n), contacts=contacts)
+                         f_damp=z(n), v_pred=z(n), contacts=contacts, walls=walls)
 
 
 def new_leapfrog_frames(steps, st, width: int, cols=None, cap: int = 0):
@@ -156,6 +168,45 @@ def _clip(s, dx, smax):
     return s_new, 0, 0.0
 
 
+def _wall_step(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
+    """The wall law's step: (new shear, new mode, distance slid, microslip work).
+
+    The paper's: :func:`_clip` (no microslip); Mindlin-Deresiewicz's: its
+    ``step``, the shear the equivalent ``T / k``.
+    """
+    if walls is None:
+        s_new, new, slid = _clip(s, dx, smax)
+        return s_new, new, slid, 0.0
+    new, slid, t, micro = _md.step(walls, i, x_old, x_new, mode, f, 1.5 * smax, k)
+    return t / k, new, slid, micro
+
+
+@overload(_wall_step, inline="always")
+def _wall_step_nb(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
+    if isinstance(walls, types.NoneType):
+        def paper(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
+            s_new, new, slid = _clip(s, dx, smax)
+            return s_new, new, slid, 0.0
+        return paper
+
+    def impl(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
+        new, slid, t, micro = _md.step(walls, i, x_old, x_new, mode, f, 1.5 * smax, k)
+        return t / k, new, slid, micro
+    return impl
+
+
+@inline
+def _microslip(st, par, sp, na):
+    """The walls' microslip work over the spheres ``[0, na)`` (0 for the paper's law)."""
+    w = 0.0
+    if wall_memory_count(st.walls) != 0:
+        for i in range(par.first_wall, na):
+            if at(sp.walled, i):
+                w += wall_law_microslip(st.walls, i, st.x[i], st.mode[i], at(sp.wall_k, i),
+                                        at(sp.wall_f, i), at(sp.s_max, i))
+    return w
+
+
 @inline
 def _switch_time(old, new, s, smax, dx, v_old, v_half, t, dt):
     """When inside the step a mode switch happened (linear interpolation)."""
@@ -220,7 +271,7 @@ def _save_frame(k, st, rec, par, sp, na, dwork):
         rec.s[k, c] = st.s[i]
         rec.mode[k, c] = st.mode[i]
     ledger_row(rec.rows[k], st.x[:na], st.v[:na], st.s[:na], st.work_sphere[:na], par, sp,
-               dwork, st.contacts)
+               _microslip(st, par, sp, na), dwork, st.contacts)
 
 
 #: fixed-point passes for the damping force at the new step: the velocity it
@@ -300,7 +351,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     d_back, d_now, v_back, v_now, work_sphere = st.d_back, st.d_now, st.v_back, st.v_now, \
         st.work_sphere
     f_damp = st.f_damp
-    law = st.contacts
+    law, walls_law = st.contacts, st.walls
     kn, inv_m, mass, wall_k, wall_f, s_max, walled = sp.kn, sp.inv_m, sp.mass, sp.wall_k, \
         sp.wall_f, sp.s_max, sp.walled
 
@@ -325,15 +376,20 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
         t = step * dt
         se = 0.0
+        ms = 0.0  # (the walls' microslip work, summed by their law's step)
         fw = 0.0
         for i in range(na):  # half kick, drift, shear increment clipped (rule 4), wall force
             vh[i] = v[i] + 0.5 * dt * acc[i]
             dx = vh[i] * dt
+            x_old = x[i]
             x[i] += dx
             acc[i] = 0.0  # (the new forces accumulate from here)
             if i >= w0 and at(walled, i):
                 smax = at(s_max, i)
-                s_new, new, slid = _clip(s[i], dx, smax)
+                s_new, new, slid, micro = _wall_step(walls_law, i, s[i], dx, x_old, x[i],
+                                                     mode[i], smax, at(wall_f, i),
+                                                     at(wall_k, i))
+                ms += micro
                 if slid > 0.0:
                     wf = at(wall_f, i) * slid
                     work_sphere[i] += wf
@@ -403,8 +459,8 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 for i in range(na):
                     p += at(mass, i) * v[i]
                 max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
-            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + pw + dwork, lw,
-                                                       par)))
+            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + ms + pw + dwork,
+                                                       lw, par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
             _save_frame(krec, st, rec, par, sp, na, dwork)
             _record_integrals(krec, wall_j, end_j, rec)

@@ -22,7 +22,16 @@ import numpy as np
 
 from ._compile import inline, kernel
 from ._integrals import advance_integrals, end_wall_force, restart_integrals
-from .laws import contact_law, contact_law_energy, contact_law_stiffness, contact_law_work
+from .laws import (
+    contact_law,
+    contact_law_energy,
+    contact_law_stiffness,
+    contact_law_work,
+    wall_law_force,
+    wall_law_microslip,
+    wall_law_shear,
+    wall_law_stiffness,
+)
 from .options import SAMPLE_FRACTION
 from .physics import (
     at,
@@ -36,10 +45,7 @@ from .physics import (
     kinetic_energy,
     ledger_residual,
     open_slip_work,
-    shear,
     shear_energy,
-    wall_force,
-    wall_stiffness,
 )
 
 __all__ = ["PeakTracker", "Sample", "CLOCK", "SAMPLE_FRACTION", "new_tracker",
@@ -105,8 +111,8 @@ def fill_sample(y, par, sp, hs, smp, sums):
     n = y.size // 2
     w0 = par.first_wall
     mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
-    law = hs.contacts
-    ke = he = se = work = pw = 0.0
+    law, walls = hs.contacts, hs.walls
+    ke = he = se = work = pw = 0.0  # (pw: the laws' dissipated work, plastic and microslip)
     carry_a = 0.0  # acceleration from the contact behind sphere i
     carry_j = 0.0
     a_prev = 0.0
@@ -134,10 +140,14 @@ def fill_sample(y, par, sp, hs, smp, sums):
             pw += contact_law_work(law, i, d, at(sp.kn, i))  # (done, whether open or not)
         if i >= w0:
             m = mode[i]
-            a += wall_force(x, m, anchor[i], at(sp.wall_km, i), at(sp.wall_fm, i))
-            jk -= wall_stiffness(m, at(sp.wall_km, i)) * v
-            se += shear_energy(shear(x, m, anchor[i], at(sp.s_max, i)), at(sp.wall_k, i))
-            work += open_slip_work(x, m, slip_start[i], at(sp.wall_f, i)) + closed[i]
+            smax = at(sp.s_max, i)
+            a += wall_law_force(walls, i, x, m, anchor[i], at(sp.wall_km, i), at(sp.wall_fm, i),
+                                smax)
+            jk -= wall_law_stiffness(walls, i, x, m, at(sp.wall_km, i), smax) * v
+            wk, wf = at(sp.wall_k, i), at(sp.wall_f, i)
+            se += shear_energy(wall_law_shear(walls, i, x, m, anchor[i], wk, wf, smax), wk)
+            work += open_slip_work(x, m, slip_start[i], wf) + closed[i]
+            pw += wall_law_microslip(walls, i, x, m, wk, wf, smax)
         smp.v[i] = v
         smp.a[i] = a
         smp.jerk[i] = jk
@@ -239,15 +249,19 @@ def _wall_energy(y, par, sp, hs):
     f = 0.0
     df = 0.0
     mode, anchor, slip_start, closed = hs.mode, hs.anchor, hs.slip_start, hs.closed_work
+    walls = hs.walls
     for i in range(par.first_wall, y.size // 2):
         x = y[2 * i]
         m = mode[i]
         k = at(sp.wall_k, i)
-        s = shear(x, m, anchor[i], at(sp.s_max, i))
+        wf = at(sp.wall_f, i)
+        smax = at(sp.s_max, i)
+        s = wall_law_shear(walls, i, x, m, anchor[i], k, wf, smax)
         se += shear_energy(s, k)
-        work += open_slip_work(x, m, slip_start[i], at(sp.wall_f, i)) + closed[i]
-        f += wall_force(x, m, anchor[i], k, at(sp.wall_f, i))
-        df -= wall_stiffness(m, k) * y[2 * i + 1]
+        work += open_slip_work(x, m, slip_start[i], wf) + closed[i] + \
+            wall_law_microslip(walls, i, x, m, k, wf, smax)
+        f += wall_law_force(walls, i, x, m, anchor[i], k, wf, smax)
+        df -= wall_law_stiffness(walls, i, x, m, k, smax) * y[2 * i + 1]
     return se + work, f, df
 
 

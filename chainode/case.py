@@ -244,4 +244,6 @@ def summary(r) -> dict:
             **({"error_estimate": r.error_estimate} if r.error_estimate else {}),
             # a contact law that yields: its share of the input energy
             **({"plastic_fraction": r.plastic_work / r.chain.energy_in}
-               if r.chain.contact != "hertz" else {})}
+               if r.chain.contact != "hertz" else {}),
+            **({"microslip_fraction": r.microslip_work / r.chain.energy_in}
+               if r.chain.wall_friction != "linear_coulomb" else {})}

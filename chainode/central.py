@@ -186,7 +186,8 @@ class CentralDifferenceIntegrator(Integrator):
         nsteps = self._steps()
         steps = np.unique(np.clip(np.rint(self.t_eval / dt), 0, nsteps).astype(np.int64))
         k = steps.size
-        st = new_state(chain.initial_positions, chain.v0, chain.contact_state())
+        st = new_state(chain.initial_positions, chain.v0, chain.contact_state(),
+                       chain.wall_state())
         pk = Peaks(st.v.copy(), np.zeros(n), np.zeros(n - 1), np.zeros(n - 1))
         # the log grows between calls (a step logs at most one switch per sphere)
         log = new_event_log(min(opt.max_events, EVENT_LOG_START) + n)
@@ -227,7 +228,8 @@ class CentralDifferenceIntegrator(Integrator):
             spheres=SphereRecords(st.work_sphere, pk.vmax, pk.tvmax, pk.dmax, pk.tdmax,
                                   st.first_slip),
             events=tuple(a[:min(nev, log.t.size)] for a in log),
-            cost=RunCost(steps=done, rhs_evals=done + 1), contacts=st.contacts)
+            cost=RunCost(steps=done, rhs_evals=done + 1), contacts=st.contacts,
+            walls=st.walls)
         if done == nsteps and abs(nsteps * dt - self.t_end) > 1e-12 * self.t_end:
             out.notes.append(f"dt={dt:.6g} s does not divide t_end: the run ends at the step "
                              f"nearest it, t = {nsteps * dt:.9g} s")

@@ -215,6 +215,14 @@ class Chain:
         Thornton's limiting contact pressure p_y (Pa), per sphere: a contact
         yields at the smaller of its two spheres'.  Only with
         ``contact="thornton"`` (which needs it).
+    wall_friction : {"linear_coulomb", "mindlin_deresiewicz"}
+        The law of the side-wall contacts (a sub-model, :mod:`chainode.laws`):
+        the paper's linear Mindlin spring capped by Coulomb's limit, or
+        Mindlin and Deresiewicz's microslip (J Appl Mech 20, 327, 1953): the
+        nonlinear loading curve to full slip, Masing's branches on every
+        reversal with their memory, the same initial stiffness ``k_t`` and
+        Coulomb force; its work below full slip is the ledger's
+        ``microslip`` term.
 
     Raises
     ------
@@ -243,6 +251,7 @@ class Chain:
     damping: float | None = None
     contact: str = "hertz"
     yield_pressure: float | tuple | None = None
+    wall_friction: str = "linear_coulomb"
     _derived: dict = field(init=False, repr=False, compare=False, hash=False)
     _kn_spec: object = field(init=False, repr=False, compare=False, hash=False)
     notes: tuple = field(init=False, repr=False, compare=False, hash=False)
@@ -285,6 +294,8 @@ class Chain:
         elif self.yield_pressure is not None:
             raise ValueError(f"yield_pressure={self.yield_pressure!r} needs contact='thornton' "
                              f"(contact={vals['contact']!r} has no yield)")
+        from .laws import WALL_LAWS
+        vals["wall_friction"] = _choice("wall_friction", self.wall_friction, tuple(WALL_LAWS))
         for name in ("poisson_ratio", "wall_poisson_ratio"):
             nu = vals[name]
             for i, v in enumerate(nu if isinstance(nu, tuple) else (nu,)):
@@ -584,6 +595,13 @@ class Chain:
         from .laws import NORMAL_LAWS
         return NORMAL_LAWS[self.contact].state_for(self)
 
+    def wall_state(self):
+        """A new memory of the wall law for a run (None: the paper's, no memory)."""
+        from .laws import WALL_LAWS
+        if not self.frictional:
+            return None
+        return WALL_LAWS[self.wall_friction].state_for(self)
+
     def loading_force(self, overlap) -> np.ndarray:
         """The contacts' force on their loading curve at ``overlap`` (n - 1 values, N).
 
@@ -763,8 +781,10 @@ class Chain:
         """The constructor parameters as a plain dict (JSON-friendly); ``kn`` as given."""
         d = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
         d["kn"] = self._kn_spec
-        if d["contact"] == "hertz":  # (the default law: left out, so that the records of
-            del d["contact"], d["yield_pressure"]  # Hertz chains read as before the laws)
+        if d["contact"] == "hertz":  # (the default laws: left out, so that the records of
+            del d["contact"], d["yield_pressure"]  # the paper's chains read as before them)
+        if d["wall_friction"] == "linear_coulomb":
+            del d["wall_friction"]
         for k, v in d.items():
             if isinstance(v, tuple):
                 d[k] = list(v)

@@ -208,6 +208,10 @@ class CvodeIntegrator(Integrator):
             raise ValueError(f"contact={self.chain.contact!r} needs backend 'capi' (the "
                              f"compiled callbacks); backend {backend!r} runs Hertz contacts "
                              "only")
+        if backend != "capi" and self.chain.wall_friction != "linear_coulomb":
+            raise ValueError(f"wall_friction={self.chain.wall_friction!r} needs backend 'capi' "
+                             f"(the compiled callbacks); backend {backend!r} runs the paper's "
+                             "walls only")
         capi = backend == "capi"
         self.decided.update(
             backend=backend,
@@ -302,7 +306,7 @@ class CvodeIntegrator(Integrator):
             self.decided["restart"] = "always"  # (what this backend or SUNDIALS does instead)
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"],
-                                        chain.contact_state())
+                                        chain.contact_state(), chain.wall_state())
         self.tracker = new_tracker(n, st["sample_dt"], par["damping"] > 0.0)
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
         y[0::2] = x0
@@ -548,4 +552,4 @@ class CvodeIntegrator(Integrator):
                                   tr.tdmax[:n - 1].copy(), hs.first_slip.copy()),
             events=tuple(a[:nev].copy() for a in log),
             cost=RunCost(steps, nfev, njev, int(d["restarts"]), int(d["rebuilds"])),
-            contacts=hs.contacts)
+            contacts=hs.contacts, walls=hs.walls)

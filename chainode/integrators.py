@@ -189,6 +189,7 @@ class RunRecord:
     cost: RunCost
     notes: list = field(default_factory=list)
     contacts: object = None  # the contact law's state at the end (None: Hertz)
+    walls: object = None  # the wall law's memory at the end (None: the paper's)
 
 
 class Integrator(ABC):
@@ -415,7 +416,15 @@ class Integrator(ABC):
             peak_velocity=sph.peak_velocity, peak_time=sph.peak_time,
             max_overlap=sph.max_overlap, max_overlap_time=sph.max_overlap_time,
             first_slip_time=sph.first_slip_time, events=event_log(*rec.events),
-            stats=stats, notes=notes, recorded=idx, contact_state=contact_state(rec.contacts))
+            stats=stats, notes=notes, recorded=idx, contact_state=contact_state(rec.contacts),
+            wall_state=wall_state(rec.walls))
+        over = None if res.wall_state is None else res.wall_state["memory_overflows"]
+        if over is not None and over.any():
+            res.notes.append(
+                f"the wall memory of sphere {int(np.argmax(over)) + 1} (and "
+                f"{int(np.sum(over > 0)) - 1} others) overflowed (more than "
+                f"{rec.walls.rx.shape[1]} nested reversals): loops larger than the newest "
+                "were forgotten there")
         if chain.frictional and res.depth == chain.n:
             res.notes.append(f"the slip front reached the far end (depth = n = {chain.n}): the "
                              "depth is a lower bound; a longer chain gives the true depth")
@@ -426,6 +435,14 @@ def contact_state(state) -> dict | None:
     """The contact law's state at the end, as its module describes it (None: Hertz)."""
     from .laws import law_module
     return law_module(state).describe(state)
+
+
+def wall_state(state) -> dict | None:
+    """The wall law's memory at the end, as its module describes it (None: the paper's)."""
+    if state is None:
+        return None
+    from .laws import mindlin_deresiewicz
+    return mindlin_deresiewicz.describe(state)
 
 
 def _model(chain):

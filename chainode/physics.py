@@ -26,7 +26,7 @@ from numba import types
 from numba.extending import overload
 
 from ._compile import inline, kernel
-from .laws import contact_law, contact_law_work
+from .laws import contact_law, contact_law_work, wall_law_microslip, wall_law_shear
 from .laws.hertz import contact, contact_energy, contact_force, contact_stiffness, in_contact
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "ENERGY_TERMS", "MOMENTUM_TERMS",
@@ -44,9 +44,12 @@ MODE_NAMES = {STICK: "stick", SLIP_POS: "slip+", SLIP_NEG: "slip-"}
 
 #: the energy ledger's terms, in the order of :func:`ledger`'s row
 #: (``hertz``: the elastic energy stored in the neighbour contacts, whatever
-#: their law; ``plastic``: the work their law dissipated, 0 for Hertz)
-ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "plastic", "damping",
-                "load")
+#: their law; ``plastic``: the work their law dissipated, 0 for Hertz;
+#: ``shear``: the walls' stored energy ``k s^2 / 2``; ``friction``: the work of
+#: full slip; ``microslip``: the work a wall law dissipates below full slip,
+#: 0 for the paper's linear spring)
+ENERGY_TERMS = ("kinetic", "hertz", "end_wall", "shear", "friction", "microslip", "plastic",
+                "damping", "load")
 #: the momentum ledger's terms
 MOMENTUM_TERMS = ("momentum", "wall_impulse", "end_impulse", "load_impulse")
 
@@ -290,16 +293,16 @@ def ledger_residual(total, load_work, par):
 
 
 @kernel
-def ledger(x, v, s, par, sp, work, damp_work, contacts):
+def ledger(x, v, s, par, sp, work, micro, damp_work, contacts):
     """Energy ledger of a state (``sp``: :class:`SphereColumns`).
 
-    Returns (kinetic, Hertz, far-end wall, wall shear, friction work, plastic
-    work, damping work, load work, residual); ``x``, ``v``, ``s``:
-    displacements, velocities, shear displacements; ``par``, ``sp``:
-    :data:`PARAMS` record and :data:`SPHERE` array; ``work``, ``damp_work``:
-    friction and damping work so far; ``contacts``: the contact law's state
-    (None: Hertz).  The load work ``F_0 (x_2 - x_2(0))`` is the energy the
-    precompression puts in.
+    Returns (kinetic, Hertz, far-end wall, wall shear, friction work,
+    microslip work, plastic work, damping work, load work, residual); ``x``,
+    ``v``, ``s``: displacements, velocities, shear displacements; ``par``,
+    ``sp``: :data:`PARAMS` record and :data:`SPHERE` array; ``work``,
+    ``micro``, ``damp_work``: friction, microslip and damping work so far;
+    ``contacts``: the contact law's state (None: Hertz).  The load work
+    ``F_0 (x_2 - x_2(0))`` is the energy the precompression puts in.
     """
     n = x.size
     ke = 0.0
@@ -317,8 +320,8 @@ def ledger(x, v, s, par, sp, work, damp_work, contacts):
     for i in range(par.first_wall, n):
         se += shear_energy(s[i], at(sp.wall_k, i))
     lw = par.load * (x[1] - par.load_x0)
-    res = ledger_residual(ke + he + ee + se + work + pw + damp_work, lw, par)
-    return ke, he, ee, se, work, pw, damp_work, lw, res
+    res = ledger_residual(ke + he + ee + se + work + micro + pw + damp_work, lw, par)
+    return ke, he, ee, se, work, micro, pw, damp_work, lw, res
 
 
 #: a frame's ledger row by name: the energy terms, the residual, the momentum
@@ -344,20 +347,20 @@ def row_residual(rows, j, par):
 
 
 @kernel
-def ledger_row(row, x, v, s, work_sphere, par, sp, damp_work, contacts):
+def ledger_row(row, x, v, s, work_sphere, par, sp, micro, damp_work, contacts):
     """A frame's ledger into ``row`` (:data:`LEDGER_ROW` entries).
 
     :func:`ledger` with the friction work summed over ``work_sphere``, then
     the momentum ``sum m v``; ``x`` .. ``work_sphere`` may be a prefix of the
-    chain (the spheres beyond at rest add nothing); ``contacts``: the contact
-    law's state (None: Hertz).
+    chain (the spheres beyond at rest add nothing); ``micro``: the microslip
+    work; ``contacts``: the contact law's state (None: Hertz).
     """
     w = 0.0
     p = 0.0
     for i in range(x.size):
         w += work_sphere[i]
         p += at(sp.mass, i) * v[i]
-    terms = ledger(x, v, s, par, sp, w, damp_work, contacts)
+    terms = ledger(x, v, s, par, sp, w, micro, damp_work, contacts)
     for q in range(ROW_RESIDUAL + 1):
         row[q] = terms[q]
     row[ROW_MOMENTUM] = p
@@ -371,8 +374,20 @@ def friction_work(x, mode, slip_start, closed_work, sp, out):
 
 
 @kernel
-def shears(x, mode, anchor, sp, out):
-    """Shear displacement of every sphere into ``out`` (0 where there is no wall)."""
+def shears(x, mode, anchor, sp, out, walls):
+    """Shear displacement of every sphere into ``out`` (0 where there is no wall).
+
+    ``walls``: the wall law's memory (None: the paper's ``x - anchor`` or
+    ``+-s_max``; microslip: the equivalent ``T / k``).  Returns the
+    microslip work of the spheres (0 for the paper's law).
+    """
+    micro = 0.0
     for i in range(x.size):
-        out[i] = shear(x[i], mode[i], anchor[i], at(sp.s_max, i)) \
-            if i > 0 and at(sp.walled, i) else 0.0  # (the striker has no walls)
+        if i > 0 and at(sp.walled, i):  # (the striker has no walls)
+            out[i] = wall_law_shear(walls, i, x[i], mode[i], anchor[i], at(sp.wall_k, i),
+                                    at(sp.wall_f, i), at(sp.s_max, i))
+            micro += wall_law_microslip(walls, i, x[i], mode[i], at(sp.wall_k, i),
+                                        at(sp.wall_f, i), at(sp.s_max, i))
+        else:
+            out[i] = 0.0
+    return micro

@@ -132,6 +132,11 @@ class Result:
         contact at ``t_end``, its ``branch`` (0 elastic, 1 plastic, 2
         unloaded), ``unload_overlap`` (the overlap its last unloading began
         at) and ``permanent_overlap`` (m).  None for Hertz.
+    wall_state : dict or None
+        A wall law with memory (``Chain(wall_friction="mindlin_deresiewicz")``):
+        per sphere at ``t_end``, ``reversal_depth`` (reversal points held),
+        ``centre`` (of the loop under way), ``partial_slip_work`` (closed
+        segments, J) and ``memory_overflows``.  None for the paper's walls.
     """
 
     chain: Chain
@@ -158,6 +163,7 @@ class Result:
     momentum_residual: float = float("nan")
     recorded: np.ndarray = None
     contact_state: dict | None = None
+    wall_state: dict | None = None
 
     def __post_init__(self):
         if self.recorded is None:
@@ -181,6 +187,12 @@ class Result:
     def plastic_work(self) -> float:
         """Plastic work of the contacts at the last frame (J; 0 for Hertz)."""
         w = self.energy.get("plastic")
+        return float(w[-1]) if w is not None and len(w) else 0.0
+
+    @property
+    def microslip_work(self) -> float:
+        """Microslip work of the walls at the last frame (J; 0 for the paper's walls)."""
+        w = self.energy.get("microslip")
         return float(w[-1]) if w is not None and len(w) else 0.0
 
     @property
@@ -245,6 +257,8 @@ class Result:
         """
         extra = {} if self.chain.contact == "hertz" else {
             "plastic_fraction": self.plastic_work / self.chain.energy_in}
+        if self.chain.wall_friction != "linear_coulomb":
+            extra["microslip_fraction"] = self.microslip_work / self.chain.energy_in
         return {**extra, **{
             "method": self.stats.method,
             "t_end": self.t_end,

@@ -88,6 +88,8 @@ def _print(s, as_json):
              if s.get("depth_is_lower_bound") else f"{s['depth']}")
     plastic = (f", plastic fraction {s['plastic_fraction']:.6f}" if "plastic_fraction" in s
                else "")  # (a contact law that yields)
+    if "microslip_fraction" in s:  # (a wall law with microslip)
+        plastic += f", microslip fraction {s['microslip_fraction']:.6f}"
     print(f"{s['method']} to t = {s['t_end']:.4g} s: depth {depth}, dissipated fraction "
           f"{s['dissipated_fraction']:.6f}{plastic}, energy residual {s['energy_residual']:.2e}, "
           f"momentum residual {s['momentum_residual']:.2e}, "

@@ -171,7 +171,7 @@ class _Model:
         res = (ke + he + ee + se + work + wd - lw - self.e_static - self.e0) / self.e0
         p = float(self.m @ v)
         p_res = (p - self.p0 - y[2 * n + 1] - y[2 * n + 2] - self.load * t) / self.p0
-        return (ke, he, ee, se, work, 0.0, wd, lw, res, p), p_res  # (no plastic work: Hertz)
+        return (ke, he, ee, se, work, 0.0, 0.0, wd, lw, res, p), p_res  # (Hertz, linear walls)
 
 
 class ScipyIntegrator(Integrator):
@@ -187,6 +187,10 @@ class ScipyIntegrator(Integrator):
         if self.chain.contact != "hertz":
             raise ValueError(f"contact={self.chain.contact!r} is not in method 'scipy' (its "
                              "numpy model is Hertz's); use method 'cvode' or "
+                             "'central_difference'")
+        if self.chain.wall_friction != "linear_coulomb":
+            raise ValueError(f"wall_friction={self.chain.wall_friction!r} is not in method "
+                             "'scipy' (its numpy model is the paper's); use method 'cvode' or "
                              "'central_difference'")
         self.check_step_count("max_step", self.settings["max_step"])
         atol = self.options.atol

@@ -48,9 +48,8 @@ def test_result_shapes_are_the_same_for_both_methods():
         assert r.x.shape == r.v.shape == r.s.shape == r.mode.shape == (5, 10)
         assert r.peak_velocity.shape == r.peak_time.shape == (10,)
         assert r.max_contact_force.shape == (9,)
-        assert set(r.energy) == {"kinetic", "hertz", "end_wall", "shear", "friction", "plastic",
-                                 "damping",
-                                 "load", "residual"}
+        assert set(r.energy) == {"kinetic", "hertz", "end_wall", "shear", "friction",
+                                 "microslip", "plastic", "damping", "load", "residual"}
         assert set(r.momentum) == {"momentum", "wall_impulse", "end_impulse", "load_impulse",
                                    "residual"}
         assert r.stats.method == method and r.stats.steps > 0 and r.stats.wall_time > 0

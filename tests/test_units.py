@@ -94,13 +94,13 @@ def test_ledger_of_a_state():
     v = np.array([0.5, 0.2, -0.1, 0.0])
     s = np.array([0.0, 2e-6, -1e-6, 0.0])
     work, damp = 1e-5, 0.0
-    terms = ph.ledger(x, v, s, par[0], sc, work, damp, None)
+    terms = ph.ledger(x, v, s, par[0], sc, work, 0.0, damp, None)
     m, kn, kw = sp["mass"][0], sp["kn"][0], sp["wall_k"][1]
     ke = 0.5 * m * np.sum(v**2)
     he = 0.4 * kn * ((2e-6) ** 2.5 + (0.5e-6) ** 2.5 + (0.5e-6) ** 2.5)
     se = 0.5 * kw * (2e-6**2 + 1e-6**2)
     e0 = 0.5 * m * 0.88**2
-    expect = (ke, he, 0.0, se, work, 0.0, damp, 0.0, (ke + he + se + work - e0) / e0)
+    expect = (ke, he, 0.0, se, work, 0.0, 0.0, damp, 0.0, (ke + he + se + work - e0) / e0)
     np.testing.assert_allclose(terms, expect, rtol=1e-12, atol=1e-300)
 
 

@@ -27,7 +27,10 @@ from numba.extending import overload
 
 from . import hertz, thornton
 
-__all__ = ["NORMAL_LAWS", "law_module", "contact_law_force", "contact_law", "contact_law_energy",
+__all__ = ["WALL_LAWS", "wall_law_force", "wall_law_stiffness", "wall_law_shear",
+           "wall_law_microslip", "wall_law_guard", "wall_memory_count", "NORMAL_LAWS",
+           "law_module", "contact_law_force", "contact_law",
+           "contact_law_energy",
            "contact_law_stiffness", "contact_law_work", "contact_law_guard",
            "contact_law_switch", "contact_law_step", "contact_guard_count", "has_history"]
 
@@ -151,3 +154,142 @@ def _contact_guard_count(state, n):
     if isinstance(state, types.NoneType):
         return lambda state, n: 0
     return lambda state, n: n - 1
+
+
+# ------------------------------------------------------- wall-tangential laws
+from . import linear_coulomb, mindlin_deresiewicz  # noqa: E402
+
+
+class _Physics:
+    """``chainode.physics``, imported when first used (it imports this module)."""
+
+    def __getattr__(self, name):
+        from .. import physics
+        return getattr(physics, name)
+
+
+_ph = _Physics()
+
+#: the wall-tangential sub-models by name (``Chain(wall_friction=...)``)
+WALL_LAWS = {"linear_coulomb": linear_coulomb, "mindlin_deresiewicz": mindlin_deresiewicz}
+_MD = mindlin_deresiewicz
+
+
+def _is_md(t):
+    return isinstance(t, types.BaseNamedTuple) and t.instance_class is _MD.STATE
+
+
+def wall_law_force(walls, i, x, mode, anchor, k, f, s_max):
+    """Force of both walls on sphere ``i`` (``k``, ``f``: stick stiffness, Coulomb force)."""
+    if walls is None:
+        return _ph.wall_force(x, mode, anchor, k, f)
+    if mode != 0:
+        return -(mode * f)
+    return -_MD.load(walls, i, x, f, _MD.full_slip_displacement(s_max))
+
+
+@overload(wall_law_force, inline="always")
+def _wall_law_force(walls, i, x, mode, anchor, k, f, s_max):
+    if isinstance(walls, types.NoneType):
+        wf = _ph.wall_force
+        return lambda walls, i, x, mode, anchor, k, f, s_max: wf(x, mode, anchor, k, f)
+    if _is_md(walls):
+        def impl(walls, i, x, mode, anchor, k, f, s_max):
+            if mode != 0:
+                return -(mode * f)
+            return -_MD.load(walls, i, x, f, 1.5 * s_max)
+        return impl
+    return None
+
+
+def wall_law_stiffness(walls, i, x, mode, k, s_max):
+    """-d(wall force)/dx of sphere ``i``."""
+    if walls is None or mode != 0:
+        return _ph.wall_stiffness(mode, k)
+    return _MD.stiffness(walls, i, x, k, 1.5 * s_max)
+
+
+@overload(wall_law_stiffness, inline="always")
+def _wall_law_stiffness(walls, i, x, mode, k, s_max):
+    if isinstance(walls, types.NoneType):
+        ws = _ph.wall_stiffness
+        return lambda walls, i, x, mode, k, s_max: ws(mode, k)
+    if _is_md(walls):
+        def impl(walls, i, x, mode, k, s_max):
+            if mode != 0:
+                return 0.0
+            return _MD.stiffness(walls, i, x, k, 1.5 * s_max)
+        return impl
+    return None
+
+
+def wall_law_shear(walls, i, x, mode, anchor, k, f, s_max):
+    """The shear of sphere ``i``: the paper's ``s``, or (microslip) ``T / k``.
+
+    (``T / k``: the equivalent spring's, whose energy ``k s^2 / 2`` is the
+    ledger's ``shear`` term either way.)
+    """
+    if walls is None:
+        return _ph.shear(x, mode, anchor, s_max)
+    return -wall_law_force(walls, i, x, mode, anchor, k, f, s_max) / k
+
+
+@overload(wall_law_shear, inline="always")
+def _wall_law_shear(walls, i, x, mode, anchor, k, f, s_max):
+    if isinstance(walls, types.NoneType):
+        sh = _ph.shear
+        return lambda walls, i, x, mode, anchor, k, f, s_max: sh(x, mode, anchor, s_max)
+    if _is_md(walls):
+        def impl(walls, i, x, mode, anchor, k, f, s_max):
+            if mode != 0:
+                return mode * s_max
+            return _MD.load(walls, i, x, f, 1.5 * s_max) / k
+        return impl
+    return None
+
+
+def wall_law_microslip(walls, i, x, mode, k, f, s_max):
+    """Microslip work of sphere ``i`` (J; 0 for the paper's linear spring)."""
+    if walls is None:
+        return 0.0
+    return _MD.microslip(walls, i, x, mode, f, k, 1.5 * s_max)
+
+
+@overload(wall_law_microslip, inline="always")
+def _wall_law_microslip(walls, i, x, mode, k, f, s_max):
+    if isinstance(walls, types.NoneType):
+        return lambda walls, i, x, mode, k, f, s_max: 0.0
+    if _is_md(walls):
+        return lambda walls, i, x, mode, k, f, s_max: _MD.microslip(walls, i, x, mode, f, k,
+                                                                    1.5 * s_max)
+    return None
+
+
+def wall_law_guard(walls, i, x, v, mode, anchor, limit, s_max):
+    """Switching function of walled sphere ``i``, positive while its branch (mode) holds."""
+    if walls is None:
+        return _ph.guard(x, v, mode, anchor, limit)
+    return _MD.guard(walls, i, x, v, mode, 1.5 * s_max)
+
+
+@overload(wall_law_guard, inline="always")
+def _wall_law_guard(walls, i, x, v, mode, anchor, limit, s_max):
+    if isinstance(walls, types.NoneType):
+        gd = _ph.guard
+        return lambda walls, i, x, v, mode, anchor, limit, s_max: gd(x, v, mode, anchor, limit)
+    if _is_md(walls):
+        return lambda walls, i, x, v, mode, anchor, limit, s_max: _MD.guard(walls, i, x, v, mode,
+                                                                            1.5 * s_max)
+    return None
+
+
+def wall_memory_count(walls):
+    """1 if the wall law has a memory (its own switch rule), 0 for the paper's."""
+    return 0 if walls is None else 1
+
+
+@overload(wall_memory_count, inline="always")
+def _wall_memory_count(walls):
+    if isinstance(walls, types.NoneType):
+        return lambda walls: 0
+    return lambda walls: 1

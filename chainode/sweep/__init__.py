@@ -171,8 +171,9 @@ def run_case(case: dict) -> dict:
                 max_contact_force=[_number(v) for v in r.max_contact_force],
                 first_slip_time=[_number(v) for v in r.first_slip_time],
                 peak_time=[_number(v) for v in r.peak_time], notes=list(r.notes))
-            if "plastic_fraction" in s:  # a contact law that yields
-                rec["plastic_fraction"] = _number(s["plastic_fraction"])
+            for extra in ("plastic_fraction", "microslip_fraction"):  # (laws that dissipate)
+                if extra in s:
+                    rec[extra] = _number(s[extra])
         except CaseError as exc:
             rec.update(status="failed", error=f"bad parameters: {exc}")
         except Exception as exc:  # noqa: BLE001 - a failing case is recorded, not raised
