@@ -192,3 +192,138 @@ def test_run_command_sweep_and_netcdf_take_the_law(tmp_path):
     res = cn.sweep(cases, tmp_path / "s", jobs=1, quiet=True)
     soft, hard = (rec["plastic_fraction"] for rec in res.records)
     assert soft > hard > 0.0
+
+
+# ======================================= Mindlin-Deresiewicz microslip at the walls
+# Expected values from Johnson, Contact Mechanics (1985), section 7.2, for
+# both walls together (Coulomb force f = 2 mu N, initial stiffness k = 2 k_t,
+# full slip at delta_s = 1.5 f / k): the loading curve (eq. 7.50)
+# T = f [1 - (1 - delta / delta_s)^1.5]; the unloading branch from (delta*, T*)
+# (eq. 7.56) T = T* - 2 f [1 - (1 - (delta* - delta) / (2 delta_s))^1.5]; the
+# energy lost per cycle of amplitude T* (eq. 7.60, with Mindlin's
+# 3 mu N (2 - nu) / (16 G a) = delta_s):
+# (24/5) f delta_s [1 - (1 - t)^(5/3) - (5 t / 6) (1 + (1 - t)^(2/3))], t = T* / f.
+from chainode.laws import mindlin_deresiewicz as md  # noqa: E402
+
+F_W = 2.4      # f = 2 mu N (mu 0.3, N 4 N)
+S_MAX = 5.5e-6  # the paper's stick limit f / k (m)
+K_W = F_W / S_MAX
+DS = 1.5 * S_MAX
+
+
+def johnson_loss(t):
+    return 24.0 / 5.0 * F_W * DS * (1.0 - (1.0 - t) ** (5.0 / 3.0)
+                                    - 5.0 * t / 6.0 * (1.0 + (1.0 - t) ** (2.0 / 3.0)))
+
+
+def drive(path, use_switch=False):
+    """One sphere's wall memory driven along ``path``: (load, microslip work) at each point.
+
+    ``use_switch``: the CVODE route (a root and :func:`switch` at each turning
+    point and branch end, the load read between them); else the central
+    difference's ``step``.
+    """
+    w = md.new_state(np.zeros(1))
+    mode = 0
+    loads, micro = [], []
+    for a, b in zip(path[:-1], path[1:]):
+        if use_switch:
+            v = b - a  # (the velocity's sign)
+            while md.guard(w, 0, a, v, mode, DS) <= 0.0:
+                mode = md.switch(w, 0, a, v, mode, F_W, DS)[0]
+            if mode == 0:
+                lim = md._limit(w, 0, b, DS)
+                if w.depth[0] > 0 and float(w.sigma[0]) * (b - lim) > 0.0:
+                    raise AssertionError("a prescribed path must stop at branch ends")
+            t = md.load(w, 0, b, F_W, DS) if mode == 0 else mode * F_W
+            loads.append(t)
+            micro.append(md.microslip(w, 0, b, mode, F_W, K_W, DS))
+        else:
+            mode, _, t, m = md.step(w, 0, a, b, mode, F_W, DS, K_W)
+            loads.append(t)
+            micro.append(m)
+    return np.array(loads), np.array(micro), w
+
+
+@pytest.mark.parametrize("use_switch", [False, True])
+def test_md_loading_curve_and_masing_branch_are_johnsons(use_switch):
+    t_star = 0.7
+    d_star = DS * (1.0 - (1.0 - t_star) ** (2.0 / 3.0))
+    up = np.linspace(0.0, d_star, 401)
+    down = np.linspace(d_star, -0.5 * d_star, 401)
+    loads, _, _ = drive(np.concatenate([up, down[1:]]), use_switch)
+    expect_up = F_W * (1.0 - (1.0 - up[1:] / DS) ** 1.5)
+    t_rev = F_W * t_star
+    expect_down = t_rev - 2.0 * F_W * (1.0 - (1.0 - (d_star - down[1:]) / (2.0 * DS)) ** 1.5)
+    # closed forms evaluated two ways: rounding only
+    np.testing.assert_allclose(loads[:400], expect_up, rtol=1e-12, atol=1e-12 * F_W)
+    np.testing.assert_allclose(loads[400:], expect_down, rtol=1e-12, atol=1e-12 * F_W)
+
+
+@pytest.mark.parametrize("use_switch", [False, True])
+@pytest.mark.parametrize("t_star", [0.1, 0.5, 0.9])
+def test_md_energy_per_cycle_is_johnsons(t_star, use_switch):
+    """A prescribed cycle between -T* and T* (after the virgin quarter): its microslip
+    work is the loop's area, eq. 7.60 (the issue asks 1e-6 relative)."""
+    d_star = DS * (1.0 - (1.0 - t_star) ** (2.0 / 3.0))
+    quarter = np.linspace(0.0, d_star, 51)
+    cycle = np.concatenate([np.linspace(d_star, -d_star, 101)[1:],
+                            np.linspace(-d_star, d_star, 101)[1:]])
+    loads, micro, w = drive(np.concatenate([quarter, cycle, cycle]), use_switch)
+    first, second = micro[49 + 200] - micro[49], micro[49 + 400] - micro[49 + 200]
+    # (the work is a closed form of the state: exact for any number of points)
+    assert first == pytest.approx(johnson_loss(t_star), rel=1e-9)
+    assert second == pytest.approx(johnson_loss(t_star), rel=1e-9)
+    # Masing's memory: back at T* each cycle, the same two reversal points
+    assert loads[49 + 400] == pytest.approx(F_W * t_star, rel=1e-12)
+    assert w.depth[0] <= 2
+
+
+def test_md_dissipation_tends_to_the_papers_beyond_full_slip():
+    """Cycles of amplitude A >> delta_s: the loop's area (microslip and sliding) tends
+    to the linear spring's with Coulomb's cap, 4 f (A - s_max), as O(s_max / A)."""
+    gaps = []
+    for a in (10.0, 100.0, 1000.0):
+        amp = a * S_MAX
+        path = np.concatenate([np.linspace(0.0, amp, 2001),
+                               np.linspace(amp, -amp, 4001)[1:], np.linspace(-amp, amp, 4001)[1:]])
+        w = md.new_state(np.zeros(1))
+        mode, slid, total = 0, 0.0, []
+        for x0, x1 in zip(path[:-1], path[1:]):
+            mode, s, t, m = md.step(w, 0, x0, x1, mode, F_W, DS, K_W)
+            slid += s
+            total.append(m + F_W * slid)
+        loss = total[-1] - total[1999]
+        gaps.append(abs(loss / (4.0 * F_W * (amp - S_MAX)) - 1.0))
+    # measured 0.038, 0.0038, 0.00038: within 0.5 s_max / A and falling as 1 / A
+    assert all(g < 0.5 / a for g, a in zip(gaps, (10.0, 100.0, 1000.0)))
+    assert gaps[0] > gaps[1] > gaps[2]
+
+
+@pytest.mark.parametrize("n,fy", [(3, 4.0), (5, 40.0)])
+def test_md_chain_both_integrators_and_ledgers(n, fy):
+    """Microslip and full slip both there, both ledgers closed, CVODE and the central
+    difference agreeing (the law's work is a closed form of the state in both)."""
+    chain = cn.Chain(n=n, normal_force=fy, wall_friction="mindlin_deresiewicz")
+    a = cn.simulate(chain, 3e-4, rtol=1e-10)
+    b = cn.simulate(chain, 3e-4, method="central_difference", dt=1e-9)
+    e0 = chain.energy_in
+    assert a.microslip_work > 0.0 and a.friction_work > 0.0
+    # measured <= 2.3e-8 (CVODE, the law's kinks inside steps) and 2.6e-10 (CD)
+    assert a.energy_residual < 2e-7 and b.energy_residual < 1e-8
+    # measured |difference| <= 3e-10 (microslip) and 2.4e-8 (friction) of E0
+    assert abs(a.microslip_work - b.microslip_work) / e0 < 1e-7
+    assert abs(a.friction_work - b.friction_work) / e0 < 1e-6
+    assert a.events.size == b.events.size
+
+
+def test_md_bad_input_and_refusals():
+    with pytest.raises(ValueError, match="wall_friction must be one of"):
+        cn.Chain(n=5, wall_friction="mindlin")
+    chain = cn.Chain(n=5, wall_friction="mindlin_deresiewicz")
+    with pytest.raises(ValueError, match="wall_friction='mindlin_deresiewicz'"):
+        cn.simulate(chain, 1e-5, method="scipy")
+    with pytest.raises(ValueError, match="wall_friction='mindlin_deresiewicz'"):
+        cn.simulate(chain, 1e-5, backend="sksundae")
+    assert "wall_friction" not in cn.Chain().as_dict()
+    assert cn.Chain(**chain.as_dict()).wall_friction == "mindlin_deresiewicz"

@@ -275,7 +275,8 @@ def switch(w, i, x, v, mode, f, ds):
     t, work = load_work(w, i, x, f, ds)
     w.w_closed[i] += work
     k = w.depth[i]
-    if a <= 0.0:  # a reversal: Masing's branch from here
+    if a <= 0.0 and (b > 0.0 or k == 0):  # a reversal: Masing's branch from here
+        # (at a memory point the memory goes first: then the reversal, same loop)
         s = -_sign(x - w.xc[i]) if k == 0 else -float(w.sigma[i])
         _push(w, i, x, t, np.int8(s), f, ds)
         _begin_segment(w, i, x, ds)
@@ -327,8 +328,8 @@ def step(w, i, x_old, x_new, mode, f, ds, k_lin):
     for _ in range(w.rx.shape[1] + 2):
         k = w.depth[i]
         lim = w.xc[i] + s * ds if k == 0 else _limit(w, i, x_new, ds)
-        if s * (x_new - lim) <= 0.0:
-            break
+        if s * (x_new - lim) < 0.0 or (k == 0 and s * (x_new - lim) == 0.0):
+            break  # (a memory point reached exactly is passed, as CVODE's root does)
         w.w_closed[i] += segment_work(w, i, lim, f, ds)
         if k == 0:  # full slip for the rest of the step
             _begin_segment(w, i, lim, ds)
