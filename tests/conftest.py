@@ -27,9 +27,16 @@ WARM_GROUPS = (
     "c = cn.Chain(n=12, mu=0.3, normal_force=4.0); g = cn.Chain.dimer(n=12, mu=0.3, "
     "normal_force=4.0); cn.simulate(c, 5e-5, rtol=1e-8); "
     "cn.simulate(c, 5e-5, 'central_difference'); cn.simulate(g, 5e-5, 'central_difference'); "
-    "cn.simulate(c, 5e-5, rtol=1e-8, backend='sksundae')",
+    "cn.simulate(c, 5e-5, rtol=1e-8, backend='sksundae'); "
+    # the contact laws' kinds (tests/test_contact_laws.py, the contact_laws study)
+    "t = cn.Chain(n=12, contact='thornton', yield_pressure=1e9); cn.simulate(t, 5e-5, rtol=1e-8); "
+    "cn.simulate(cn.Chain(n=12, wall_friction='mindlin_deresiewicz'), 5e-5, 'central_difference')",
     "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
-    "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8)",
+    "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8); "
+    "m = cn.Chain(n=12, wall_friction='mindlin_deresiewicz'); cn.simulate(m, 5e-5, rtol=1e-8); "
+    "cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9), 5e-5, "
+    "'central_difference'); cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9, "
+    "wall_friction='mindlin_deresiewicz'), 5e-5, rtol=1e-8)",
 )
 
 

@@ -109,6 +109,7 @@ CHANGES = {
     # a law and its parameter come together (Thornton needs its yield pressure)
     "contact": {"contact": "thornton", "yield_pressure": 1e9},
     "yield_pressure": {"contact": "thornton", "yield_pressure": 2e9},
+    "wall_friction": "mindlin_deresiewicz",
 }
 #: what a change in JOINT is measured against (the same law, another parameter)
 JOINT_BASE = {"yield_pressure": {"contact": "thornton", "yield_pressure": 1e9}}

@@ -129,10 +129,16 @@ def test_contact_laws_shares_follow_the_yield_pressure(out):
     s = json.loads((out / "contact_laws" / "summary.json").read_text())
     rows = {r["law"]: r for r in s["friction_case"]}
     assert rows["hertz"]["plastic_fraction"] == 0.0
-    # softer contacts (a lower yield pressure) take more of the impact's energy
-    plastic = [rows[k]["plastic_fraction"] for k in ("thornton_1.5GPa", "thornton_1GPa",
-                                                     "thornton_0.5GPa")]
-    assert 0.0 < plastic[0] < plastic[1] < plastic[2] < 1.0
+    # softer contacts (a lower yield pressure) take more of the impact's energy; at
+    # 1.5 GPa the striker's 0.88 m/s is below the yield velocity (V0 / V_y = 0.83)
+    assert rows["thornton_1.5GPa"]["v0_over_v_yield"] < 1.0
+    assert rows["thornton_1.5GPa"]["plastic_fraction"] == 0.0
+    assert 0.0 < rows["thornton_1GPa"]["plastic_fraction"] \
+        < rows["thornton_0.5GPa"]["plastic_fraction"] < 1.0
+    # microslip only with Mindlin-Deresiewicz walls, and there with any contact law
+    assert rows["hertz"]["microslip_fraction"] == 0.0
+    assert rows["mindlin_deresiewicz"]["microslip_fraction"] > 0.0
+    assert rows["thornton_1GPa+md"]["microslip_fraction"] > 0.0
     for r in rows.values():  # every run's ledger closed, plastic work a term of it
         assert r["energy_residual"] < 1e-6
 

@@ -1,11 +1,12 @@
 """The contact laws' sub-models on the paper's friction case and the depth law's series.
 
 Part A: the paper's friction case (mu = 0.3, F_y = 4 N, V0 = 0.88 m/s,
-N = 80, 3 ms) under each normal law: Hertz (the paper) and Thornton's
-elastoplastic contact at three yield pressures; depth, each dissipation
-channel's share of E0.  Part B: the depth study's (mu, F_y) series under
-Hertz and under Thornton at one yield pressure: the main wave's depth and
-its fitted power law in mu F_y.
+N = 80, 3 ms) under each combination of laws: Hertz (the paper) or
+Thornton's elastoplastic contact (three yield pressures), the paper's wall
+spring or Mindlin-Deresiewicz microslip; depth, each dissipation channel's
+share of E0.  Part B: the depth study's (mu, F_y) series under the four
+combinations (Thornton at 1 GPa): the main wave's depth and its fitted
+power law in mu F_y.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from ..plotting import new_figure
 from ._output import StudyOutput
 from .depth import FLOOR, _pairs, long_chain_cases
 
-DESCRIPTION = ("contact laws: the friction case and the depth law's series under Hertz and "
-               "Thornton's elastoplastic contacts")
+DESCRIPTION = ("contact laws: the friction case and the depth law's series under Hertz or "
+               "Thornton contacts and linear-Coulomb or Mindlin-Deresiewicz walls")
 
 #: the laws of part A: label -> Chain keyword arguments
 LAWS = {
@@ -28,9 +29,12 @@ LAWS = {
     "thornton_1.5GPa": {"contact": "thornton", "yield_pressure": 1.5e9},
     "thornton_1GPa": {"contact": "thornton", "yield_pressure": 1e9},
     "thornton_0.5GPa": {"contact": "thornton", "yield_pressure": 0.5e9},
+    "mindlin_deresiewicz": {"wall_friction": "mindlin_deresiewicz"},
+    "thornton_1GPa+md": {"contact": "thornton", "yield_pressure": 1e9,
+                         "wall_friction": "mindlin_deresiewicz"},
 }
-#: the law part B compares with Hertz
-SERIES_LAW = "thornton_1GPa"
+#: the combinations of part B (besides the paper's laws, "hertz")
+SERIES_LAWS = ("thornton_1GPa", "mindlin_deresiewicz", "thornton_1GPa+md")
 
 
 def _yield_ratio(chain):
@@ -51,8 +55,10 @@ def _row(name, r):
         "v0_over_v_yield": _yield_ratio(ch), "depth": r.depth,
         "friction_fraction": r.dissipated_fraction,
         "plastic_fraction": r.plastic_work / e0,
-        "dissipated_total": r.dissipated_fraction + r.plastic_work / e0,
-        "remaining_fraction": 1.0 - r.dissipated_fraction - r.plastic_work / e0,
+        "microslip_fraction": r.microslip_work / e0,
+        "dissipated_total": r.dissipated_fraction + (r.plastic_work + r.microslip_work) / e0,
+        "remaining_fraction": 1.0 - r.dissipated_fraction
+        - (r.plastic_work + r.microslip_work) / e0,
         "max_contact_force_1_N": float(r.max_contact_force[0]),
         "yielded_contacts": int(np.sum(r.contact_state["branch"] > 0))
         if r.contact_state is not None else 0,
@@ -82,19 +88,22 @@ def run(ctx):
 
     pairs = _pairs(q)
     hertz_cases, common = long_chain_cases(ctx, pairs)
-    law_kw = LAWS[SERIES_LAW]
-    law_cases = [Case(Chain(**{**c.chain.as_dict(), **law_kw}), c.t_end, c.method, c.options,
-                      c.n_out, frames=c.frames, label=f"{c.label} {SERIES_LAW}")
-                 for c in hertz_cases]
+    law_cases = [Case(Chain(**{**c.chain.as_dict(), **LAWS[law]}), c.t_end, c.method,
+                      c.options, c.n_out, frames=c.frames, label=f"{c.label} {law}")
+                 for law in SERIES_LAWS for c in hertz_cases]
     res_b = ctx.runner.run(hertz_cases + law_cases, "contact_laws")
     lim = np.array([mu * fy for mu, fy in pairs])
     series = {}
-    for law, part in (("hertz", res_b[:len(pairs)]), (SERIES_LAW, res_b[len(pairs):])):
+    m = len(pairs)
+    for j, law in enumerate(("hertz",) + SERIES_LAWS):
+        part = res_b[j * m:(j + 1) * m]
         depth = [leading_pulse(r, FLOOR)["depth"] for r in part]
         series[law] = {"depth_main_wave": depth,
                        "depth_slip": [r.depth for r in part],
                        "friction_fraction": [r.dissipated_fraction for r in part],
                        "plastic_fraction": [r.plastic_work / r.chain.energy_in for r in part],
+                       "microslip_fraction": [r.microslip_work / r.chain.energy_in
+                                              for r in part],
                        "fit": power_law_fit(lim, depth)}
     out.csv("depth_series.csv", {"mu": [p[0] for p in pairs], "normal_force": [p[1] for p in pairs],
                                  "coulomb_limit": lim,
@@ -102,10 +111,11 @@ def run(ctx):
                                     for k, v in s.items() if k != "fit"}})
     fig = _figure(out, rows, res_a, lim, series, t_end)
     fits = {law: s["fit"] for law, s in series.items()}
-    headline = {"friction_case": rows, "series_law": SERIES_LAW,
+    headline = {"friction_case": rows, "series_laws": ["hertz", *SERIES_LAWS],
                 "exponent": {law: f["exponent"] for law, f in fits.items()},
                 "exponent_stderr": {law: f["exponent_stderr"] for law, f in fits.items()},
-                "exponent_change": fits[SERIES_LAW]["exponent"] - fits["hertz"]["exponent"]}
+                "exponent_change": {law: fits[law]["exponent"] - fits["hertz"]["exponent"]
+                                    for law in SERIES_LAWS}}
     params = {"n": n, "t_end": t_end, "method": ctx.method, "options": dict(opts),
               "laws": LAWS, "series": common, "pairs": pairs, "quick": q}
     report = _report(n, t_end, ctx.method, opts, rows, common, pairs, series, fig)
@@ -124,10 +134,12 @@ def _figure(out, rows, res_a, lim, series, t_end):
     axes[0].set_title("(a) the pulse along the chain")
     axes[0].legend(fontsize=7)
     x = np.arange(len(rows))
-    fr = [r["friction_fraction"] for r in rows]
-    pl = [r["plastic_fraction"] for r in rows]
-    axes[1].bar(x, fr, 0.6, label="friction (walls)")
-    axes[1].bar(x, pl, 0.6, bottom=fr, label="plastic (contacts)")
+    fr = np.array([r["friction_fraction"] for r in rows])
+    ms = np.array([r["microslip_fraction"] for r in rows])
+    pl = np.array([r["plastic_fraction"] for r in rows])
+    axes[1].bar(x, fr, 0.6, label="full slip (walls)")
+    axes[1].bar(x, ms, 0.6, bottom=fr, label="microslip (walls)")
+    axes[1].bar(x, pl, 0.6, bottom=fr + ms, label="plastic (contacts)")
     axes[1].set_xticks(x, [r["law"] for r in rows], rotation=20, fontsize=7)
     axes[1].set_ylabel(f"work / E0 at {t_end * 1e3:g} ms")
     axes[1].set_title("(b) where the input energy went")
@@ -151,50 +163,69 @@ def _figure(out, rows, res_a, lim, series, t_end):
 def _report(n, t_end, method, opts, rows, common, pairs, series, fig):
     table = "\n".join(
         f"| {r['law']} | {r['yield_pressure_Pa'] / 1e9:g} | {r['v0_over_v_yield']:.2f} | "
-        f"{r['depth']} | {r['friction_fraction']:.4f} | {r['plastic_fraction']:.4f} | "
-        f"{r['remaining_fraction']:.4f} | {r['max_contact_force_1_N']:.1f} | "
-        f"{r['yielded_contacts']} | {r['energy_residual']:.1e} |" for r in rows)
-    h, t = series["hertz"], series[SERIES_LAW]
+        f"{r['depth']} | {r['friction_fraction']:.4f} | {r['microslip_fraction']:.4f} | "
+        f"{r['plastic_fraction']:.4f} | {r['remaining_fraction']:.4f} | "
+        f"{r['max_contact_force_1_N']:.1f} | {r['yielded_contacts']} | "
+        f"{r['energy_residual']:.1e} |" for r in rows)
+    laws = list(series)
+    head = " | ".join(f"depth, {law}" for law in laws)
     lines = "\n".join(
-        f"| {mu} | {fy:g} | {mu * fy:.2f} | {h['depth_main_wave'][i]} | "
-        f"{t['depth_main_wave'][i]} | {h['friction_fraction'][i]:.4f} | "
-        f"{t['friction_fraction'][i]:.4f} | {t['plastic_fraction'][i]:.4f} |"
+        f"| {mu} | {fy:g} | {mu * fy:.2f} | "
+        + " | ".join(str(series[law]["depth_main_wave"][i]) for law in laws) + " |"
         for i, (mu, fy) in enumerate(pairs))
-    fh, ft = h["fit"], t["fit"]
-    return f"""# Contact laws: Hertz against Thornton's elastoplastic contact
+    fits = "\n".join(
+        f"| {law} | {series[law]['fit']['exponent']:.3f} | "
+        f"{series[law]['fit']['exponent_stderr']:.3f} | "
+        f"{series[law]['fit']['exponent'] - series['hertz']['fit']['exponent']:+.3f} |"
+        for law in laws)
+    shares = "\n".join(
+        f"| {law} | {np.mean(series[law]['friction_fraction']):.4f} | "
+        f"{np.mean(series[law]['microslip_fraction']):.4f} | "
+        f"{np.mean(series[law]['plastic_fraction']):.4f} |" for law in laws)
+    return f"""# Contact laws: Hertz or Thornton contacts, linear-Coulomb or Mindlin-Deresiewicz walls
 
 **A. The paper's friction case** (N = {n}, mu = 0.3, F_y = 4 N, V0 = 0.88 m/s,
 Table 1 quartz) to {t_end * 1e3:g} ms with {method}
-({', '.join(f'{a}={b}' for a, b in opts.items())}), the neighbour contacts
+({', '.join(f'{a}={b}' for a, b in opts.items())}): the neighbour contacts
 Hertz's (the paper) or Thornton's (J Appl Mech 64, 383, 1997) at three yield
-pressures p_y; V0 / V_y is the striker's speed over the yield velocity of
-its first contact.  Depth: the farthest sphere that slipped.
+pressures p_y, the walls the paper's linear spring with Coulomb's cap or
+Mindlin-Deresiewicz microslip (`md`); V0 / V_y is the striker's speed over
+the yield velocity of its first contact.  Depth: the farthest sphere that
+slipped in full.
 
-| law | p_y (GPa) | V0 / V_y | depth | friction / E0 | plastic / E0 | left in the chain / E0 | max force, contact 1 (N) | contacts yielded | energy residual |
-| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |
+| laws | p_y (GPa) | V0 / V_y | depth | full slip / E0 | microslip / E0 | plastic / E0 | left in the chain / E0 | max force, contact 1 (N) | contacts yielded | energy residual |
+| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |
 {table}
 
 ![contact laws]({fig})
 
-Both dissipation channels are terms of the ledger (`Result.energy`:
-`friction`, `plastic`), which closes to the residual in the last column:
-the shares are the physics of the laws, not integration error.  Plastic
-work is done where the force is largest, at the striker's end; what it
-takes is not there for the walls downstream.
+Every dissipation channel is a term of the ledger (`Result.energy`:
+`friction`, `microslip`, `plastic`), which closes to the residual in the last
+column: the shares are the physics of the laws, not integration error.
+Plastic work is done where the force is largest, at the striker's end;
+microslip where the walls are loaded below full slip, all along the chain.
 
-**B. The depth law under each law.**  The depth study's {len(pairs)} (mu,
-F_y) pairs (N = {common['n']}, {common['t_end'] * 1e3:g} ms, {common['method']}
-{', '.join(f'{a}={b}' for a, b in common['options'].items())}), main-wave
-depth as in the depth study (the leading pulse under {FLOOR:g} V0 or caught
-up by a later wave), Hertz against {SERIES_LAW}:
+**B. The depth law under each combination.**  The depth study's {len(pairs)}
+(mu, F_y) pairs (N = {common['n']}, {common['t_end'] * 1e3:g} ms,
+{common['method']} {', '.join(f'{a}={b}' for a, b in common['options'].items())}),
+main-wave depth as in the depth study (the leading pulse under {FLOOR:g} V0
+or caught up by a later wave):
 
-| mu | F_y (N) | mu F_y (N) | depth, Hertz | depth, {SERIES_LAW} | friction / E0, Hertz | friction / E0, {SERIES_LAW} | plastic / E0, {SERIES_LAW} |
-| --- | --- | --- | --- | --- | --- | --- | --- |
+| mu | F_y (N) | mu F_y (N) | {head} |
+| --- | --- | --- | {' | '.join('---' for _ in laws)} |
 {lines}
 
-Power law depth = a (mu F_y)^b: Hertz b = {fh['exponent']:.3f} +- {fh['exponent_stderr']:.3f},
-{SERIES_LAW} b = {ft['exponent']:.3f} +- {ft['exponent_stderr']:.3f} (change
-{ft['exponent'] - fh['exponent']:+.3f}; the standard errors are the fits').
+Power law depth = a (mu F_y)^b (standard errors: the fits'):
+
+| laws | b | std. error | change from Hertz |
+| --- | --- | --- | --- |
+{fits}
+
+Mean shares of E0 over the series:
+
+| laws | full slip | microslip | plastic |
+| --- | --- | --- | --- |
+{shares}
 
 Data: `friction_case.csv`, `along_chain.csv` (per sphere and law),
 `depth_series.csv`.
