@@ -28,15 +28,12 @@ WARM_GROUPS = (
     "normal_force=4.0); cn.simulate(c, 5e-5, rtol=1e-8); "
     "cn.simulate(c, 5e-5, 'central_difference'); cn.simulate(g, 5e-5, 'central_difference'); "
     "cn.simulate(c, 5e-5, rtol=1e-8, backend='sksundae'); "
-    # the contact laws' kinds (tests/test_contact_laws.py, the contact_laws study)
-    "t = cn.Chain(n=12, contact='thornton', yield_pressure=1e9); cn.simulate(t, 5e-5, rtol=1e-8); "
-    "cn.simulate(cn.Chain(n=12, wall_friction='mindlin_deresiewicz'), 5e-5, 'central_difference')",
+    # CVODE for the contact laws' kinds (tests/test_contact_laws.py, the contact_laws
+    # study; their central difference, ~10 s each, compiles in its test file's worker)
+    "cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9), 5e-5, rtol=1e-8)",
     "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
     "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8); "
-    "m = cn.Chain(n=12, wall_friction='mindlin_deresiewicz'); cn.simulate(m, 5e-5, rtol=1e-8); "
-    "cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9), 5e-5, "
-    "'central_difference'); cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9, "
-    "wall_friction='mindlin_deresiewicz'), 5e-5, rtol=1e-8)",
+    "cn.simulate(cn.Chain(n=12, wall_friction='mindlin_deresiewicz'), 5e-5, rtol=1e-8)",
 )
 
 
@@ -89,7 +86,7 @@ def _vector_ops(request, monkeypatch):
 # cache: by the time that file copies the suite's cache, the two first files
 # have compiled the kernels into it (first, its warm-up compiled them a
 # third time, in a process of its own).
-LONGEST_FIRST = ["test_engine.py", "test_studies.py", "test_compile_cache.py",
+LONGEST_FIRST = ["test_engine.py", "test_studies.py", "test_contact_laws.py", "test_compile_cache.py",
                  "test_run_command.py", "test_lost_runs.py", "test_sweep.py",
                  "test_failures.py"]
 

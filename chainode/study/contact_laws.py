@@ -35,6 +35,9 @@ LAWS = {
 }
 #: the combinations of part B (besides the paper's laws, "hertz")
 SERIES_LAWS = ("thornton_1GPa", "mindlin_deresiewicz", "thornton_1GPa+md")
+#: left out of ``--quick`` (the test suite's size): the combination of both laws
+#: is a kernel of its own, ~50 s of compiling for what the two others test
+QUICK_SKIPS = ("thornton_1GPa+md",)
 
 
 def _yield_ratio(chain):
@@ -74,9 +77,11 @@ def run(ctx):
     n = 30 if q else 80
     t_end = 1.5e-3 if q else 3e-3
     opts = ctx.options(rtol=1e-10)
+    laws = {k: v for k, v in LAWS.items() if not (q and k in QUICK_SKIPS)}
+    series_laws = tuple(k for k in SERIES_LAWS if not (q and k in QUICK_SKIPS))
     cases = [Case(Chain(n=n, mu=0.3, normal_force=4.0, v0=0.88, **kw), t_end, ctx.method,
-                  opts, 301, frames=("v",), label=name) for name, kw in LAWS.items()]
-    res_a = dict(zip(LAWS, ctx.runner.run(cases, "contact_laws")))
+                  opts, 301, frames=("v",), label=name) for name, kw in laws.items()]
+    res_a = dict(zip(laws, ctx.runner.run(cases, "contact_laws")))
     rows = [_row(name, r) for name, r in res_a.items()]
     out.csv("friction_case.csv", {k: [row[k] for row in rows] for k in rows[0]})
     cols = {"sphere": np.arange(1, n + 1)}
@@ -90,12 +95,12 @@ def run(ctx):
     hertz_cases, common = long_chain_cases(ctx, pairs)
     law_cases = [Case(Chain(**{**c.chain.as_dict(), **LAWS[law]}), c.t_end, c.method,
                       c.options, c.n_out, frames=c.frames, label=f"{c.label} {law}")
-                 for law in SERIES_LAWS for c in hertz_cases]
+                 for law in series_laws for c in hertz_cases]
     res_b = ctx.runner.run(hertz_cases + law_cases, "contact_laws")
     lim = np.array([mu * fy for mu, fy in pairs])
     series = {}
     m = len(pairs)
-    for j, law in enumerate(("hertz",) + SERIES_LAWS):
+    for j, law in enumerate(("hertz",) + series_laws):
         part = res_b[j * m:(j + 1) * m]
         depth = [leading_pulse(r, FLOOR)["depth"] for r in part]
         series[law] = {"depth_main_wave": depth,
@@ -111,13 +116,13 @@ def run(ctx):
                                     for k, v in s.items() if k != "fit"}})
     fig = _figure(out, rows, res_a, lim, series, t_end)
     fits = {law: s["fit"] for law, s in series.items()}
-    headline = {"friction_case": rows, "series_laws": ["hertz", *SERIES_LAWS],
+    headline = {"friction_case": rows, "series_laws": ["hertz", *series_laws],
                 "exponent": {law: f["exponent"] for law, f in fits.items()},
                 "exponent_stderr": {law: f["exponent_stderr"] for law, f in fits.items()},
                 "exponent_change": {law: fits[law]["exponent"] - fits["hertz"]["exponent"]
-                                    for law in SERIES_LAWS}}
+                                    for law in series_laws}}
     params = {"n": n, "t_end": t_end, "method": ctx.method, "options": dict(opts),
-              "laws": LAWS, "series": common, "pairs": pairs, "quick": q}
+              "laws": laws, "series": common, "pairs": pairs, "quick": q}
     report = _report(n, t_end, ctx.method, opts, rows, common, pairs, series, fig)
     return out.finish(params, headline, report, ctx.runner, list(res_a.values()) + res_b)
 
