@@ -86,9 +86,9 @@ def _vector_ops(request, monkeypatch):
 # cache: by the time that file copies the suite's cache, the two first files
 # have compiled the kernels into it (first, its warm-up compiled them a
 # third time, in a process of its own).
-LONGEST_FIRST = ["test_engine.py", "test_studies.py", "test_contact_laws.py", "test_compile_cache.py",
-                 "test_run_command.py", "test_lost_runs.py", "test_sweep.py",
-                 "test_failures.py"]
+LONGEST_FIRST = ["test_engine.py", "test_studies.py", "test_contact_laws.py",
+                 "test_compile_cache.py", "test_run_command.py", "test_lost_runs.py",
+                 "test_sweep.py", "test_failures.py"]
 
 
 def pytest_collection_modifyitems(session, config, items):
