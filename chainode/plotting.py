@@ -82,9 +82,13 @@ def energy_shares(ax, result):
     e0 = result.chain.energy_in
     t = result.t * 1e3
     en = result.energy
-    ax.stackplot(t, en["kinetic"] / e0, en["hertz"] / e0, en["shear"] / e0,
-                 en["friction"] / e0,
-                 labels=["kinetic", "Hertz elastic", "wall-shear elastic", "friction work"],
+    terms = [("kinetic", "kinetic"), ("hertz", "Hertz elastic"),
+             ("shear", "wall-shear elastic"), ("friction", "friction work")]
+    # the contact laws' own dissipation, where a run has it (the paper's laws: none)
+    terms += [(k, lab) for k, lab in (("microslip", "microslip work"),
+                                      ("plastic", "plastic work"))
+              if k in en and np.any(en[k] != 0.0)]
+    ax.stackplot(t, *(en[k] / e0 for k, _ in terms), labels=[lab for _, lab in terms],
                  alpha=0.85)
     ax.set_xlabel("time (ms)")
     ax.set_ylabel("share of input energy")
