@@ -279,22 +279,30 @@ def _switch_one(t, i, y, sp, hs, log, nev):
         hs.closed_work[i] += at(sp.wall_f, i) * m * (x - hs.slip_start[i])
         hs.anchor[i] = x - m * at(sp.s_max, i)  # s = +-s_max exactly where it re-sticks
         hs.limit[i] = stick_limit(x, at(sp.s_max, i))
+    _log_mode(t, i, m, new, hs, log, nev)
+    return new, True
+
+
+@inline
+def _log_mode(t, i, old, new, hs, log, nev):
+    """Sphere ``i`` changes mode ``old`` -> ``new`` at ``t``: the log's entry ``nev``."""
     log.t[nev] = t
     log.index[nev] = i
-    log.from_mode[nev] = m
+    log.from_mode[nev] = old
     log.to_mode[nev] = new
     hs.mode[i] = new
-    return new, True
 
 
 @kernel
 def _switch_memory(t, i, y, sp, hs, log, nev):
     """:func:`_switch_one` for a wall law with memory (Mindlin-Deresiewicz).
 
-    Returns (new mode, logged, restart): a reversal or the end of a slip
-    (at ``v = 0``, where the force's time derivative is continuous) needs no
-    restart; a memory point or full slip does.  Only the mode changes
-    (stick -> slip at full slip, slip -> stick) are logged.
+    Returns (new mode, logged, restart).  Every change of branch (reversal,
+    memory point, full slip) restarts CVODE, or rebuilds its history: the
+    force's stiffness jumps there.  The end of a slip (at ``v = 0``, where
+    the force's time derivative is continuous) does not, as for the paper's
+    walls.  Only the mode changes (stick -> slip at full slip, slip -> stick)
+    are logged.
     """
     m = hs.mode[i]
     x = y[2 * i]
@@ -302,18 +310,14 @@ def _switch_memory(t, i, y, sp, hs, log, nev):
     ds = 1.5 * at(sp.s_max, i)
     if m != 0:
         hs.closed_work[i] += f * m * (x - hs.slip_start[i])
-    new, what = _md.switch(hs.walls, i, x, y[2 * i + 1], m, f, ds)
+    new = _md.switch(hs.walls, i, x, y[2 * i + 1], m, f, ds)[0]
     if new == m:  # a reversal or a memory point: no mode change
         return new, False, True
     if new != 0:
         hs.slip_start[i] = x
         if math.isnan(hs.first_slip[i]):
             hs.first_slip[i] = t
-    log.t[nev] = t
-    log.index[nev] = i
-    log.from_mode[nev] = m
-    log.to_mode[nev] = new
-    hs.mode[i] = new
+    _log_mode(t, i, m, new, hs, log, nev)
     return new, True, new != 0
 
 

@@ -439,10 +439,8 @@ def contact_state(state) -> dict | None:
 
 def wall_state(state) -> dict | None:
     """The wall law's memory at the end, as its module describes it (None: the paper's)."""
-    if state is None:
-        return None
-    from .laws import mindlin_deresiewicz
-    return mindlin_deresiewicz.describe(state)
+    from .laws import wall_law_module
+    return wall_law_module(state).describe(state)
 
 
 def _model(chain):

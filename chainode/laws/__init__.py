@@ -32,7 +32,7 @@ __all__ = ["WALL_LAWS", "wall_law_force", "wall_law_stiffness", "wall_law_shear"
            "law_module", "contact_law_force", "contact_law",
            "contact_law_energy",
            "contact_law_stiffness", "contact_law_work", "contact_law_guard",
-           "contact_law_switch", "contact_law_step", "contact_guard_count", "has_history"]
+           "contact_law_switch", "contact_law_step", "contact_guard_count", "wall_law_module"]
 
 #: the normal sub-models by name (``Chain(contact=...)``)
 NORMAL_LAWS = {"hertz": hertz, "thornton": thornton}
@@ -55,11 +55,6 @@ def _module_of_type(t):
                 and t.instance_class is mod.STATE:
             return mod
     return None
-
-
-def has_history(state) -> bool:
-    """Whether the law of ``state`` has branches (roots for CVODE)."""
-    return state is not None
 
 
 def _hertz_force(c, j, d, k):
@@ -173,6 +168,15 @@ _ph = _Physics()
 #: the wall-tangential sub-models by name (``Chain(wall_friction=...)``)
 WALL_LAWS = {"linear_coulomb": linear_coulomb, "mindlin_deresiewicz": mindlin_deresiewicz}
 _MD = mindlin_deresiewicz
+
+
+def wall_law_module(state):
+    """The wall sub-model module of a wall state (None: the paper's linear spring)."""
+    for mod in WALL_LAWS.values():
+        if (state is None and mod.STATE is None) or \
+                (mod.STATE is not None and type(state) is mod.STATE):
+            return mod
+    raise TypeError(f"no wall law has the state {type(state).__name__}")
 
 
 def _is_md(t):

@@ -39,7 +39,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._compile import inline, kernel
+from .._compile import inline
 from . import hertz
 
 __all__ = ["ThorntonContacts", "ELASTIC", "PLASTIC", "UNLOADED", "BRANCH_NAMES", "new_state",
@@ -240,13 +240,6 @@ def step(c, j, d, d_prev):
             c.mode[j] = PLASTIC
     elif d > c.d_y[j]:
         c.mode[j] = PLASTIC
-
-
-@kernel
-def branches(c, out):
-    """Copy of the branches (for a record)."""
-    for j in range(c.mode.size):
-        out[j] = c.mode[j]
 
 
 def stiffness_bound(delta, d_y):
