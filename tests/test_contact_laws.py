@@ -82,6 +82,8 @@ def test_restitution_cvode_is_thorntons(ratio):
     # the ledger closes with the plastic work as its own term: 1 - e^2 of the
     # relative motion's energy, half of E0 (a striker on an equal sphere at rest)
     assert r.energy_residual < 1e-8  # (measured <= 1.6e-9)
+    # (e within 1e-6 above makes 1 - e^2 within 2e-6, half of it within 1e-6: the
+    # bound follows from the restitution's, not from what was measured, ~1e-9)
     assert r.plastic_work / r.chain.energy_in == pytest.approx(
         0.5 * (1.0 - thornton_e(ratio) ** 2), abs=2e-6)
 
@@ -133,6 +135,8 @@ def test_frictional_chain_both_integrators_and_ledgers():
     b = cn.simulate(chain, 5e-4, method="central_difference", dt=2e-9)
     e0 = chain.energy_in
     assert a.plastic_work / e0 > 0.01 and a.friction_work / e0 > 0.01
+    # measured 2.7e-9 (CVODE, rtol 1e-10) and 2.8e-10 (the central difference at
+    # dt 2e-9): 4x and 3600x below the bounds
     assert a.energy_residual < 1e-8 and b.energy_residual < 1e-6
     # first order in dt at the branch changes and the stick/slip switches:
     # measured |difference| 2.3e-6 (plastic) and 8.6e-6 (friction) of E0 at dt 2e-9
