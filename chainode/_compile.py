@@ -21,15 +21,29 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import warnings
 
 from numba import cfunc, njit
-from numba.core import config
+from numba.core import config, errors
 from numba.core.caching import CacheImpl, _CacheLocator
 
 __all__ = ["kernel", "inline", "callback", "Callback", "SOURCE_HASH", "CACHE_DIR", "source_files",
            "prune_stale"]
 
 _PKG = os.path.dirname(os.path.abspath(__file__))
+
+# numba's SSA pass checks its own IR after an ``inline="always"`` function
+# has been inlined into a loop, and on Python 3.11 warns (on stderr) that a
+# variable of the inlined function "is not in scope": a known defect of the
+# inliner's scope bookkeeping, in the IR check, not in the compiled code
+# (numba issues 7802, 8130 and 9489; the laws' tests check their results
+# against closed forms).  The contact laws' kernels meet it when compiled in
+# the running process (without the compile-ahead helper, whose stderr is
+# not shown).  Silenced for chainode's own kernels only: the warning is
+# attributed to the kernel's source file.
+warnings.filterwarnings("ignore", message=r"variable '.*' is not in scope",
+                        category=errors.NumbaIRAssumptionWarning,
+                        module=r".*[/\\]chainode[/\\]")
 
 
 def source_files() -> list[str]:
