@@ -19,10 +19,11 @@ import pytest
 #: The kernels every worker would compile at its start, compiled once before
 #: the workers start, in two processes (one core each), into the cache they
 #: then load from.  Without this both workers compiled the same CVODE and
-#: central-difference kernels at the same time (about 130 s of CPU for the
+#: central-difference kernels at the same time (about 170 s of CPU for the
 #: families below, measured one by one with an empty cache: CVODE uniform
-#: 41 s, general 38 s, damped 30 s; central difference 8 + 8 s; scikit-sundae
-#: 2 s).  Groups balanced by those times.
+#: 30-36 s, general 38 s, Thornton 37 s, Mindlin-Deresiewicz 47 s; central
+#: difference 7 + 8 s; scikit-sundae 2 s; a damped chain is the same kind as
+#: an undamped one).  Groups balanced by those times.
 WARM_GROUPS = (
     "c = cn.Chain(n=12, mu=0.3, normal_force=4.0); g = cn.Chain.dimer(n=12, mu=0.3, "
     "normal_force=4.0); cn.simulate(c, 5e-5, rtol=1e-8); "
@@ -32,7 +33,6 @@ WARM_GROUPS = (
     # study; their central difference, ~10 s each, compiles in its test file's worker)
     "cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9), 5e-5, rtol=1e-8)",
     "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
-    "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8); "
     "cn.simulate(cn.Chain(n=12, wall_friction='mindlin_deresiewicz'), 5e-5, rtol=1e-8)",
 )
 

@@ -45,7 +45,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._compile import inline
+from .._compile import inline, kernel
 
 __all__ = ["WallMemory", "STATE", "MEMORY_DEPTH", "new_state", "state_for", "load",
            "stiffness", "guard", "switch", "step", "microslip", "segment_work", "load_work",
@@ -235,7 +235,7 @@ def guard(w, i, x, v, mode, ds):
     return min(a, b)
 
 
-@inline
+@kernel  # (rare; see switch)
 def _push(w, i, x, t, sigma, f, ds):
     """A reversal at ``(x, t)`` (``t``: the load, N), the branch under way now ``sigma``.
 
@@ -256,7 +256,7 @@ def _push(w, i, x, t, sigma, f, ds):
     w.sigma[i] = sigma
 
 
-@inline
+@kernel  # (rare: at a reversal, a memory point, full slip; a call, not inlined)
 def switch(w, i, x, v, mode, f, ds):
     """At a root of :func:`guard` (<= 0): sphere ``i``'s next branch.
 
