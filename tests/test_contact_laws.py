@@ -79,13 +79,26 @@ def collide(ratio, method, **kw):
 def test_restitution_cvode_is_thorntons(ratio):
     e, r = collide(ratio, "cvode", rtol=1e-10)
     assert abs(e - thornton_e(ratio)) < 1e-6
-    # the ledger closes with the plastic work as its own term: 1 - e^2 of the
-    # relative motion's energy, half of E0 (a striker on an equal sphere at rest)
-    assert r.energy_residual < 1e-8  # (measured <= 1.6e-9)
-    # (e within 1e-6 above makes 1 - e^2 within 2e-6, half of it within 1e-6: the
-    # bound follows from the restitution's, not from what was measured, ~1e-9)
+    # the plastic work is 1 - e^2 of the relative motion's energy, half of E0 (a
+    # striker on an equal sphere at rest).  (e within 1e-6 above makes 1 - e^2
+    # within 2e-6, half of it within 1e-6: the bound follows from the
+    # restitution's, not from what was measured, ~1e-9)
     assert r.plastic_work / r.chain.energy_in == pytest.approx(
         0.5 * (1.0 - thornton_e(ratio) ** 2), abs=2e-6)
+
+
+#: three tolerances about rtol 1e-10: a CVODE residual moves with rounding, so
+#: the tests below bound the median of the three runs, not one run's
+TOLERANCES = 1e-10 * np.array([0.8, 1.0, 1.25])
+
+
+@pytest.mark.rounding
+@pytest.mark.parametrize("ratio", [1.5, 10.0, 100.0])
+def test_collision_ledger_closes_with_the_plastic_work(ratio):
+    # measured at seven tolerances 1e-10 x 0.7 .. 1.4: 6.5e-10 .. 1.8e-9
+    # (medians 0.9e-9 .. 1.3e-9); 5e-9 is 2.7x the largest single run
+    res = [collide(ratio, "cvode", rtol=r)[1].energy_residual for r in TOLERANCES]
+    assert np.median(res) < 5e-9, res
 
 
 # the central difference resolves each branch change to its step (first order in
@@ -127,17 +140,22 @@ def test_thornton_tends_to_hertz_as_the_yield_pressure_grows():
         assert np.array_equal(b.max_contact_force, a.max_contact_force)
 
 
+@pytest.mark.rounding
 def test_frictional_chain_both_integrators_and_ledgers():
     """The paper's chain (shortened) with yielding contacts: plastic and friction work
     both there, both ledgers closed, the two integrators agreeing."""
     chain = cn.Chain(n=30, normal_force=8.0, contact="thornton", yield_pressure=2e8)
-    a = cn.simulate(chain, 5e-4, rtol=1e-10)
+    runs = [cn.simulate(chain, 5e-4, rtol=r) for r in TOLERANCES]
+    a = runs[1]
     b = cn.simulate(chain, 5e-4, method="central_difference", dt=2e-9)
     e0 = chain.energy_in
     assert a.plastic_work / e0 > 0.01 and a.friction_work / e0 > 0.01
-    # measured 2.7e-9 (CVODE, rtol 1e-10) and 2.8e-10 (the central difference at
-    # dt 2e-9): 4x and 3600x below the bounds
-    assert a.energy_residual < 1e-8 and b.energy_residual < 1e-6
+    # CVODE's residual moves with rounding: measured at seven tolerances 1e-10 x
+    # 0.7 .. 1.4, 1.1e-9 .. 2.4e-9; the median of three below 1e-8 (4x the
+    # largest run).  The central difference's is its truncation error at dt 2e-9
+    # (measured 2.8e-10, 3600x below its bound)
+    assert np.median([r.energy_residual for r in runs]) < 1e-8
+    assert b.energy_residual < 1e-6
     # first order in dt at the branch changes and the stick/slip switches:
     # measured |difference| 2.3e-6 (plastic) and 8.6e-6 (friction) of E0 at dt 2e-9
     assert abs(a.plastic_work - b.plastic_work) / e0 < 1e-4
@@ -304,18 +322,25 @@ def test_md_dissipation_tends_to_the_papers_beyond_full_slip():
     assert gaps[0] > gaps[1] > gaps[2]
 
 
+@pytest.mark.rounding
 @pytest.mark.parametrize("n,fy", [(3, 4.0), (5, 40.0)])
 def test_md_chain_both_integrators_and_ledgers(n, fy):
     """Microslip and full slip both there, both ledgers closed, CVODE and the central
     difference agreeing (the law's work is a closed form of the state in both)."""
     chain = cn.Chain(n=n, normal_force=fy, wall_friction="mindlin_deresiewicz")
-    a = cn.simulate(chain, 3e-4, rtol=1e-10)
+    runs = [cn.simulate(chain, 3e-4, rtol=r) for r in TOLERANCES]
+    a = runs[1]
     b = cn.simulate(chain, 3e-4, method="central_difference", dt=1e-9)
     e0 = chain.energy_in
     assert a.microslip_work > 0.0 and a.friction_work > 0.0
-    # measured <= 2.3e-8 (CVODE, the law's kinks inside steps) and 2.6e-10 (CD)
-    assert a.energy_residual < 2e-7 and b.energy_residual < 1e-8
-    # measured |difference| <= 3e-10 (microslip) and 2.4e-8 (friction) of E0
+    # CVODE's residual moves with rounding: measured at seven tolerances 1e-10 x
+    # 0.7 .. 1.4, 2.0e-9 .. 4.8e-9 (3 spheres) and 1.3e-8 .. 2.3e-8 (5); the
+    # median of three below 1e-7 (4x the largest run).  The central
+    # difference's is its truncation error (measured 2.6e-10)
+    assert np.median([r.energy_residual for r in runs]) < 1e-7
+    assert b.energy_residual < 1e-8
+    # measured |difference| <= 6.2e-10 (microslip) and 2.3e-8 (friction) of E0 over
+    # the seven tolerances (CD's truncation error at dt 1e-9 most of it)
     assert abs(a.microslip_work - b.microslip_work) / e0 < 1e-7
     assert abs(a.friction_work - b.friction_work) / e0 < 1e-6
     assert a.events.size == b.events.size

@@ -307,8 +307,31 @@ def step(w, i, x_old, x_new, mode, f, ds, k_lin):
     Returns (mode, distance slid, T, microslip work).  A reversal is where
     the step's displacement turns against the branch's direction (at
     ``x_old``); a branch's end inside the step is crossed there (memory, the
-    skeleton, full slip with the rest of the step slid).
+    skeleton, full slip with the rest of the step slid).  Most steps do
+    neither, and are done here; the others in :func:`_step_across` (a call:
+    its loop and stack compiled once, not into every step).
     """
+    dx = x_new - x_old
+    if mode != 0:
+        if dx * mode >= 0.0:
+            t = mode * f
+            return mode, abs(dx), t, w.w_closed[i] - 0.5 * t * t / k_lin
+        return _step_across(w, i, x_old, x_new, mode, f, ds, k_lin)
+    k = w.depth[i]
+    s = (_sign(x_old - w.xc[i]) if x_old != w.xc[i] else _sign(dx)) if k == 0 \
+        else float(w.sigma[i])
+    if dx * s < 0.0:  # a reversal at x_old
+        return _step_across(w, i, x_old, x_new, mode, f, ds, k_lin)
+    e = s * (x_new - (w.xc[i] + s * ds if k == 0 else _limit(w, i, x_new, ds)))
+    if e > 0.0 or (k != 0 and e == 0.0):  # the branch's end (see _step_across)
+        return _step_across(w, i, x_old, x_new, mode, f, ds, k_lin)
+    t, work = load_work(w, i, x_new, f, ds)
+    return 0, 0.0, t, w.w_closed[i] + work - 0.5 * t * t / k_lin
+
+
+@kernel  # (rare; see step)
+def _step_across(w, i, x_old, x_new, mode, f, ds, k_lin):
+    """:func:`step` where the step reverses, ends a slide or crosses a branch's end."""
     dx = x_new - x_old
     if mode != 0:
         if dx * mode >= 0.0:
