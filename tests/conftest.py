@@ -23,7 +23,11 @@ import pytest
 #: families below, measured one by one with an empty cache: CVODE uniform
 #: 30-36 s, general 38 s, Thornton 37 s, Mindlin-Deresiewicz 47 s; central
 #: difference 7 + 8 s; scikit-sundae 2 s; a damped chain is the same kind as
-#: an undamped one).  Groups balanced by those times.
+#: an undamped one).  Groups balanced by those times.  Each group compiles
+#: without the compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes
+#: for two cores, where with their helpers four compiled at once (measured:
+#: 252 s of CPU and 137 s of wall for both groups, against 190 s of CPU one
+#: after the other without helpers).
 WARM_GROUPS = (
     "c = cn.Chain(n=12, mu=0.3, normal_force=4.0); g = cn.Chain.dimer(n=12, mu=0.3, "
     "normal_force=4.0); cn.simulate(c, 5e-5, rtol=1e-8); "
@@ -50,8 +54,9 @@ def _warm_kernels(config):
         return
     if config.option.markexpr or config.option.keyword or os.environ.get("CHAINODE_NO_WARM"):
         return
+    env = {**os.environ, "CHAINODE_COMPILE_AHEAD": "0"}
     procs = [subprocess.Popen([sys.executable, "-c", "import chainode as cn; " + code],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
              for code in WARM_GROUPS]
     for p in procs:
         p.wait()
