@@ -169,16 +169,20 @@ def _clip(s, dx, smax):
 
 
 def _wall_step(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
-    """The wall law's step: (new shear, new mode, distance slid, microslip work).
+    """The wall law's step: (new shear, new mode, distance slid, force, energy).
 
-    The paper's: :func:`_clip` (no microslip); Mindlin-Deresiewicz's: its
-    ``step``, the shear the equivalent ``T / k``.
+    ``energy``: what the sphere's walls add to the ledger's sum, their stored
+    energy and (a law with microslip) the microslip work.  The paper's:
+    :func:`_clip`, the spring's force and energy; Mindlin-Deresiewicz's: its
+    ``step``, the shear the equivalent ``T / k``, the energy its partial-slip
+    work (stored ``T^2 / 2k`` plus microslip: their sum, without forming
+    either).
     """
     if walls is None:
         s_new, new, slid = _clip(s, dx, smax)
-        return s_new, new, slid, 0.0
-    new, slid, t, micro = _md.step(walls, i, x_old, x_new, mode, f, 1.5 * smax, k)
-    return t / k, new, slid, micro
+        return s_new, new, slid, shear_spring_force(s_new, k), shear_energy(s_new, k)
+    new, slid, t, work = _md.step_work(walls, i, x_old, x_new, mode, f, 1.5 * smax)
+    return t * (1.0 / k), new, slid, -t, work
 
 
 @overload(_wall_step, inline="always")
@@ -186,12 +190,12 @@ def _wall_step_nb(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
     if isinstance(walls, types.NoneType):
         def paper(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
             s_new, new, slid = _clip(s, dx, smax)
-            return s_new, new, slid, 0.0
+            return s_new, new, slid, shear_spring_force(s_new, k), shear_energy(s_new, k)
         return paper
 
     def impl(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
-        new, slid, t, micro = _md.step(walls, i, x_old, x_new, mode, f, 1.5 * smax, k)
-        return t / k, new, slid, micro
+        new, slid, t, work = _md.step_work(walls, i, x_old, x_new, mode, f, 1.5 * smax)
+        return t * (1.0 / k), new, slid, -t, work  # (1 / k hoisted out of the loop)
     return impl
 
 
@@ -376,7 +380,6 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
     for step in range(first + 1, min(nsteps, first + chunk) + 1):
         t = step * dt
         se = 0.0
-        ms = 0.0  # (the walls' microslip work, summed by their law's step)
         fw = 0.0
         for i in range(na):  # half kick, drift, shear increment clipped (rule 4), wall force
             vh[i] = v[i] + 0.5 * dt * acc[i]
@@ -386,10 +389,9 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             acc[i] = 0.0  # (the new forces accumulate from here)
             if i >= w0 and at(walled, i):
                 smax = at(s_max, i)
-                s_new, new, slid, micro = _wall_step(walls_law, i, s[i], dx, x_old, x[i],
-                                                     mode[i], smax, at(wall_f, i),
-                                                     at(wall_k, i))
-                ms += micro
+                s_new, new, slid, fs, es = _wall_step(walls_law, i, s[i], dx, x_old, x[i],
+                                                      mode[i], smax, at(wall_f, i),
+                                                      at(wall_k, i))
                 if slid > 0.0:
                     wf = at(wall_f, i) * slid
                     work_sphere[i] += wf
@@ -398,11 +400,9 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                     nev = _log_switch(st, log, nev, i, mode[i], new, _switch_time(
                         mode[i], new, s[i], smax, dx, v[i], vh[i], t, dt))
                 s[i] = s_new
-                wk = at(wall_k, i)
-                fs = shear_spring_force(s_new, wk)
                 acc[i] = fs
                 fw += fs
-                se += shear_energy(s_new, wk)
+                se += es
         while na < n and x[na - 1] > 0.0:  # the wave closes the contact to a sphere at rest
             acc[na] = 0.0
             na += 1
@@ -459,7 +459,7 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
                 for i in range(na):
                     p += at(mass, i) * v[i]
                 max_pres = max(max_pres, abs(p - p0 - wall_j - end_j - load * t) / p0)
-            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + ms + pw + dwork,
+            max_res = max(max_res, abs(ledger_residual(ke + he + ee + se + work + pw + dwork,
                                                        lw, par)))
         while krec < rec.steps.size and rec.steps[krec] == step:
             _save_frame(krec, st, rec, par, sp, na, dwork)

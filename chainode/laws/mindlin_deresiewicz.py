@@ -304,39 +304,63 @@ def microslip(w, i, x, mode, f, k_lin, ds):
 def step(w, i, x_old, x_new, mode, f, ds, k_lin):
     """Sphere ``i`` moves from ``x_old`` to ``x_new`` in one step.
 
-    Returns (mode, distance slid, T, microslip work).  A reversal is where
-    the step's displacement turns against the branch's direction (at
-    ``x_old``); a branch's end inside the step is crossed there (memory, the
-    skeleton, full slip with the rest of the step slid).  Most steps do
-    neither, and are done here; the others in :func:`_step_across` (a call:
-    its loop and stack compiled once, not into every step).
+    Returns (mode, distance slid, T, microslip work): :func:`step_work`, its
+    work less the stored ``T^2 / (2 k)``.
+    """
+    mode, slid, t, work = step_work(w, i, x_old, x_new, mode, f, ds)
+    return mode, slid, t, work - 0.5 * t * t / k_lin
+
+
+@inline
+def step_work(w, i, x_old, x_new, mode, f, ds):
+    """Sphere ``i`` moves from ``x_old`` to ``x_new`` in one step.
+
+    Returns (mode, distance slid, T, partial-slip work so far: ``w_closed``
+    plus the open segment's).  A reversal is where the step's displacement
+    turns against the branch's direction (at ``x_old``); a branch's end
+    inside the step is crossed there (memory, the skeleton, full slip with
+    the rest of the step slid).  Most steps do neither, and are done here;
+    the others in :func:`_step_across` (a call: its loop and stack compiled
+    once, not into every step).  The common step is :func:`load_work`
+    written out for its branch, with ``1 / ds`` multiplied (hoisted out of
+    the sphere loop where ``ds`` is the chain's; a division per sphere and
+    step measured ~5 % of the run).
     """
     dx = x_new - x_old
     if mode != 0:
         if dx * mode >= 0.0:
-            t = mode * f
-            return mode, abs(dx), t, w.w_closed[i] - 0.5 * t * t / k_lin
-        return _step_across(w, i, x_old, x_new, mode, f, ds, k_lin)
+            return mode, abs(dx), mode * f, w.w_closed[i]
+        return _step_across(w, i, x_old, x_new, mode, f, ds)
     k = w.depth[i]
-    s = (_sign(x_old - w.xc[i]) if x_old != w.xc[i] else _sign(dx)) if k == 0 \
-        else float(w.sigma[i])
-    if dx * s < 0.0:  # a reversal at x_old
-        return _step_across(w, i, x_old, x_new, mode, f, ds, k_lin)
-    e = s * (x_new - (w.xc[i] + s * ds if k == 0 else _limit(w, i, x_new, ds)))
-    if e > 0.0 or (k != 0 and e == 0.0):  # the branch's end (see _step_across)
-        return _step_across(w, i, x_old, x_new, mode, f, ds, k_lin)
-    t, work = load_work(w, i, x_new, f, ds)
-    return 0, 0.0, t, w.w_closed[i] + work - 0.5 * t * t / k_lin
+    if k == 0:  # on the skeleton (load_work's arithmetic, its branch known)
+        xc = w.xc[i]
+        s = _sign(x_old - xc) if x_old != xc else _sign(dx)
+        if dx * s < 0.0 or s * (x_new - (xc + s * ds)) > 0.0:  # a reversal, full slip
+            return _step_across(w, i, x_old, x_new, mode, f, ds)
+        d = x_new - xc
+        a = min(max(abs(d) * (1.0 / ds), 0.0), 1.0)
+        b = 1.0 - a
+        sb = math.sqrt(b)
+        return 0, 0.0, _sign(d) * f * (1.0 - b * sb), \
+            w.w_closed[i] + f * ds * (a + 0.4 * (b * b * sb) - w.seg_gi[i])
+    s = float(w.sigma[i])
+    if dx * s < 0.0 or s * (x_new - _limit(w, i, x_new, ds)) >= 0.0:  # reversal, branch end
+        return _step_across(w, i, x_old, x_new, mode, f, ds)
+    a = min(max(s * (x_new - w.rx[i, k - 1]) * (0.5 / ds), 0.0), 1.0)
+    b = 1.0 - a
+    sb = math.sqrt(b)
+    rt = w.rt[i, k - 1]
+    return 0, 0.0, f * (rt + s * 2.0 * (1.0 - b * sb)), w.w_closed[i] + (
+        f * rt * (x_new - w.seg_x[i]) + 4.0 * f * ds * (a + 0.4 * (b * b * sb) - w.seg_gi[i]))
 
 
 @kernel  # (rare; see step)
-def _step_across(w, i, x_old, x_new, mode, f, ds, k_lin):
-    """:func:`step` where the step reverses, ends a slide or crosses a branch's end."""
+def _step_across(w, i, x_old, x_new, mode, f, ds):
+    """:func:`step_work` where the step reverses, ends a slide or crosses a branch's end."""
     dx = x_new - x_old
     if mode != 0:
         if dx * mode >= 0.0:
-            t = mode * f
-            return mode, abs(dx), t, w.w_closed[i] - 0.5 * t * t / k_lin
+            return mode, abs(dx), mode * f, w.w_closed[i]
         switch(w, i, x_old, 0.0, mode, f, ds)  # the slide ended at x_old
         mode = 0
     k = w.depth[i]
@@ -356,9 +380,8 @@ def _step_across(w, i, x_old, x_new, mode, f, ds, k_lin):
         w.w_closed[i] += segment_work(w, i, lim, f, ds)
         if k == 0:  # full slip for the rest of the step
             _begin_segment(w, i, lim, ds)
-            t = s * f
-            return int(s), abs(x_new - lim), t, w.w_closed[i] - 0.5 * t * t / k_lin
+            return int(s), abs(x_new - lim), s * f, w.w_closed[i]
         w.depth[i] = k - 1 if k == 1 else k - 2
         _begin_segment(w, i, lim, ds)
     t, work = load_work(w, i, x_new, f, ds)
-    return 0, 0.0, t, w.w_closed[i] + work - 0.5 * t * t / k_lin
+    return 0, 0.0, t, w.w_closed[i] + work
