@@ -134,9 +134,9 @@ def load(w, i, x, f, ds):
     k = w.depth[i]
     if k == 0:
         d = x - w.xc[i]
-        return _sign(d) * f * _g(abs(d) / ds)
+        return _sign(d) * f * _g(abs(d) * (1.0 / ds))
     s = float(w.sigma[i])
-    return f * (w.rt[i, k - 1] + s * 2.0 * _g(s * (x - w.rx[i, k - 1]) / (2.0 * ds)))
+    return f * (w.rt[i, k - 1] + s * 2.0 * _g(s * (x - w.rx[i, k - 1]) * (0.5 / ds)))
 
 
 @inline
@@ -144,9 +144,9 @@ def stiffness(w, i, x, k_lin, ds):
     """``dT/dx`` in partial slip (``k_lin``: the initial stiffness, 1.5 f / delta_s)."""
     k = w.depth[i]
     if k == 0:
-        a = min(abs(x - w.xc[i]) / ds, 1.0)
+        a = min(abs(x - w.xc[i]) * (1.0 / ds), 1.0)
     else:
-        a = min(max(float(w.sigma[i]) * (x - w.rx[i, k - 1]) / (2.0 * ds), 0.0), 1.0)
+        a = min(max(float(w.sigma[i]) * (x - w.rx[i, k - 1]) * (0.5 / ds), 0.0), 1.0)
     return k_lin * math.sqrt(1.0 - a)
 
 
@@ -159,8 +159,8 @@ def _u(w, i, x, ds):
     """
     k = w.depth[i]
     if k == 0:
-        return abs(x - w.xc[i]) / ds
-    return float(w.sigma[i]) * (x - w.rx[i, k - 1]) / (2.0 * ds)
+        return abs(x - w.xc[i]) * (1.0 / ds)
+    return float(w.sigma[i]) * (x - w.rx[i, k - 1]) * (0.5 / ds)
 
 
 @inline
@@ -322,9 +322,9 @@ def step_work(w, i, x_old, x_new, mode, f, ds):
     the rest of the step slid).  Most steps do neither, and are done here;
     the others in :func:`_step_across` (a call: its loop and stack compiled
     once, not into every step).  The common step is :func:`load_work`
-    written out for its branch, with ``1 / ds`` multiplied (hoisted out of
-    the sphere loop where ``ds`` is the chain's; a division per sphere and
-    step measured ~5 % of the run).
+    written out for its branch.  (Here and in every curve ``1 / ds`` is
+    multiplied: hoisted out of the sphere loop where ``ds`` is the chain's;
+    a division per sphere and step measured ~5 % of the run.)
     """
     dx = x_new - x_old
     if mode != 0:
