@@ -27,10 +27,7 @@ from .laws import (
     contact_law_energy,
     contact_law_stiffness,
     contact_law_work,
-    wall_law_force,
-    wall_law_microslip,
-    wall_law_shear,
-    wall_law_stiffness,
+    wall_law_sample,
 )
 from .options import SAMPLE_FRACTION
 from .physics import (
@@ -143,14 +140,15 @@ def fill_sample(y, par, sp, hs, smp, sums):
             pw += contact_law_work(law, i, d, at(sp.kn, i))  # (done, whether open or not)
         if i >= w0:
             m = mode[i]
-            smax = at(sp.s_max, i)
-            a += wall_law_force(walls, i, x, m, anchor[i], at(sp.wall_km, i), at(sp.wall_fm, i),
-                                smax)
-            jk -= wall_law_stiffness(walls, i, x, m, at(sp.wall_km, i), smax) * v
             wk, wf = at(sp.wall_k, i), at(sp.wall_f, i)
-            se += shear_energy(wall_law_shear(walls, i, x, m, anchor[i], wk, wf, smax), wk)
+            fw, kw, sw, mw = wall_law_sample(walls, i, x, m, anchor[i], wk, wf,
+                                             at(sp.wall_km, i), at(sp.wall_fm, i),
+                                             at(sp.s_max, i))
+            a += fw
+            jk -= kw * v
+            se += shear_energy(sw, wk)
             work += open_slip_work(x, m, slip_start[i], wf) + closed[i]
-            pw += wall_law_microslip(walls, i, x, m, wk, wf, smax)
+            pw += mw
         smp.v[i] = v
         smp.a[i] = a
         smp.jerk[i] = jk
@@ -258,12 +256,11 @@ def _wall_energy(y, par, sp, hs):
         k = at(sp.wall_k, i)
         wf = at(sp.wall_f, i)
         smax = at(sp.s_max, i)
-        s = wall_law_shear(walls, i, x, m, anchor[i], k, wf, smax)
+        fw, kw, s, mw = wall_law_sample(walls, i, x, m, anchor[i], k, wf, k, wf, smax)
         se += shear_energy(s, k)
-        work += open_slip_work(x, m, slip_start[i], wf) + closed[i] + \
-            wall_law_microslip(walls, i, x, m, k, wf, smax)
-        f += wall_law_force(walls, i, x, m, anchor[i], k, wf, smax)
-        df -= wall_law_stiffness(walls, i, x, m, k, smax) * y[2 * i + 1]
+        work += open_slip_work(x, m, slip_start[i], wf) + closed[i] + mw
+        f += fw
+        df -= kw * y[2 * i + 1]
     return se + work, f, df
 
 

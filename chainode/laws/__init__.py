@@ -27,7 +27,7 @@ from numba.extending import overload
 
 from . import hertz, thornton
 
-__all__ = ["WALL_LAWS", "wall_law_force", "wall_law_stiffness", "wall_law_shear",
+__all__ = ["WALL_LAWS", "wall_law_force", "wall_law_sample", "wall_law_stiffness", "wall_law_shear",
            "wall_law_microslip", "wall_law_guard", "wall_memory_count", "NORMAL_LAWS",
            "law_module", "contact_law_force", "contact_law",
            "contact_law_energy",
@@ -285,6 +285,39 @@ def _wall_law_guard(walls, i, x, v, mode, anchor, limit, s_max):
         return lambda walls, i, x, v, mode, anchor, limit, s_max: _MD.guard(walls, i, x, v, mode,
                                                                             1.5 * s_max)
     return None
+
+
+def wall_law_sample(walls, i, x, mode, anchor, k, f, km, fm, s_max):
+    """Sphere ``i``'s walls at once: (force, stiffness, shear, microslip work).
+
+    The force and stiffness with ``km``, ``fm`` (the observers' per-mass
+    constants, or ``k``, ``f`` again), the shear and microslip with ``k``,
+    ``f``: what :func:`wall_law_force`, :func:`wall_law_stiffness`,
+    :func:`wall_law_shear` and :func:`wall_law_microslip` give, from one
+    evaluation of the law's curve (Mindlin-Deresiewicz: one square root,
+    not four).
+    """
+    if walls is None:
+        return (_ph.wall_force(x, mode, anchor, km, fm), _ph.wall_stiffness(mode, km),
+                _ph.shear(x, mode, anchor, s_max), 0.0)
+    return _MD.sample(walls, i, x, mode, k, f, km, fm, s_max)
+
+
+def _paper_sample(walls, i, x, mode, anchor, k, f, km, fm, s_max):
+    return (wall_law_force(walls, i, x, mode, anchor, km, fm, s_max),
+            wall_law_stiffness(walls, i, x, mode, km, s_max),
+            wall_law_shear(walls, i, x, mode, anchor, k, f, s_max), 0.0)
+
+
+def _md_sample(walls, i, x, mode, anchor, k, f, km, fm, s_max):
+    return _MD.sample(walls, i, x, mode, k, f, km, fm, s_max)
+
+
+@overload(wall_law_sample, inline="always")
+def _wall_law_sample(walls, i, x, mode, anchor, k, f, km, fm, s_max):
+    if isinstance(walls, types.NoneType):
+        return _paper_sample
+    return _md_sample if _is_md(walls) else None
 
 
 def wall_memory_count(walls):

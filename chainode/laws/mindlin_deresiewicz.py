@@ -290,6 +290,42 @@ def switch(w, i, x, v, mode, f, ds):
 
 
 @inline
+def sample(w, i, x, mode, k_lin, f, km, fm, s_max):
+    """(force, stiffness, shear, microslip work) of sphere ``i`` from one square root.
+
+    The force ``-T`` and stiffness ``dT/dx`` with ``fm``, ``km`` (``f``,
+    ``k_lin`` scaled alike), the shear ``T / k`` and the microslip work with
+    ``f``, ``k_lin``: :func:`load`, :func:`stiffness` and :func:`microslip`
+    at once (``1 - (1 - a)^1.5``, ``sqrt(1 - a)`` and ``G(a)`` share
+    ``sqrt(1 - a)``).
+    """
+    if mode != 0:
+        t = mode * f
+        return -(mode * fm), 0.0, mode * s_max, w.w_closed[i] - 0.5 * t * t / k_lin
+    ds = 1.5 * s_max
+    k = w.depth[i]
+    d = x - w.xc[i]  # (both defined on every path: numba inlines no undefined variable)
+    sg = float(w.sigma[i])
+    if k == 0:
+        a = min(abs(d) * (1.0 / ds), 1.0)
+    else:
+        a = min(max(sg * (x - w.rx[i, k - 1]) * (0.5 / ds), 0.0), 1.0)
+    b = 1.0 - a
+    sb = math.sqrt(b)
+    g = 1.0 - b * sb
+    gi = a + 0.4 * (b * b * sb)
+    if k == 0:
+        c = _sign(d) * g
+        work = f * ds * (gi - w.seg_gi[i])
+    else:
+        rt = w.rt[i, k - 1]
+        c = rt + sg * 2.0 * g
+        work = f * rt * (x - w.seg_x[i]) + 4.0 * f * ds * (gi - w.seg_gi[i])
+    t = f * c
+    return -(fm * c), km * sb, t * (1.0 / k_lin), w.w_closed[i] + work - 0.5 * t * t / k_lin
+
+
+@inline
 def microslip(w, i, x, mode, f, k_lin, ds):
     """The microslip work of sphere ``i`` (J): its partial-slip work beyond ``T^2 / (2 k)``."""
     if mode != 0:
