@@ -178,10 +178,12 @@ def _damping_power(y, par, sp, hs, tr, h):
 def damping_power(damp, y, par, sp, hs, tr, h):
     """:func:`_damping_power`; 0 where the chain has no damping.
 
-    ``damp`` is ``tr.damp``, with no contacts for a chain without damping
-    (:func:`chainode._observer.new_tracker`).
+    ``damp`` is ``tr.damp``, None for a chain without damping
+    (:func:`chainode._observer.new_tracker`): numba then prunes the call,
+    and none of the damping-work rule is compiled (about a tenth of the
+    CVODE loop's compile time).
     """
-    if damp.shape[2] == 0:
+    if damp is None:
         return 0.0
     return _damping_power(y, par, sp, hs, tr, h)
 
@@ -189,7 +191,7 @@ def damping_power(damp, y, par, sp, hs, tr, h):
 @kernel
 def damping_work_at(damp, t, y, par, sp, hs, tr):
     """:func:`_damping_work_at`; 0 where the chain has no damping (see :func:`damping_power`)."""
-    if damp.shape[2] == 0:
+    if damp is None:
         return 0.0
     return _damping_work_at(t, y, par, sp, hs, tr)
 

@@ -84,18 +84,19 @@ PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dm
 def new_tracker(n: int, sample_dt: float, damped: bool) -> PeakTracker:
     """A tracker for ``n`` spheres with no maxima yet.
 
-    ``damped``: the chain has contact damping; without, ``damp`` has no
-    contacts (shape ``(3, 5, 0)``) and the kernels skip the damping's code
-    (see :func:`chainode._integrals.damping_power`).  (Once None, so that an
-    undamped chain's kernels compiled none of it: a kind of chain of its own
-    for every damped one, ~30 s of compiling each; the skip is a branch at
-    run time, rarely taken, and changes no bit of a result.)
+    ``damped``: the chain has contact damping; without, ``damp`` is None and
+    the kernels compile none of the damping's code (see
+    :func:`chainode._integrals.damping_power`).  (A damped chain is then a
+    kind of its own.  Tried: ``damp`` with no contacts when undamped, one
+    kind for both, the damping skipped at run time: the README's first run
+    took 37-47 s of wall against 25-33 s, compiling the damping's code into
+    the paper's kernels.)
     """
     clock = np.zeros(1, CLOCK)
     clock[0]["sample_dt"] = sample_dt
     return PeakTracker(clock, Sample(*np.zeros((6, n))), Sample(*np.zeros((6, n))),
                        np.full(n, -np.inf), np.zeros(n), np.full(n, -np.inf), np.zeros(n),
-                       np.zeros(2 * n), np.zeros((3, 5, n if damped else 0)), np.zeros(5))
+                       np.zeros(2 * n), np.zeros((3, 5, n)) if damped else None, np.zeros(5))
 
 
 @kernel
@@ -179,11 +180,12 @@ def _fill_extras(y, par, sp, smp, he, damped):
 
     (A kernel of its own: inside the sample loop's kernel these measured
     +80 % of the call even where unused.)  Returns (Hertz energy, load work).
-    ``damped``: the tracker's ``damp`` (no contacts: no damping).
+    ``damped``: the tracker's ``damp`` (None: no damping, none of its code
+    compiled).
     """
     n = y.size // 2
     damp = par.damping
-    if damped.shape[2] != 0 and damp > 0.0:  # (a pass of its own: the elastic loop stays tight)
+    if damped is not None and damp > 0.0:  # (a pass of its own: the elastic loop stays tight)
         for i in range(n - 1):
             d = y[2 * i] - y[2 * i + 2]
             if in_contact(d):

@@ -21,9 +21,9 @@ import pytest
 #: then load from.  Without this both workers compiled the same CVODE and
 #: central-difference kernels at the same time (about 170 s of CPU for the
 #: families below, measured one by one with an empty cache: CVODE uniform
-#: 30-36 s, general 38 s, Thornton 37 s, Mindlin-Deresiewicz 47 s; central
-#: difference 7 + 8 s; scikit-sundae 2 s; a damped chain is the same kind as
-#: an undamped one).  Groups balanced by those times.  Each group compiles
+#: 30-36 s, general 38 s, damped 30 s, Thornton 37-42 s, Mindlin-Deresiewicz
+#: 47-51 s; central difference 7 + 8 s; scikit-sundae 2 s).  Groups balanced
+#: by those times.  Each group compiles
 #: without the compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes
 #: for two cores, where with their helpers four compiled at once (measured:
 #: 252 s of CPU and 137 s of wall for both groups, against 190 s of CPU one
@@ -37,6 +37,7 @@ WARM_GROUPS = (
     # study; their central difference, ~10 s each, compiles in its test file's worker)
     "cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9), 5e-5, rtol=1e-8)",
     "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
+    "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8); "
     "cn.simulate(cn.Chain(n=12, wall_friction='mindlin_deresiewicz'), 5e-5, rtol=1e-8)",
 )
 
