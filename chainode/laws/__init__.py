@@ -38,13 +38,18 @@ __all__ = ["WALL_LAWS", "wall_law_force", "wall_law_sample", "wall_law_stiffness
 NORMAL_LAWS = {"hertz": hertz, "thornton": thornton}
 
 
-def law_module(state):
-    """The sub-model module of a contact state (None: Hertz)."""
-    for mod in NORMAL_LAWS.values():
+def _module_of_state(registry, state, kind):
+    """The module of ``registry`` whose ``STATE`` is the class of ``state`` (None: no state)."""
+    for mod in registry.values():
         if (state is None and mod.STATE is None) or \
                 (mod.STATE is not None and type(state) is mod.STATE):
             return mod
-    raise TypeError(f"no contact law has the state {type(state).__name__}")
+    raise TypeError(f"no {kind} law has the state {type(state).__name__}")
+
+
+def law_module(state):
+    """The sub-model module of a contact state (None: Hertz)."""
+    return _module_of_state(NORMAL_LAWS, state, "contact")
 
 
 def _module_of_type(t):
@@ -172,11 +177,7 @@ _MD = mindlin_deresiewicz
 
 def wall_law_module(state):
     """The wall sub-model module of a wall state (None: the paper's linear spring)."""
-    for mod in WALL_LAWS.values():
-        if (state is None and mod.STATE is None) or \
-                (mod.STATE is not None and type(state) is mod.STATE):
-            return mod
-    raise TypeError(f"no wall law has the state {type(state).__name__}")
+    return _module_of_state(WALL_LAWS, state, "wall")
 
 
 def _is_md(t):
@@ -297,10 +298,8 @@ def wall_law_sample(walls, i, x, mode, anchor, k, f, km, fm, s_max):
     evaluation of the law's curve (Mindlin-Deresiewicz: one square root,
     not four).
     """
-    if walls is None:
-        return (_ph.wall_force(x, mode, anchor, km, fm), _ph.wall_stiffness(mode, km),
-                _ph.shear(x, mode, anchor, s_max), 0.0)
-    return _MD.sample(walls, i, x, mode, k, f, km, fm, s_max)
+    sample = _paper_sample if walls is None else _md_sample
+    return sample(walls, i, x, mode, anchor, k, f, km, fm, s_max)
 
 
 def _paper_sample(walls, i, x, mode, anchor, k, f, km, fm, s_max):

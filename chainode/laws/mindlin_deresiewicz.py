@@ -171,13 +171,14 @@ def _begin_segment(w, i, x, ds):
 
 
 @inline
-def load_work(w, i, x, f, ds):
-    """(``T`` at ``x``, ``integral T dx`` over the segment under way): one square root.
+def _curve(w, i, x, f, ds):
+    """(``T / f``, ``integral T dx`` over the segment under way, ``sqrt(1 - a)``) at ``x``.
 
-    Skeleton: ``f delta_s [G(a) - G(a_0)]``; branch: ``f t_r (x - x_0) + 4 f
-    delta_s [G(u) - G(u_0)]``, with ``G(a) = a + 0.4 (1 - a)^2.5`` the
-    antiderivative of ``1 - (1 - a)^1.5`` (a segment never changes its
-    branch, and a skeleton segment runs outward).
+    One square root gives the load ``1 - (1 - a)^1.5``, the stiffness's
+    ``sqrt(1 - a)`` and the work.  Skeleton: ``f delta_s [G(a) - G(a_0)]``;
+    branch: ``f t_r (x - x_0) + 4 f delta_s [G(u) - G(u_0)]``, with ``G(a) =
+    a + 0.4 (1 - a)^2.5`` the antiderivative of ``1 - (1 - a)^1.5`` (a
+    segment never changes its branch, and a skeleton segment runs outward).
     """
     k = w.depth[i]
     a = min(max(_u(w, i, x, ds), 0.0), 1.0)
@@ -186,11 +187,17 @@ def load_work(w, i, x, f, ds):
     g = 1.0 - b * sb
     gi = a + 0.4 * (b * b * sb)
     if k == 0:
-        d = x - w.xc[i]
-        return _sign(d) * f * g, f * ds * (gi - w.seg_gi[i])
+        return _sign(x - w.xc[i]) * g, f * ds * (gi - w.seg_gi[i]), sb
     s = float(w.sigma[i])
     rt = w.rt[i, k - 1]
-    return f * (rt + s * 2.0 * g), f * rt * (x - w.seg_x[i]) + 4.0 * f * ds * (gi - w.seg_gi[i])
+    return rt + s * 2.0 * g, f * rt * (x - w.seg_x[i]) + 4.0 * f * ds * (gi - w.seg_gi[i]), sb
+
+
+@inline
+def load_work(w, i, x, f, ds):
+    """(``T`` at ``x``, ``integral T dx`` over the segment under way): :func:`_curve`."""
+    c, work, _ = _curve(w, i, x, f, ds)
+    return f * c, work
 
 
 @inline
@@ -302,25 +309,7 @@ def sample(w, i, x, mode, k_lin, f, km, fm, s_max):
     if mode != 0:
         t = mode * f
         return -(mode * fm), 0.0, mode * s_max, w.w_closed[i] - 0.5 * t * t / k_lin
-    ds = 1.5 * s_max
-    k = w.depth[i]
-    d = x - w.xc[i]  # (both defined on every path: numba inlines no undefined variable)
-    sg = float(w.sigma[i])
-    if k == 0:
-        a = min(abs(d) * (1.0 / ds), 1.0)
-    else:
-        a = min(max(sg * (x - w.rx[i, k - 1]) * (0.5 / ds), 0.0), 1.0)
-    b = 1.0 - a
-    sb = math.sqrt(b)
-    g = 1.0 - b * sb
-    gi = a + 0.4 * (b * b * sb)
-    if k == 0:
-        c = _sign(d) * g
-        work = f * ds * (gi - w.seg_gi[i])
-    else:
-        rt = w.rt[i, k - 1]
-        c = rt + sg * 2.0 * g
-        work = f * rt * (x - w.seg_x[i]) + 4.0 * f * ds * (gi - w.seg_gi[i])
+    c, work, sb = _curve(w, i, x, f, 1.5 * s_max)
     t = f * c
     return -(fm * c), km * sb, t * (1.0 / k_lin), w.w_closed[i] + work - 0.5 * t * t / k_lin
 
@@ -357,10 +346,9 @@ def step_work(w, i, x_old, x_new, mode, f, ds):
     inside the step is crossed there (memory, the skeleton, full slip with
     the rest of the step slid).  Most steps do neither, and are done here;
     the others in :func:`_step_across` (a call: its loop and stack compiled
-    once, not into every step).  The common step is :func:`load_work`
-    written out for its branch.  (Here and in every curve ``1 / ds`` is
-    multiplied: hoisted out of the sphere loop where ``ds`` is the chain's;
-    a division per sphere and step measured ~5 % of the run.)
+    once, not into every step).  (Every curve multiplies by ``1 / ds``:
+    hoisted out of the sphere loop where ``ds`` is the chain's; a division
+    per sphere and step measured ~5 % of the run.)
     """
     dx = x_new - x_old
     if mode != 0:
@@ -368,35 +356,22 @@ def step_work(w, i, x_old, x_new, mode, f, ds):
             return mode, abs(dx), mode * f, w.w_closed[i]
         return _step_across(w, i, x_old, x_new, mode, f, ds)
     k = w.depth[i]
-    if k == 0:  # on the skeleton (load_work's arithmetic, its branch known)
-        xc = w.xc[i]
-        s = _sign(x_old - xc) if x_old != xc else _sign(dx)
-        if dx * s < 0.0 or s * (x_new - (xc + s * ds)) > 0.0:  # a reversal, full slip
-            return _step_across(w, i, x_old, x_new, mode, f, ds)
-        d = x_new - xc
-        a = min(max(abs(d) * (1.0 / ds), 0.0), 1.0)
-        b = 1.0 - a
-        sb = math.sqrt(b)
-        return 0, 0.0, _sign(d) * f * (1.0 - b * sb), \
-            w.w_closed[i] + f * ds * (a + 0.4 * (b * b * sb) - w.seg_gi[i])
-    s = float(w.sigma[i])
-    if dx * s < 0.0 or s * (x_new - _limit(w, i, x_new, ds)) >= 0.0:  # reversal, branch end
+    s = (_sign(x_old - w.xc[i]) if x_old != w.xc[i] else _sign(dx)) if k == 0 \
+        else float(w.sigma[i])
+    if dx * s < 0.0:  # a reversal at x_old
         return _step_across(w, i, x_old, x_new, mode, f, ds)
-    a = min(max(s * (x_new - w.rx[i, k - 1]) * (0.5 / ds), 0.0), 1.0)
-    b = 1.0 - a
-    sb = math.sqrt(b)
-    rt = w.rt[i, k - 1]
-    return 0, 0.0, f * (rt + s * 2.0 * (1.0 - b * sb)), w.w_closed[i] + (
-        f * rt * (x_new - w.seg_x[i]) + 4.0 * f * ds * (a + 0.4 * (b * b * sb) - w.seg_gi[i]))
+    e = s * (x_new - (w.xc[i] + s * ds if k == 0 else _limit(w, i, x_new, ds)))
+    if e > 0.0 or (k != 0 and e == 0.0):  # the branch's end (see _step_across)
+        return _step_across(w, i, x_old, x_new, mode, f, ds)
+    t, work = load_work(w, i, x_new, f, ds)
+    return 0, 0.0, t, w.w_closed[i] + work
 
 
 @kernel  # (rare; see step)
 def _step_across(w, i, x_old, x_new, mode, f, ds):
     """:func:`step_work` where the step reverses, ends a slide or crosses a branch's end."""
     dx = x_new - x_old
-    if mode != 0:
-        if dx * mode >= 0.0:
-            return mode, abs(dx), mode * f, w.w_closed[i]
+    if mode != 0:  # (here the step turns against the slide: step_work goes on with it)
         switch(w, i, x_old, 0.0, mode, f, ds)  # the slide ended at x_old
         mode = 0
     k = w.depth[i]
