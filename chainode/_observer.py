@@ -84,13 +84,16 @@ PeakTracker = namedtuple("PeakTracker", ["clock", "a", "b", "vmax", "tvmax", "dm
 def new_tracker(n: int, sample_dt: float, damped: bool) -> PeakTracker:
     """A tracker for ``n`` spheres with no maxima yet.
 
-    ``damped``: the chain has contact damping; without, ``damp`` is None and
-    the kernels compile none of the damping's code (see
-    :func:`chainode._integrals.damping_power`).  (A damped chain is then a
-    kind of its own.  Tried: ``damp`` with no contacts when undamped, one
-    kind for both, the damping skipped at run time: the README's first run
-    took 37-47 s of wall against 25-33 s, compiling the damping's code into
-    the paper's kernels.)
+    ``damped``: the run may have contact damping (every chain of the general
+    path: a damped chain takes it, ``chainode.physics.pack_model``);
+    without, ``damp`` is None and the kernels compile none of the damping's
+    code (see :func:`chainode._integrals.damping_power`): the paper's
+    uniform chain.  A general chain without damping skips the rule at run
+    time (``par.damping == 0``).  (Tried: ``damp`` present for the uniform
+    chain too, one kind for all: the README's first run took 37-47 s of
+    wall against 25-33 s, compiling the damping's code into the paper's
+    kernels.  Damped chains as a kind of their own, uniform or general,
+    cost the test suite two compiled kinds, ~65 s of CPU.)
     """
     clock = np.zeros(1, CLOCK)
     clock[0]["sample_dt"] = sample_dt

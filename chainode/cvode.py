@@ -307,7 +307,7 @@ class CvodeIntegrator(Integrator):
         x0 = chain.initial_positions
         self.hs = hs = new_hybrid_state(x0, chain.s_max_spheres, st["zeno_switches"],
                                         chain.contact_state(), chain.wall_state())
-        self.tracker = new_tracker(n, st["sample_dt"], par["damping"] > 0.0)
+        self.tracker = new_tracker(n, st["sample_dt"], not par["uniform"])
         y = np.zeros(2 * n)  # the full state; CVODE integrates y[:2 K]
         y[0::2] = x0
         y[1] = chain.v0

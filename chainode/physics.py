@@ -165,7 +165,9 @@ def pack_model(chain):
     r["load"] = chain.precompression
     r["load_x0"] = chain.initial_positions[1]
     r["damping"] = chain.damping or 0.0
-    r["uniform"] = chain.uniform and (walled[1:].all() or not walled.any())
+    # (a damped chain takes the general path, which carries the damping-work
+    # rule: one compiled kind for both, see chainode._observer.new_tracker)
+    r["uniform"] = chain.uniform and not chain.damping and (walled[1:].all() or not walled.any())
     sp = np.zeros(n, SPHERE)
     m = chain.masses
     kn = chain.kn_contacts

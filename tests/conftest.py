@@ -19,26 +19,28 @@ import pytest
 #: The kernels every worker would compile at its start, compiled once before
 #: the workers start, in two processes (one core each), into the cache they
 #: then load from.  Without this both workers compiled the same CVODE and
-#: central-difference kernels at the same time (about 170 s of CPU for the
-#: families below, measured one by one with an empty cache: CVODE uniform
-#: 30-36 s, general 38 s, damped 30 s, Thornton 37-42 s, Mindlin-Deresiewicz
-#: 47-51 s; central difference 7 + 8 s; scikit-sundae 2 s).  Groups balanced
-#: by those times.  Each group compiles
-#: without the compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes
-#: for two cores, where with their helpers four compiled at once (measured:
-#: 252 s of CPU and 137 s of wall for both groups, against 190 s of CPU one
-#: after the other without helpers).
+#: central-difference kernels at the same time.  CPU seconds of each, one
+#: group at a time with an empty cache (numba's compile events): CVODE
+#: uniform ~22 + 5 s (the loop, its set-up), general (damped chains too)
+#: ~25 + 7, Thornton ~18 + 5, Mindlin-Deresiewicz ~26 + 7; the central
+#: difference 6-8 s (paper's laws), 14 s (Thornton), 15-26 s (MD); scikit-sundae
+#: 2 s.  Groups balanced by those times.  Each group compiles without the
+#: compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes for two
+#: cores, where with their helpers four compiled at once (measured: 252 s
+#: of CPU and 137 s of wall for both groups, against 190 s of CPU one after
+#: the other without helpers).
 WARM_GROUPS = (
     "c = cn.Chain(n=12, mu=0.3, normal_force=4.0); g = cn.Chain.dimer(n=12, mu=0.3, "
     "normal_force=4.0); cn.simulate(c, 5e-5, rtol=1e-8); "
     "cn.simulate(c, 5e-5, 'central_difference'); cn.simulate(g, 5e-5, 'central_difference'); "
     "cn.simulate(c, 5e-5, rtol=1e-8, backend='sksundae'); "
-    # CVODE for the contact laws' kinds (tests/test_contact_laws.py, the contact_laws
-    # study; their central difference, ~10 s each, compiles in its test file's worker)
-    "cn.simulate(cn.Chain(n=12, contact='thornton', yield_pressure=1e9), 5e-5, rtol=1e-8)",
+    # the contact laws' kinds (tests/test_contact_laws.py, the contact_laws study)
+    "t = cn.Chain(n=12, contact='thornton', yield_pressure=1e9); "
+    "cn.simulate(t, 5e-5, rtol=1e-8); cn.simulate(t, 5e-5, 'central_difference')",
+    # (a damped chain takes the general path: the dimer's kind)
     "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
-    "cn.simulate(cn.Chain(n=12, mu=0.3, normal_force=4.0, damping=1e-7), 5e-5, rtol=1e-8); "
-    "cn.simulate(cn.Chain(n=12, wall_friction='mindlin_deresiewicz'), 5e-5, rtol=1e-8)",
+    "m = cn.Chain(n=12, wall_friction='mindlin_deresiewicz'); "
+    "cn.simulate(m, 5e-5, rtol=1e-8); cn.simulate(m, 5e-5, 'central_difference')",
 )
 
 
