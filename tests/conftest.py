@@ -19,15 +19,17 @@ import pytest
 #: The kernels every worker would compile at its start, compiled once before
 #: the workers start, in two processes (one core each), into the cache they
 #: then load from.  Without this both workers compiled the same CVODE and
-#: central-difference kernels at the same time.  CPU seconds of each, one
-#: group at a time with an empty cache (numba's compile events): CVODE
-#: uniform ~22 + 5 s (the loop, its set-up), general (damped chains too)
-#: ~25 + 7, Thornton ~18 + 5, Mindlin-Deresiewicz ~26 + 7; the central
-#: difference 6-8 s (paper's laws), 14 s (Thornton), 15-26 s (MD); scikit-sundae
-#: 2 s.  Groups balanced by those times.  Each group compiles without the
-#: compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes for two
-#: cores, where with their helpers four compiled at once (measured: 252 s
-#: of CPU and 137 s of wall for both groups, against 190 s of CPU one after
+#: central-difference kernels at the same time.  Measured with numba's
+#: compile events (CPU s, empty cache, both groups at once): a CVODE kind
+#: 23-30 s (its loop 16-21 s, the set-up's kernels the rest: uniform 23,
+#: general 33, Thornton 28, Mindlin-Deresiewicz 28), the central difference
+#: 5.5 s (paper's laws), 8.4 s (Thornton), 11.3 s (MD); the groups 73.9 and
+#: 74.8 s.  (A damped chain takes the general path, one kind with the
+#: heterogeneous chains: before, the damped uniform and damped general
+#: kinds cost the suite another ~65 s of CPU.)  Each group compiles without
+#: the compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes for
+#: two cores, where with their helpers four compiled at once (measured: 252
+#: s of CPU and 137 s of wall for both groups, against 190 s of CPU one after
 #: the other without helpers).
 WARM_GROUPS = (
     "c = cn.Chain(n=12, mu=0.3, normal_force=4.0); g = cn.Chain.dimer(n=12, mu=0.3, "
@@ -37,7 +39,6 @@ WARM_GROUPS = (
     # the contact laws' kinds (tests/test_contact_laws.py, the contact_laws study)
     "t = cn.Chain(n=12, contact='thornton', yield_pressure=1e9); "
     "cn.simulate(t, 5e-5, rtol=1e-8); cn.simulate(t, 5e-5, 'central_difference')",
-    # (a damped chain takes the general path: the dimer's kind)
     "g = cn.Chain.dimer(n=12, mu=0.3, normal_force=4.0); cn.simulate(g, 5e-5, rtol=1e-8); "
     "m = cn.Chain(n=12, wall_friction='mindlin_deresiewicz'); "
     "cn.simulate(m, 5e-5, rtol=1e-8); cn.simulate(m, 5e-5, 'central_difference')",
