@@ -26,8 +26,6 @@ from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
-from .laws.mindlin_deresiewicz import WallMemory
-from .laws.thornton import ThorntonContacts
 from .physics import PARAMS, SPHERE, SphereColumns
 
 __all__ = ["available", "can_resize", "CApiStepper", "load_error", "CALLBACK_DATA", "column_table"]
@@ -180,8 +178,8 @@ CALLBACK_DATA = np.dtype([
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
     ("atol", "i8"), ("rtol", "f8"),  # (a resizable stepper's error weights: see _ewt_c)
-    # a contact law with history: the addresses of its state's arrays (0: Hertz)
-    ("law_arrays", "i8"),
+    # a contact law with history: the addresses of its state's arrays, a depth (0: Hertz)
+    ("law_arrays", "i8"), ("law_depth", "i8"),
     # a wall law with memory: the addresses of its arrays, its stack's depth (0: the paper's)
     ("wall_arrays", "i8"), ("wall_depth", "i8"),
 ])
@@ -223,180 +221,81 @@ def _numbers(cb):
 
 
 @inline
-def _thornton(cb):
-    """The Thornton contacts' state (:class:`~chainode.laws.thornton.ThorntonContacts`), from C."""
-    a = carray(as_pointer(cb.law_arrays), (7,), np.int64)
-    m = cb.n - 1
-    f = np.float64
-    return ThorntonContacts(carray(as_pointer(a[0]), (m,), f),
-                            carray(as_pointer(a[1]), (m,), np.int8),
-                            carray(as_pointer(a[2]), (m,), f), carray(as_pointer(a[3]), (m,), f),
-                            carray(as_pointer(a[4]), (m,), f), carray(as_pointer(a[5]), (m,), f),
-                            carray(as_pointer(a[6]), (m,), f))
-
-
-@inline
-def _walls(cb):
-    """The walls' memory (:class:`~chainode.laws.mindlin_deresiewicz.WallMemory`), from C."""
-    a = carray(as_pointer(cb.wall_arrays), (9,), np.int64)
+def _hybrid_state(cb, contacts, walls):
+    """The :class:`~chainode._hybrid.HybridState` from C memory, the laws' states given."""
     n = cb.n
-    k = cb.wall_depth
-    f = np.float64
-    return WallMemory(carray(as_pointer(a[0]), (n,), f), carray(as_pointer(a[1]), (n,), np.int64),
-                      carray(as_pointer(a[2]), (n,), np.int8),
-                      carray(as_pointer(a[3]), (n, k), f), carray(as_pointer(a[4]), (n, k), f),
-                      carray(as_pointer(a[5]), (n,), f), carray(as_pointer(a[6]), (n,), f),
-                      carray(as_pointer(a[7]), (n,), f), carray(as_pointer(a[8]), (n,), np.int64))
+    return HybridState(carray(as_pointer(cb.mode), (n,), np.int8),
+                       carray(as_pointer(cb.anchor), (n,), np.float64),
+                       carray(as_pointer(cb.limit), (n,), np.float64),
+                       carray(as_pointer(cb.slip_start), (n,), np.float64),
+                       carray(as_pointer(cb.closed_work), (n,), np.float64),
+                       carray(as_pointer(cb.first_slip), (n,), np.float64),
+                       carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64),
+                       contacts, walls)
 
 
 @inline
-def _unpack(ud, uniform, law):
-    """(callback data, parameters, spheres, HybridState) from the callbacks' user data.
-
-    The two records come as arrays of one (numba cannot return a record);
-    the spheres as numbers (``uniform``) or arrays; the contact law's state
-    None or Thornton's (``law`` 1 or 3), the walls' memory None or
-    Mindlin-Deresiewicz's (``law`` 2 or 3).
-    """
-    cbs = carray(ud, (1,), CALLBACK_DATA)
-    cb = cbs[0]
-    pars = carray(as_pointer(cb.params), (1,), PARAMS)
-    n = cb.n
-    if uniform:
-        sp = _numbers(cb)
-    else:
-        sp = _columns(cb, n)
-    hs = HybridState(carray(as_pointer(cb.mode), (n,), np.int8),
-                     carray(as_pointer(cb.anchor), (n,), np.float64),
-                     carray(as_pointer(cb.limit), (n,), np.float64),
-                     carray(as_pointer(cb.slip_start), (n,), np.float64),
-                     carray(as_pointer(cb.closed_work), (n,), np.float64),
-                     carray(as_pointer(cb.first_slip), (n,), np.float64),
-                     carray(as_pointer(cb.recent), (n, cb.zeno_switches), np.float64),
-                     _thornton(cb) if law == 1 or law == 3 else None,
-                     _walls(cb) if law >= 2 else None)
-    return cbs, pars, sp, hs
+def _all_columns(cb):
+    return _columns(cb, cb.n)
 
 
-@inline
-def _rhs_body(yv, ypv, ud, uniform, law):
-    cbs, pars, sp, hs = _unpack(ud, uniform, law)
-    cb = cbs[0]
-    rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs,
-        nvector_data(ypv, cb.nv_offset, cb.neq))
-
-
-@inline
-def _root_body(yv, gout, ud, uniform, law):
-    cbs, pars, sp, hs = _unpack(ud, uniform, law)
-    cb = cbs[0]
-    guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], sp, hs, carray(gout, (cb.ng,)))
-
-
-# Two sets of callbacks, one per kind of chain, each its own function: numba's
-# disk cache keys a function by its name and source, so closures made by one
-# factory would share one cache entry (the first kind compiled, for both).
 RHS = types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr)
 ROOT = types.int32(types.float64, types.voidptr, types.CPointer(types.float64), types.voidptr)
 
 
-@callback(RHS)
-def _rhs_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, False, 0)
-    return 0
+def _kind_callbacks(normal, wall, uniform):
+    """The (rhs, root) C callbacks of one kind of run: these law modules, these spheres.
+
+    Each kind its own functions, compiled when a run first needs them: the
+    spheres as numbers (``uniform``) or arrays, each law's state rebuilt
+    from the user data by its ``from_c`` (None for the paper's laws).  Each
+    is tagged with its kind (``_chainode_tag``): numba's disk cache keys a
+    function by its name and source, so closures made by one factory would
+    otherwise share one cache entry (the first kind compiled, run for all).
+    """
+    spheres_of = _numbers if uniform else _all_columns
+    contacts_of, walls_of = normal.from_c, wall.from_c
+
+    def rhs_c(t, yv, ypv, ud):
+        cb = carray(ud, (1,), CALLBACK_DATA)[0]
+        pars = carray(as_pointer(cb.params), (1,), PARAMS)
+        hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
+                           walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
+        rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
+            nvector_data(ypv, cb.nv_offset, cb.neq))
+        return 0
+
+    def root_c(t, yv, gout, ud):
+        cb = carray(ud, (1,), CALLBACK_DATA)[0]
+        pars = carray(as_pointer(cb.params), (1,), PARAMS)
+        hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
+                           walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
+        guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
+               carray(gout, (cb.ng,)))
+        return 0
+
+    tag = f"{normal.__name__.rsplit('.', 1)[-1]}-{wall.__name__.rsplit('.', 1)[-1]}-" \
+          f"{'uniform' if uniform else 'general'}"
+    made = []
+    for fn, sig, what in ((rhs_c, RHS, "rhs"), (root_c, ROOT, "root")):
+        fn._chainode_tag = f"{what}-{tag}"
+        fn.__doc__ = f"CVODE's {what} callback: {tag.replace('-', ', ')} spheres."
+        made.append(callback(sig)(fn))
+    return tuple(made)
 
 
-@callback(RHS)
-def _rhs_uniform_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, True, 0)
-    return 0
+def _kinds():
+    from .laws import NORMAL_LAWS, WALL_LAWS
+    return {(nl, wl, u): _kind_callbacks(nm, wm, u)
+            for nl, nm in NORMAL_LAWS.items() for wl, wm in WALL_LAWS.items()
+            for u in (True, False)}
 
 
-@callback(ROOT)
-def _root_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, False, 0)
-    return 0
-
-
-@callback(ROOT)
-def _root_uniform_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, True, 0)
-    return 0
-
-
-# the contact laws with state (chainode.laws), each kind its own functions,
-# compiled only when a run needs them: 1 Thornton, 2 Mindlin-Deresiewicz
-# walls, 3 both
-@callback(RHS)
-def _rhs_thornton_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, False, 1)
-    return 0
-
-
-@callback(RHS)
-def _rhs_thornton_uniform_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, True, 1)
-    return 0
-
-
-@callback(ROOT)
-def _root_thornton_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, False, 1)
-    return 0
-
-
-@callback(ROOT)
-def _root_thornton_uniform_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, True, 1)
-    return 0
-
-
-@callback(RHS)
-def _rhs_md_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, False, 2)
-    return 0
-
-
-@callback(RHS)
-def _rhs_md_uniform_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, True, 2)
-    return 0
-
-
-@callback(ROOT)
-def _root_md_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, False, 2)
-    return 0
-
-
-@callback(ROOT)
-def _root_md_uniform_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, True, 2)
-    return 0
-
-
-@callback(RHS)
-def _rhs_thornton_md_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, False, 3)
-    return 0
-
-
-@callback(RHS)
-def _rhs_thornton_md_uniform_c(t, yv, ypv, ud):
-    _rhs_body(yv, ypv, ud, True, 3)
-    return 0
-
-
-@callback(ROOT)
-def _root_thornton_md_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, False, 3)
-    return 0
-
-
-@callback(ROOT)
-def _root_thornton_md_uniform_c(t, yv, gout, ud):
-    _root_body(yv, gout, ud, True, 3)
-    return 0
+#: (rhs, root) callbacks by (contact law, wall law, uniform): numba compiles the
+#: model once for each kind of chain, at its first run
+CALLBACKS = _kinds()
+_rhs_uniform_c, _root_uniform_c = CALLBACKS["hertz", "linear_coulomb", True]
+_rhs_c, _root_c = CALLBACKS["hertz", "linear_coulomb", False]
 
 
 EWT = types.int32(types.voidptr, types.voidptr, types.voidptr)
@@ -422,16 +321,10 @@ def _ewt_c(yv, wv, ud):
     return 0
 
 
-#: (rhs, root) callbacks by ``uniform``: numba compiles the model once for each kind
-CALLBACKS = {True: (_rhs_uniform_c, _root_uniform_c), False: (_rhs_c, _root_c)}
-#: the same for the laws with state, by kind (1 Thornton, 2 Mindlin-Deresiewicz walls, 3 both)
-LAW_CALLBACKS = {
-    1: {True: (_rhs_thornton_uniform_c, _root_thornton_uniform_c),
-        False: (_rhs_thornton_c, _root_thornton_c)},
-    2: {True: (_rhs_md_uniform_c, _root_md_uniform_c), False: (_rhs_md_c, _root_md_c)},
-    3: {True: (_rhs_thornton_md_uniform_c, _root_thornton_md_uniform_c),
-        False: (_rhs_thornton_md_c, _root_thornton_md_c)},
-}
+def _law_name(mod):
+    """The registry name of a law module."""
+    from .laws import NORMAL_LAWS, WALL_LAWS
+    return next(k for k, m in {**NORMAL_LAWS, **WALL_LAWS}.items() if m is mod)
 
 
 def column_table(cols):
@@ -481,21 +374,16 @@ class CApiStepper:
                 d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
         d["neq"], d["ng"], d["nv_offset"] = neq, ng, L["_offset"]
-        kind = 0
-        if hs.contacts is not None:  # (the only normal law with history so far: Thornton's)
-            law = np.array([a.ctypes.data for a in hs.contacts], np.int64)
-            self._keep += (law,)
-            d["law_arrays"] = law.ctypes.data
-            kind += 1
-        if hs.walls is not None:  # (the only wall law with memory: Mindlin-Deresiewicz's)
-            walls = np.array([a.ctypes.data for a in hs.walls], np.int64)
-            self._keep += (walls,)
-            d["wall_arrays"] = walls.ctypes.data
-            d["wall_depth"] = hs.walls.rx.shape[1]
-            kind += 2
-        table = LAW_CALLBACKS[kind] if kind else CALLBACKS
+        from .laws import law_module, wall_law_module
+        normal, wall = law_module(hs.contacts), wall_law_module(hs.walls)
+        for state, mod, field in ((hs.contacts, normal, "law"), (hs.walls, wall, "wall")):
+            arrays, depth = mod.c_arrays(state)
+            if arrays is not None:
+                self._keep += (arrays,)
+                d[field + "_arrays"], d[field + "_depth"] = arrays.ctypes.data, depth
+        table = CALLBACKS[_law_name(normal), _law_name(wall), bool(params[0]["uniform"])]
         self._vectors(neq, settings, atol)
-        self._set_up_cvode(table[bool(params[0]["uniform"])], settings, atol, neq, ng,
+        self._set_up_cvode(table, settings, atol, neq, ng,
                            max_num_steps, resizable)
         self._make_record(neq, rebuild)
 

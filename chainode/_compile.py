@@ -103,6 +103,10 @@ class _PackageLocator(_CacheLocator):
 
     def __init__(self, py_func, py_file):
         self._lineno = py_func.__code__.co_firstlineno
+        # a function made by a factory (one per kind of chain: the C callbacks)
+        # says which it is: numba's own key (name, source) is the same for all
+        tag = getattr(py_func, "_chainode_tag", None)
+        self._kind = "" if tag is None else f"{tag}-"
         self._py_file = py_file  # (numba's warning that a kernel cannot be cached names it)
         self._path = os.path.join(CACHE_DIR, os.path.relpath(os.path.dirname(py_file), _PKG))
 
@@ -116,7 +120,7 @@ class _PackageLocator(_CacheLocator):
         # the sources' hash in the file names: an index written by other sources
         # is never opened (numba unpickles an index before it compares stamps,
         # and a class renamed since then made that unpickling raise)
-        return f"{self._lineno}-{SOURCE_HASH[:STAMP_CHARS]}"
+        return f"{self._lineno}-{self._kind}{SOURCE_HASH[:STAMP_CHARS]}"
 
     @classmethod
     def from_function(cls, py_func, py_file):

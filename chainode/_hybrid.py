@@ -28,8 +28,8 @@ from .laws import (
     wall_law_force,
     wall_law_guard,
     wall_law_stiffness,
+    wall_law_switch,
 )
-from .laws import mindlin_deresiewicz as _md
 from .physics import (
     at,
     contact_force,
@@ -295,7 +295,7 @@ def _log_mode(t, i, old, new, hs, log, nev):
 
 @kernel
 def _switch_memory(t, i, y, sp, hs, log, nev):
-    """:func:`_switch_one` for a wall law with memory (Mindlin-Deresiewicz).
+    """:func:`_switch_one` for a wall law with memory (its ``switch``: Mindlin-Deresiewicz's).
 
     Returns (new mode, logged, restart).  Every change of branch (reversal,
     memory point, full slip) restarts CVODE, or rebuilds its history: the
@@ -307,10 +307,9 @@ def _switch_memory(t, i, y, sp, hs, log, nev):
     m = hs.mode[i]
     x = y[2 * i]
     f = at(sp.wall_f, i)
-    ds = 1.5 * at(sp.s_max, i)
     if m != 0:
         hs.closed_work[i] += f * m * (x - hs.slip_start[i])
-    new = _md.switch(hs.walls, i, x, y[2 * i + 1], m, f, ds)[0]
+    new = wall_law_switch(hs.walls, i, x, y[2 * i + 1], m, f, at(sp.s_max, i))
     if new == m:  # a reversal or a memory point: no mode change
         return new, False, True
     if new != 0:

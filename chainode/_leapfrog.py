@@ -15,8 +15,6 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import types
-from numba.extending import overload
 
 from ._compile import inline, kernel
 from .laws import (
@@ -25,9 +23,9 @@ from .laws import (
     contact_law_step,
     contact_law_work,
     wall_law_microslip,
+    wall_law_step,
     wall_memory_count,
 )
-from .laws import mindlin_deresiewicz as _md
 from .physics import (
     LEDGER_ROW,
     at,
@@ -39,7 +37,6 @@ from .physics import (
     kinetic_energy,
     ledger_residual,
     ledger_row,
-    shear_energy,
     shear_spring_force,
 )
 from .recording import widened
@@ -155,48 +152,6 @@ def _peak(back, now, new, t, dt):
     """
     off, val = _parabola(back, now, new)
     return val, t - dt + off * dt
-
-
-@inline
-def _clip(s, dx, smax):
-    """Shear increment of rule (4): (new shear, new mode, distance slid)."""
-    s_new = s + dx
-    if s_new > smax:
-        return smax, 1, s_new - smax
-    if s_new < -smax:
-        return -smax, -1, -smax - s_new
-    return s_new, 0, 0.0
-
-
-def _wall_step(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
-    """The wall law's step: (new shear, new mode, distance slid, force, energy).
-
-    ``energy``: what the sphere's walls add to the ledger's sum, their stored
-    energy and (a law with microslip) the microslip work.  The paper's:
-    :func:`_clip`, the spring's force and energy; Mindlin-Deresiewicz's: its
-    ``step``, the shear the equivalent ``T / k``, the energy its partial-slip
-    work (stored ``T^2 / 2k`` plus microslip: their sum, without forming
-    either).
-    """
-    if walls is None:
-        s_new, new, slid = _clip(s, dx, smax)
-        return s_new, new, slid, shear_spring_force(s_new, k), shear_energy(s_new, k)
-    new, slid, t, work = _md.step_work(walls, i, x_old, x_new, mode, f, 1.5 * smax)
-    return t * (1.0 / k), new, slid, -t, work
-
-
-@overload(_wall_step, inline="always")
-def _wall_step_nb(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
-    if isinstance(walls, types.NoneType):
-        def paper(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
-            s_new, new, slid = _clip(s, dx, smax)
-            return s_new, new, slid, shear_spring_force(s_new, k), shear_energy(s_new, k)
-        return paper
-
-    def impl(walls, i, s, dx, x_old, x_new, mode, smax, f, k):
-        new, slid, t, work = _md.step_work(walls, i, x_old, x_new, mode, f, 1.5 * smax)
-        return t * (1.0 / k), new, slid, -t, work  # (1 / k hoisted out of the loop)
-    return impl
 
 
 @inline
@@ -389,9 +344,9 @@ def leapfrog(st, par, sp, dt, nsteps, rec, pk, log, ledger_every, progress, chun
             acc[i] = 0.0  # (the new forces accumulate from here)
             if i >= w0 and at(walled, i):
                 smax = at(s_max, i)
-                s_new, new, slid, fs, es = _wall_step(walls_law, i, s[i], dx, x_old, x[i],
-                                                      mode[i], smax, at(wall_f, i),
-                                                      at(wall_k, i))
+                s_new, new, slid, fs, es = wall_law_step(walls_law, i, s[i], dx, x_old, x[i],
+                                                         mode[i], smax, at(wall_f, i),
+                                                         at(wall_k, i))
                 if slid > 0.0:
                     wf = at(wall_f, i) * slid
                     work_sphere[i] += wf

@@ -281,19 +281,13 @@ class Chain:
             vals["damping"] = _check_real("damping", self.damping, nonneg=True)
         from .laws import NORMAL_LAWS
         vals["contact"] = _choice("contact", self.contact, tuple(NORMAL_LAWS))
-        if vals["contact"] == "thornton":
-            if self.yield_pressure is None:
-                raise ValueError("contact='thornton' needs yield_pressure (the limiting contact "
-                                 "pressure p_y, Pa)")
-            vals["yield_pressure"] = _check_values("yield_pressure", self.yield_pressure, n,
-                                                   positive=True)
-            if vals.get("damping"):
-                raise ValueError(f"damping={vals['damping']} with contact='thornton': the "
-                                 "viscoelastic damping is a law of Hertz contacts; use one or "
-                                 "the other")
-        elif self.yield_pressure is not None:
-            raise ValueError(f"yield_pressure={self.yield_pressure!r} needs contact='thornton' "
-                             f"(contact={vals['contact']!r} has no yield)")
+        law = NORMAL_LAWS[vals["contact"]]
+        for name, other in NORMAL_LAWS.items():  # a law's own parameters, without it
+            for p in getattr(other, "PARAMETERS", ()):
+                if other is not law and getattr(self, p) is not None:
+                    raise ValueError(f"{p}={getattr(self, p)!r} needs contact={name!r} "
+                                     f"(contact={vals['contact']!r} has no use for it)")
+        vals.update(law.check_parameters(self, vals) if hasattr(law, "check_parameters") else {})
         from .laws import WALL_LAWS
         vals["wall_friction"] = _choice("wall_friction", self.wall_friction, tuple(WALL_LAWS))
         for name in ("poisson_ratio", "wall_poisson_ratio"):
@@ -339,14 +333,10 @@ class Chain:
         object.__setattr__(self, "kn", float(kn[0]) if np.all(kn == kn[0]) else math.nan)
         object.__setattr__(self, "notes", notes)
         self._check_derived()
-        if self.contact == "thornton" and self.precompression > 0.0:
-            over = self.static_overlaps >= self.yield_overlaps
-            if over.any():
-                j = int(np.argmax(over))
-                raise ValueError(f"precompression={self.precompression} with yield_pressure="
-                                 f"{self.yield_pressure!r}: the static overlap of contact {j} "
-                                 "already exceeds the yield overlap (the chain would start "
-                                 "yielded); lower the precompression or raise the yield pressure")
+        from .laws import NORMAL_LAWS
+        law = NORMAL_LAWS[self.contact]
+        if hasattr(law, "check_chain"):  # (what the law needs of the chain's derived values)
+            law.check_chain(self)
 
     def _check_derived(self):
         """The quantities the integrators divide by: finite and > 0, or the error naming them.
@@ -584,11 +574,11 @@ class Chain:
         modulus the contact's Kn implies, and ``p_y`` the smaller of the two
         spheres' ``yield_pressure``.
         """
-        if self.contact != "thornton":
+        from .laws import NORMAL_LAWS
+        law = NORMAL_LAWS[self.contact]
+        if not hasattr(law, "yield_overlaps_of"):
             return np.full(self.n - 1, np.inf)
-        from .laws.thornton import yield_overlap
-        p = np.broadcast_to(np.asarray(self.yield_pressure, float), (self.n,))
-        return yield_overlap(self.kn_contacts, self.contact_radii, np.minimum(p[:-1], p[1:]))
+        return law.yield_overlaps_of(self)
 
     def contact_state(self):
         """A new state of the contact law for a run (None: Hertz, no history)."""
@@ -608,11 +598,9 @@ class Chain:
         Hertz ``Kn d^1.5``; Thornton's elastic then plastic branch.  The
         largest force a contact felt is this at its largest overlap.
         """
+        from .laws import NORMAL_LAWS
         d = np.clip(np.asarray(overlap, float), 0.0, None)
-        if self.contact == "hertz":
-            return self.kn_contacts * d**1.5
-        from .laws.thornton import loading_force
-        return loading_force(d, self.yield_overlaps, self.kn_contacts)
+        return NORMAL_LAWS[self.contact].loading_force_of(self, d)
 
     @property
     def static_overlaps(self) -> np.ndarray:

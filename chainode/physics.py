@@ -28,6 +28,17 @@ from numba.extending import overload
 from ._compile import inline, kernel
 from .laws import contact_law, contact_law_work, wall_law_microslip, wall_law_shear
 from .laws.hertz import contact, contact_energy, contact_force, contact_stiffness, in_contact
+from .laws.linear_coulomb import (
+    GUARD_BAND,  # (the paper's wall law, its own module)
+    GUARD_ULPS,
+    guard,
+    shear,
+    shear_energy,
+    shear_spring_force,
+    stick_limit,
+    wall_force,
+    wall_stiffness,
+)
 
 __all__ = ["STICK", "SLIP_POS", "SLIP_NEG", "MODE_NAMES", "ENERGY_TERMS", "MOMENTUM_TERMS",
            "PARAMS", "SPHERE", "pack_model",
@@ -87,20 +98,6 @@ SPHERE = np.dtype([
     ("walled", "i8"),      # 1 if the sphere switches between stick and slip
 ])
 
-#: relative width of the stick band beyond s_max: a sphere that re-sticks at
-#: ``s = s_max`` starts with a stick guard of about ``GUARD_BAND * s_max > 0``
-#: instead of an exact zero (which CVODE reports as "root functions
-#: identically 0").  1e-12 of s_max is far below any tolerance reached.
-GUARD_BAND = 1e-12
-#: ... but never narrower than GUARD_ULPS units in the last place of the
-#: sphere's displacement.  At a re-stick ``anchor = x -+ s_max`` is rounded
-#: (half an ulp of x) and so is ``x - anchor`` (at most another half), so
-#: ``|x - anchor|`` is s_max to within one ulp of x; for a tiny s_max (F_y or
-#: mu -> 0) 1e-12 of it falls below that, the guard of a sphere that just
-#: re-stuck could come out <= 0 and the switch would never settle.  Two ulps
-#: are a factor 2 above the rounding and, on the paper's chains (x < 3e-3 m,
-#: s_max ~ 1e-6 m), below 1e-12 s_max, which then decides as before.
-GUARD_ULPS = 2.0
 
 
 #: The :data:`SPHERE` array as columns, for the central-difference loop: each
@@ -212,67 +209,13 @@ def end_overlap(x_last, par):
     return 0.0
 
 
-# ------------------------------------------------------- wall (Mindlin, Coulomb)
-@inline
-def shear(x, mode, anchor, s_max):
-    """Wall shear displacement: ``x - anchor`` in stick, ``+-s_max`` in slip."""
-    if mode == 0:
-        return x - anchor
-    return mode * s_max
-
-
-@inline
-def shear_spring_force(s, k):
-    """Force of both walls' stick springs (2): ``-k s`` (``k = 2 k_t``)."""
-    return -(k * s)
-
-
-@inline
-def wall_force(x, mode, anchor, k, f):
-    """Force of both walls: the stick spring, or the Coulomb force ``-+f`` in slip (3)."""
-    if mode == 0:
-        return shear_spring_force(x - anchor, k)
-    return -(mode * f)
-
-
-@inline
-def wall_stiffness(mode, k):
-    """-d(wall force)/dx: ``k`` in stick, 0 in slip."""
-    if mode == 0:
-        return k
-    return 0.0
-
-
-@inline
-def shear_energy(s, k):
-    """Elastic energy of both walls' stick springs: ``k s^2 / 2``."""
-    return 0.5 * k * (s * s)
-
-
+# ------------------------------------------ friction work (the slip modes)
 @inline
 def open_slip_work(x, mode, slip_start, f):
     """Friction work of the slip under way (0 in stick): ``f`` times the distance slid."""
     if mode == 0:
         return 0.0
     return f * mode * (x - slip_start)
-
-
-@inline
-def stick_limit(x, s_max):
-    """Where the stick guard of a sphere at ``x`` fires: s_max plus the band."""
-    return max(s_max * (1.0 + GUARD_BAND), s_max + GUARD_ULPS * np.spacing(abs(x)))
-
-
-@inline
-def guard(x, v, mode, anchor, limit):
-    """Switching function of a walled sphere, positive while its mode holds.
-
-    Stick: ``limit - |x - anchor|`` (:func:`stick_limit`); slip+: ``v``;
-    slip-: ``-v`` (slip ends when the velocity reverses).
-    """
-    if mode == 0:
-        return limit - abs(x - anchor)
-    return mode * v
 
 
 # ----------------------------------------------------------------- the ledger

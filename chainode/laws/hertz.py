@@ -15,7 +15,7 @@ import math
 from .._compile import inline
 
 __all__ = ["in_contact", "contact", "contact_force", "contact_energy", "contact_stiffness",
-           "STATE", "BRANCH_NAMES"]
+           "STATE", "BRANCH_NAMES", "OPS"]
 
 #: no history: the law's state is None
 STATE = None
@@ -66,6 +66,11 @@ def state_for(chain):
     return None
 
 
+def loading_force_of(chain, d):
+    """The contacts' force at overlaps ``d`` >= 0 (N): ``Kn d^1.5``."""
+    return chain.kn_contacts * d**1.5
+
+
 def stiffest(chain, delta):
     """The stiffest a contact gets (Kn units) at forces up to Hertz's at ``delta``."""
     return 1.5 * math.sqrt(delta)
@@ -74,3 +79,59 @@ def stiffest(chain, delta):
 def describe(state):
     """The law's state at the end of a run, for ``Result.contact_state``: none."""
     return None
+
+
+@inline
+def _force(c, j, d, k):
+    return contact_force(d, k)
+
+
+@inline
+def _contact(c, j, d, k):
+    return contact(d, k)
+
+
+@inline
+def _energy(c, j, d, k):
+    return contact_energy(d, k)
+
+
+@inline
+def _stiffness(c, j, d, k):
+    return contact_stiffness(d, k)
+
+
+@inline
+def _plastic_work(c, j, d, k):
+    return 0.0
+
+
+@inline
+def _guard(c, j, d, dd):
+    return 1.0
+
+
+@inline
+def _switch(c, j, d):
+    return 0
+
+
+@inline
+def _step(c, j, d, d_prev):
+    return None
+
+
+@inline
+def from_c(addresses, n, depth):
+    """The state in a C callback: none."""
+    return None
+
+
+def c_arrays(state):
+    """No arrays to pass to the C callbacks."""
+    return None, 0
+
+
+#: the law's operations, by the names of :data:`chainode.laws.NORMAL_OPS`
+OPS = {"force": _force, "contact": _contact, "energy": _energy, "stiffness": _stiffness,
+       "plastic_work": _plastic_work, "guard": _guard, "switch": _switch, "step": _step}

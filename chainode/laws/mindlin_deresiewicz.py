@@ -44,14 +44,16 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from numba import carray
 
+from .._cinterop import as_pointer
 from .._compile import inline, kernel
 
 __all__ = ["WallMemory", "STATE", "MEMORY_DEPTH", "new_state", "state_for", "load",
            "stiffness", "guard", "switch", "step", "microslip", "segment_work", "load_work",
            "describe",
            "SWITCH_REVERSAL", "SWITCH_MEMORY", "SWITCH_FULL_SLIP", "SWITCH_STICK",
-           "full_slip_displacement"]
+           "full_slip_displacement", "OPS"]
 
 #: reversal points kept per sphere (a decaying oscillation pushes one per
 #: half cycle); a run that needs more stops with an error naming this
@@ -396,3 +398,77 @@ def _step_across(w, i, x_old, x_new, mode, f, ds):
         _begin_segment(w, i, lim, ds)
     t, work = load_work(w, i, x_new, f, ds)
     return 0, 0.0, t, w.w_closed[i] + work
+
+
+# ---------------------------------------------- what the engine asks of a law
+# (the engine's signatures, chainode.laws.WALL_OPS: ``k``, ``f`` the stick
+# stiffness and Coulomb force of both walls, ``s_max = f / k``; in full slip
+# the Coulomb force, as the paper's)
+@inline
+def _force(w, i, x, mode, anchor, k, f, s_max):
+    if mode != 0:
+        return -(mode * f)
+    return -load(w, i, x, f, 1.5 * s_max)
+
+
+@inline
+def _stiffness(w, i, x, mode, k, s_max):
+    if mode != 0:
+        return 0.0
+    return stiffness(w, i, x, k, 1.5 * s_max)
+
+
+@inline
+def _shear(w, i, x, mode, anchor, k, f, s_max):
+    if mode != 0:
+        return mode * s_max
+    return load(w, i, x, f, 1.5 * s_max) / k
+
+
+@inline
+def _microslip(w, i, x, mode, k, f, s_max):
+    return microslip(w, i, x, mode, f, k, 1.5 * s_max)
+
+
+@inline
+def _guard(w, i, x, v, mode, anchor, limit, s_max):
+    return guard(w, i, x, v, mode, 1.5 * s_max)
+
+
+@inline
+def _sample(w, i, x, mode, anchor, k, f, km, fm, s_max):
+    return sample(w, i, x, mode, k, f, km, fm, s_max)
+
+
+@inline
+def _switch(w, i, x, v, mode, f, s_max):
+    return switch(w, i, x, v, mode, f, 1.5 * s_max)[0]
+
+
+@inline
+def _step(w, i, s, dx, x_old, x_new, mode, s_max, f, k):
+    new, slid, t, work = step_work(w, i, x_old, x_new, mode, f, 1.5 * s_max)
+    return t * (1.0 / k), new, slid, -t, work  # (1 / k hoisted out of the loop)
+
+
+@inline
+def from_c(addresses, n, depth):
+    """The state from the addresses of its arrays (:func:`c_arrays`), in a C callback."""
+    a = carray(as_pointer(addresses), (9,), np.int64)
+    f = np.float64
+    return WallMemory(carray(as_pointer(a[0]), (n,), f), carray(as_pointer(a[1]), (n,), np.int64),
+                      carray(as_pointer(a[2]), (n,), np.int8),
+                      carray(as_pointer(a[3]), (n, depth), f),
+                      carray(as_pointer(a[4]), (n, depth), f),
+                      carray(as_pointer(a[5]), (n,), f), carray(as_pointer(a[6]), (n,), f),
+                      carray(as_pointer(a[7]), (n,), f), carray(as_pointer(a[8]), (n,), np.int64))
+
+
+def c_arrays(state):
+    """(the addresses of the state's arrays, the depth of its stack for :func:`from_c`)."""
+    return np.array([a.ctypes.data for a in state], np.int64), state.rx.shape[1]
+
+
+#: the law's operations, by the names of :data:`chainode.laws.WALL_OPS`
+OPS = {"force": _force, "stiffness": _stiffness, "shear": _shear, "microslip": _microslip,
+       "guard": _guard, "sample": _sample, "switch": _switch, "step": _step}

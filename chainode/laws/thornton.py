@@ -38,13 +38,15 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from numba import carray
 
+from .._cinterop import as_pointer
 from .._compile import inline
 from . import hertz
 
 __all__ = ["ThorntonContacts", "ELASTIC", "PLASTIC", "UNLOADED", "BRANCH_NAMES", "new_state",
            "yield_overlap", "force", "contact", "stiffness", "energy", "plastic_work",
-           "loading_force", "guard", "switch", "step", "unloading", "STATE"]
+           "loading_force", "guard", "switch", "step", "unloading", "STATE", "OPS"]
 
 ELASTIC, PLASTIC, UNLOADED = 0, 1, 2
 BRANCH_NAMES = {ELASTIC: "elastic", PLASTIC: "plastic", UNLOADED: "unloaded"}
@@ -261,6 +263,52 @@ def stiffness_bound(delta, d_y):
 
 
 # ---------------------------------------------- what the engine asks of a law
+#: the law's own parameters (fields of :class:`~chainode.Chain`)
+PARAMETERS = ("yield_pressure",)
+
+
+def check_parameters(chain, vals):
+    """The law's parameters of ``chain``, validated (``vals``: the chain's others, checked)."""
+    from ..chain import _check_values
+
+    if chain.yield_pressure is None:
+        raise ValueError("contact='thornton' needs yield_pressure (the limiting contact "
+                         "pressure p_y, Pa)")
+    out = {"yield_pressure": _check_values("yield_pressure", chain.yield_pressure, chain.n,
+                                           positive=True)}
+    if vals.get("damping"):
+        raise ValueError(f"damping={vals['damping']} with contact='thornton': the "
+                         "viscoelastic damping is a law of Hertz contacts; use one or "
+                         "the other")
+    return out
+
+
+def check_chain(chain):
+    """A precompressed chain must not start yielded (its static overlaps below ``d_y``)."""
+    if chain.precompression > 0.0:
+        over = chain.static_overlaps >= chain.yield_overlaps
+        if over.any():
+            j = int(np.argmax(over))
+            raise ValueError(f"precompression={chain.precompression} with yield_pressure="
+                             f"{chain.yield_pressure!r}: the static overlap of contact {j} "
+                             "already exceeds the yield overlap (the chain would start "
+                             "yielded); lower the precompression or raise the yield pressure")
+
+
+def yield_overlaps_of(chain):
+    """The yield overlap of each contact of ``chain`` (m), shape (n - 1,).
+
+    :func:`yield_overlap` with the smaller of the two spheres' ``yield_pressure``.
+    """
+    p = np.broadcast_to(np.asarray(chain.yield_pressure, float), (chain.n,))
+    return yield_overlap(chain.kn_contacts, chain.contact_radii, np.minimum(p[:-1], p[1:]))
+
+
+def loading_force_of(chain, d):
+    """The contacts' force on the loading curve at overlaps ``d`` >= 0 (N)."""
+    return loading_force(d, chain.yield_overlaps, chain.kn_contacts)
+
+
 def state_for(chain) -> ThorntonContacts:
     """The law's state for a run of ``chain`` (its yield overlaps, see Chain.yield_overlaps)."""
     return new_state(chain.yield_overlaps)
@@ -275,3 +323,26 @@ def describe(state) -> dict:
     """The state at the end of a run, for ``Result.contact_state`` (copies)."""
     return {"branch": state.mode.copy(), "unload_overlap": state.d_max.copy(),
             "permanent_overlap": state.d_p.copy()}
+
+
+@inline
+def from_c(addresses, n, depth):
+    """The state from the addresses of its arrays (:func:`c_arrays`), in a C callback."""
+    a = carray(as_pointer(addresses), (7,), np.int64)
+    m = n - 1
+    f = np.float64
+    return ThorntonContacts(carray(as_pointer(a[0]), (m,), f),
+                            carray(as_pointer(a[1]), (m,), np.int8),
+                            carray(as_pointer(a[2]), (m,), f), carray(as_pointer(a[3]), (m,), f),
+                            carray(as_pointer(a[4]), (m,), f), carray(as_pointer(a[5]), (m,), f),
+                            carray(as_pointer(a[6]), (m,), f))
+
+
+def c_arrays(state):
+    """(the addresses of the state's arrays, the depth :func:`from_c` takes: none)."""
+    return np.array([a.ctypes.data for a in state], np.int64), 0
+
+
+#: the law's operations, by the names of :data:`chainode.laws.NORMAL_OPS`
+OPS = {"force": force, "contact": contact, "energy": energy, "stiffness": stiffness,
+       "plastic_work": plastic_work, "guard": guard, "switch": switch, "step": step}
