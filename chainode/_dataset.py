@@ -21,7 +21,7 @@ from .store import file_mode
 __all__ = ["to_xarray", "save", "FORMAT"]
 
 #: the format's name and version, written into every file
-FORMAT = "chainode-result-3"
+FORMAT = "chainode-result-4"
 
 _FRAMES = {  # name: (long name, units)
     "x": ("displacement from the touching start position", "m"),
@@ -78,6 +78,13 @@ def to_xarray(result):
                                  {"long_name": f"momentum ledger: {k}", "units": unit})
     for k, (name, unit) in _EVENTS.items():
         data[f"event_{k}"] = (("event",), result.events[k], {"long_name": name, "units": unit})
+    # the contact and wall laws' end states (None for the paper's laws): per
+    # contact and per sphere, one variable per entry of the law's ``describe``
+    for prefix, state, dim in (("contact_state_", result.contact_state, "contact"),
+                               ("wall_state_", result.wall_state, "sphere")):
+        for k, a in (state or {}).items():
+            data[prefix + k] = ((dim,), np.asarray(a),
+                                {"long_name": f"{prefix[:-1].replace('_', ' ')} at the end: {k}"})
     coords = {"time": ("time", result.t, {"long_name": "output time", "units": "s"}),
               "sphere": ("sphere", np.arange(1, n + 1), {"long_name": "sphere (striker = 1)"}),
               "contact": ("contact", np.arange(1, n), {"long_name": "contact between "

@@ -4,7 +4,9 @@ A result becomes an :class:`xarray.Dataset` with the dimensions ``time``
 (output frames), ``sphere``, ``contact`` and ``event`` (and
 ``recorded_sphere`` for the trajectories when ``record=`` kept a subset), units and long names
 as attributes; the chain, the statistics with the integrator settings, the
-notes and the versions are JSON attributes.  Files are NetCDF-4 written by
+notes and the versions are JSON attributes; a contact or wall law with a
+state adds its end state (``Result.contact_state``, ``wall_state``) as
+``contact_state_<key>`` and ``wall_state_<key>`` variables.  Files are NetCDF-4 written by
 xarray with the ``h5netcdf`` engine (NetCDF-4 on h5py's HDF5 wheel, no
 netCDF-C library needed; any NetCDF-4 reader opens them).  A save goes to a
 temporary file in the same directory, renamed into place when complete, so
@@ -40,8 +42,15 @@ from .result import EVENT_DTYPE, Result, SolverStats
 __all__ = ["to_xarray", "from_xarray", "save", "load", "ResultFileError", "FORMAT"]
 
 #: formats read (2: every trajectory on the ``sphere`` dimension; 3 adds
-#: ``recorded_sphere`` when ``record=`` kept a subset)
-READABLE = ("chainode-result-2", FORMAT)
+#: ``recorded_sphere`` when ``record=`` kept a subset; 4 the contact and wall
+#: laws' end states, ``contact_state_*`` and ``wall_state_*``)
+READABLE = ("chainode-result-2", "chainode-result-3", FORMAT)
+
+
+def _law_state(ds, prefix):
+    """A law's end state from the variables ``prefix + key`` (None: none saved)."""
+    out = {k[len(prefix):]: ds[k].values for k in ds.data_vars if k.startswith(prefix)}
+    return out or None
 
 
 class ResultFileError(ValueError):
@@ -74,7 +83,8 @@ def from_xarray(ds):
         stats=SolverStats(**json.loads(meta["stats"])), notes=json.loads(meta["notes"]),
         error_estimate=json.loads(meta.get("error_estimate", "null")),
         recorded=(ds["recorded_sphere"].values - 1 if "recorded_sphere" in ds.dims
-                  else np.arange(ds.sizes["sphere"])))
+                  else np.arange(ds.sizes["sphere"])),
+        contact_state=_law_state(ds, "contact_state_"), wall_state=_law_state(ds, "wall_state_"))
 
 
 def load(path):

@@ -301,6 +301,9 @@ def result_to_arrays(r: Result) -> tuple[dict, dict]:
         arrays[f"energy_{k}"] = v
     for k, v in r.momentum.items():
         arrays[f"momentum_{k}"] = v
+    for prefix, state in (("contact_state_", r.contact_state), ("wall_state_", r.wall_state)):
+        for k, v in (state or {}).items():  # (the laws' end states; None for the paper's)
+            arrays[prefix + k] = v
     meta = {"chain": r.chain.as_dict(), "t_end": r.t_end, "energy_residual": r.energy_residual,
             "momentum_residual": r.momentum_residual,
             "friction_work": r.friction_work, "stats": r.stats.as_dict(), "notes": r.notes,
@@ -314,11 +317,14 @@ def result_from_arrays(arrays: dict, meta: dict) -> Result:
               if k.startswith("energy_")}
     mom = {k[len("momentum_"):]: np.asarray(v) for k, v in arrays.items()
            if k.startswith("momentum_")}
+    laws = {p: {k[len(p):]: np.asarray(v) for k, v in arrays.items() if k.startswith(p)} or None
+            for p in ("contact_state_", "wall_state_")}
     return Result(
         chain=Chain(**meta["chain"]), t_end=meta["t_end"], energy=energy, momentum=mom,
         momentum_residual=meta["momentum_residual"],
         energy_residual=meta["energy_residual"], friction_work=meta["friction_work"],
         stats=SolverStats(**meta["stats"]), notes=list(meta.get("notes", [])),
         error_estimate=meta.get("error_estimate"),
+        contact_state=laws["contact_state_"], wall_state=laws["wall_state_"],
         **{k: np.asarray(arrays[k]) for k in _ARRAYS if k in arrays},
     )

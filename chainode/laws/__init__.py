@@ -112,7 +112,8 @@ def _dispatcher(registry, kind, op, args, name):
     implementation must take the same arguments as the function.)
     """
     first = args.split(",")[0]
-    ns = {"lookup": lambda state: _module_of_state(registry, state, kind).OPS[op],
+    ns = {"__name__": __name__,
+          "lookup": lambda state: _module_of_state(registry, state, kind).OPS[op],
           "impl_of": lambda t: (lambda m: None if m is None else m.OPS[op])(
               _module_of_type(registry, t))}
     src = (f"def {name}({args}):\n"
@@ -125,7 +126,6 @@ def _dispatcher(registry, kind, op, args, name):
     exec(compile(src, __file__, "exec"), ns)
     python = ns[name]
     python.__doc__ = f"The {kind} law's ``{op}({args})`` (dispatched on the state's type)."
-    python.__module__ = __name__
     overload(python, inline="always")(ns["typer"])
     return python
 
