@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes as C
 import glob
 import os
+import types as types_
 
 import numpy as np
 from numba import carray, types
@@ -26,6 +27,7 @@ from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
+from .laws import hertz, linear_coulomb
 from .physics import PARAMS, SPHERE, SphereColumns
 
 __all__ = ["available", "can_resize", "CApiStepper", "load_error", "CALLBACK_DATA", "column_table"]
@@ -243,41 +245,54 @@ RHS = types.int32(types.float64, types.voidptr, types.voidptr, types.voidptr)
 ROOT = types.int32(types.float64, types.voidptr, types.CPointer(types.float64), types.voidptr)
 
 
+# What one kind of run reads from the user data: its spheres and its laws'
+# states.  Globals of the two templates below; each kind's callbacks are the
+# templates' code with these globals of its own (see _kind_callbacks).
+spheres_of = _numbers
+contacts_of = hertz.from_c
+walls_of = linear_coulomb.from_c
+
+
+def _rhs_template(t, yv, ypv, ud):
+    cb = carray(ud, (1,), CALLBACK_DATA)[0]
+    pars = carray(as_pointer(cb.params), (1,), PARAMS)
+    hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
+                       walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
+    rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
+        nvector_data(ypv, cb.nv_offset, cb.neq))
+    return 0
+
+
+def _root_template(t, yv, gout, ud):
+    cb = carray(ud, (1,), CALLBACK_DATA)[0]
+    pars = carray(as_pointer(cb.params), (1,), PARAMS)
+    hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
+                       walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
+    guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
+           carray(gout, (cb.ng,)))
+    return 0
+
+
 def _kind_callbacks(normal, wall, uniform):
     """The (rhs, root) C callbacks of one kind of run: these law modules, these spheres.
 
     Each kind its own functions, compiled when a run first needs them: the
-    spheres as numbers (``uniform``) or arrays, each law's state rebuilt
-    from the user data by its ``from_c`` (None for the paper's laws).  Each
-    is tagged with its kind (``_chainode_tag``): numba's disk cache keys a
-    function by its name and source, so closures made by one factory would
-    otherwise share one cache entry (the first kind compiled, run for all).
+    templates' code with globals of its own (the spheres as numbers
+    (``uniform``) or arrays, each law's state rebuilt from the user data by
+    its ``from_c``; None for the paper's laws).  Not closures: numba keys a
+    closure's cache entry on its cells pickled, which differ from process to
+    process (a compile in every process, measured 2.1 s).  Each is tagged
+    with its kind (``_chainode_tag``, in its cache file's name): numba's own
+    key (the function's name and code) is the same for every kind.
     """
-    spheres_of = _numbers if uniform else _all_columns
-    contacts_of, walls_of = normal.from_c, wall.from_c
-
-    def rhs_c(t, yv, ypv, ud):
-        cb = carray(ud, (1,), CALLBACK_DATA)[0]
-        pars = carray(as_pointer(cb.params), (1,), PARAMS)
-        hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
-                           walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
-        rhs(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
-            nvector_data(ypv, cb.nv_offset, cb.neq))
-        return 0
-
-    def root_c(t, yv, gout, ud):
-        cb = carray(ud, (1,), CALLBACK_DATA)[0]
-        pars = carray(as_pointer(cb.params), (1,), PARAMS)
-        hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
-                           walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
-        guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
-               carray(gout, (cb.ng,)))
-        return 0
-
+    g = {**globals(), "spheres_of": _numbers if uniform else _all_columns,
+         "contacts_of": normal.from_c, "walls_of": wall.from_c}
     tag = f"{normal.__name__.rsplit('.', 1)[-1]}-{wall.__name__.rsplit('.', 1)[-1]}-" \
           f"{'uniform' if uniform else 'general'}"
     made = []
-    for fn, sig, what in ((rhs_c, RHS, "rhs"), (root_c, ROOT, "root")):
+    for template, sig, what in ((_rhs_template, RHS, "rhs"), (_root_template, ROOT, "root")):
+        fn = types_.FunctionType(template.__code__, g, f"_{what}_c")
+        fn.__qualname__ = f"_{what}_c"
         fn._chainode_tag = f"{what}-{tag}"
         fn.__doc__ = f"CVODE's {what} callback: {tag.replace('-', ', ')} spheres."
         made.append(callback(sig)(fn))

@@ -356,3 +356,127 @@ def test_md_bad_input_and_refusals():
         cn.simulate(chain, 1e-5, backend="sksundae")
     assert "wall_friction" not in cn.Chain().as_dict()
     assert cn.Chain(**chain.as_dict()).wall_friction == "mindlin_deresiewicz"
+
+
+# ====================================================== the laws' registry
+def test_the_laws_end_states_survive_netcdf_and_the_study_cache(tmp_path):
+    from chainode.result import result_from_arrays, result_to_arrays
+
+    runs = [cn.simulate(cn.Chain(n=8, contact="thornton", yield_pressure=2e8), 1e-4, rtol=1e-8),
+            cn.simulate(cn.Chain(n=5, normal_force=4.0, wall_friction="mindlin_deresiewicz"),
+                        1e-4, method="central_difference", dt=1e-8)]
+    for r, name in zip(runs, ("contact_state", "wall_state")):
+        want = getattr(r, name)
+        assert want and all(np.asarray(v).size > 0 for v in want.values())
+        back = [cn.load(r.save(tmp_path / f"{name}.nc")), result_from_arrays(*result_to_arrays(r))]
+        for b in back:
+            got = getattr(b, name)
+            assert set(got) == set(want)
+            for k in want:
+                np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+            assert (b.contact_state is None) == (r.contact_state is None)
+            assert (b.wall_state is None) == (r.wall_state is None)
+
+
+def test_a_registered_law_lacking_an_operation_is_named():
+    import types
+
+    from chainode import laws
+
+    half = types.SimpleNamespace(__name__="mylaw", STATE=None, OPS={"force": None})
+    with pytest.raises(TypeError, match="'mine' .*lacks contact, energy, stiffness"):
+        laws._check_registry({"mine": half}, laws.NORMAL_OPS, "contact")
+    two_without_state = {"a": types.SimpleNamespace(STATE=None, OPS=dict.fromkeys(laws.WALL_OPS)),
+                         "b": types.SimpleNamespace(STATE=None, OPS=dict.fromkeys(laws.WALL_OPS))}
+    with pytest.raises(TypeError, match="only one wall law may have no state"):
+        laws._check_registry(two_without_state, laws.WALL_OPS, "wall")
+
+
+# A third normal law, written as a newcomer would: its own module and one line
+# in the registry, nothing else edited.  It is Hertz's law with a state of its
+# own (so the engine takes the path of laws with history: a root function per
+# contact, the state through the kernels), so its run must give Hertz's
+# numbers bit for bit: the same arithmetic.
+TWIN = '''
+"""Hertz's law with a state: a third law for the test."""
+from collections import namedtuple
+
+import numpy as np
+from numba import carray
+
+from .._cinterop import as_pointer
+from .._compile import inline
+from . import hertz
+
+TwinState = namedtuple("TwinState", ["calls"])
+STATE = TwinState
+OPS = dict(hertz.OPS)
+loading_force_of = hertz.loading_force_of
+stiffest = hertz.stiffest
+
+
+def state_for(chain):
+    return TwinState(np.zeros(chain.n - 1))
+
+
+def describe(state):
+    return {"calls": state.calls.copy()}
+
+
+@inline
+def from_c(addresses, n, depth):
+    a = carray(as_pointer(addresses), (1,), np.int64)
+    return TwinState(carray(as_pointer(a[0]), (n - 1,), np.float64))
+
+
+def c_arrays(state):
+    return np.array([state.calls.ctypes.data], np.int64), 0
+'''
+
+THIRD = """
+import json, numpy as np, chainode as cn
+from chainode import _capi
+twin = cn.simulate(cn.Chain(n=20, contact="hertz_twin"), 2e-4, "central_difference")
+hertz = cn.simulate(cn.Chain(n=20), 2e-4, "central_difference")
+print(json.dumps({"same": all(np.array_equal(getattr(twin, k), getattr(hertz, k))
+                              for k in ("x", "v", "s", "peak_velocity", "max_overlap")),
+                  "energy": all(np.array_equal(twin.energy[k], hertz.energy[k])
+                                for k in hertz.energy),
+                  "state": sorted(twin.contact_state),
+                  "callbacks": [k for k in _capi.CALLBACKS if k[0] == "hertz_twin"]}))
+"""
+
+
+def test_a_third_law_is_its_module_and_one_registry_line(tmp_path):
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    src = os.path.dirname(cn.__file__)
+    dst = tmp_path / "chainode"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    (dst / "laws" / "hertz_twin.py").write_text(TWIN)
+    reg = dst / "laws" / "__init__.py"
+    text = reg.read_text()
+    for old, new in [("from . import hertz, linear_coulomb, mindlin_deresiewicz, thornton",
+                      "from . import hertz, hertz_twin, linear_coulomb, mindlin_deresiewicz, "
+                      "thornton"),
+                     ('NORMAL_LAWS = {"hertz": hertz, "thornton": thornton}',
+                      'NORMAL_LAWS = {"hertz": hertz, "thornton": thornton, '
+                      '"hertz_twin": hertz_twin}')]:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    reg.write_text(text)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+           "CHAINODE_COMPILE_AHEAD": "0"}
+    out = subprocess.run([sys.executable, "-c", THIRD], capture_output=True, text=True,
+                         timeout=900, env=env, cwd=str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["same"] and r["energy"]
+    assert r["state"] == ["calls"]
+    # CVODE's C callbacks for the new law were made by the registry too (two kinds
+    # of spheres times two wall laws; compiled at a run's first use, not here)
+    assert len(r["callbacks"]) == 4
