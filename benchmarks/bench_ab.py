@@ -80,8 +80,13 @@ class Worker:
     """A process that times configurations of one package on request."""
 
     def __init__(self, path, package):
+        # without compile-ahead helpers: up to ae3c2e5 a helper imported the package
+        # by the name "chainode", not the base's "chainode_base", failed, and the
+        # base's every run started one again (0.7 s of waiting per run)
+        env = {**os.environ, "CHAINODE_COMPILE_AHEAD": "0"}
         self.p = subprocess.Popen([sys.executable, "-c", WORKER, path, package, HERE],
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                  env=env)
 
     def time(self, name):
         self.p.stdin.write(name + "\n")

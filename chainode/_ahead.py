@@ -223,8 +223,8 @@ def _start_helper(integ, stem):
     with open(payload, "wb") as fh:
         pickle.dump(job, fh)
     parent = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    code = (f"import sys; sys.path.insert(0, {parent!r}); "
-            "from chainode._ahead import _helper; _helper()")
+    code = (f"import sys; sys.path.insert(0, {parent!r}); "  # (this package, by its own name)
+            f"from {__package__}._ahead import _helper; _helper()")
     p = subprocess.Popen([sys.executable, "-c", code, payload], stdin=subprocess.DEVNULL,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     return p, payload

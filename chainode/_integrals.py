@@ -135,8 +135,8 @@ def _damping_ends(y, par, sp, hs, tr, e):
         dp = 0.0
         g = 1.0
         if in_contact(d):
-            sq = np.sqrt(d)
-            fe = k * d * sq
+            sq = np.sqrt(d)  # (the damping's own sqrt(d); the elastic force is the law's)
+            fe = contact_force(d, k)
             g = fe + c * sq * dd  # the unclipped total force: the margin
             p = damping_force(d, dd, k, par.damping, fe) * dd
             if g > 0.0:
