@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._compile import inline
+from .hertz import c_arrays, from_c  # noqa: F401  (no state, as Hertz: none through C)
 
 __all__ = ["STATE", "OPS", "state_for", "describe", "GUARD_BAND", "GUARD_ULPS", "shear",
            "shear_spring_force", "wall_force", "wall_stiffness", "shear_energy", "stick_limit",
@@ -154,17 +155,6 @@ def _switch(w, i, x, v, mode, f, s_max):
 def _step(w, i, s, dx, x_old, x_new, mode, s_max, f, k):
     s_new, new, slid = clip(s, dx, s_max)
     return s_new, new, slid, shear_spring_force(s_new, k), shear_energy(s_new, k)
-
-
-@inline
-def from_c(addresses, n, depth):
-    """The state in a C callback: none."""
-    return None
-
-
-def c_arrays(state):
-    """No arrays to pass to the C callbacks."""
-    return None, 0
 
 
 #: the law's operations, by the names of :data:`chainode.laws.WALL_OPS`
