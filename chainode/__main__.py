@@ -20,4 +20,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    rc = main()
+    if rc == 130:  # a study interrupted: out at once (see chainode._pool.exit_interrupted)
+        from ._pool import exit_interrupted
+        exit_interrupted(rc)
+    sys.exit(rc)

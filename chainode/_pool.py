@@ -29,7 +29,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 
-__all__ = ["run_all", "die_with_parent", "TASKS_PER_THREAD", "WORKER_WAIT", "WorkerDied"]
+__all__ = ["run_all", "die_with_parent", "exit_interrupted", "TASKS_PER_THREAD", "WORKER_WAIT",
+           "WorkerDied"]
 
 #: on Dask, the items go in chunks: about this many per worker thread
 TASKS_PER_THREAD = 4
@@ -40,6 +41,23 @@ WORKER_WAIT = 60.0
 def _apply(fn, chunk):
     """``fn`` over a chunk of items (one Dask task)."""
     return [fn(it) for it in chunk]
+
+
+def exit_interrupted(code: int = 130):
+    """Leave the process now, after a Ctrl-C a command-line tool has reported.
+
+    Python's own exit joins a process pool's manager thread and its worker
+    processes; after the workers were ended mid-run (:func:`_stop`) that
+    join can wait forever (CPython issues 83386, a hang at exit after
+    ``shutdown(wait=False)``, and 94777, a queue's feeder thread blocked on
+    a pipe no worker reads).  Seen once in CI: the sweep said "interrupted"
+    and did not end within 60 s.  Nothing is pending here: every finished
+    case is on disk already (written atomically), and the workers end with
+    this process (:func:`die_with_parent`).
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def die_with_parent(parent: int) -> None:

@@ -386,8 +386,13 @@ def test_a_registered_law_lacking_an_operation_is_named():
     half = types.SimpleNamespace(__name__="mylaw", STATE=None, OPS={"force": None})
     with pytest.raises(TypeError, match="'mine' .*lacks contact, energy, stiffness"):
         laws._check_registry({"mine": half}, laws.NORMAL_OPS, "contact")
-    two_without_state = {"a": types.SimpleNamespace(STATE=None, OPS=dict.fromkeys(laws.WALL_OPS)),
-                         "b": types.SimpleNamespace(STATE=None, OPS=dict.fromkeys(laws.WALL_OPS))}
+    no_hooks = types.SimpleNamespace(__name__="mylaw", OPS=dict.fromkeys(laws.WALL_OPS))
+    with pytest.raises(TypeError, match="lacks STATE, state_for, describe, from_c, c_arrays$"):
+        laws._check_registry({"mine": no_hooks}, laws.WALL_OPS, "wall")
+    hooks = dict.fromkeys(laws.HOOKS["wall"])
+    two_without_state = {k: types.SimpleNamespace(__name__=k, STATE=None, **hooks,
+                                                  OPS=dict.fromkeys(laws.WALL_OPS))
+                         for k in ("a", "b")}
     with pytest.raises(TypeError, match="only one wall law may have no state"):
         laws._check_registry(two_without_state, laws.WALL_OPS, "wall")
 

@@ -278,3 +278,18 @@ def test_ctrl_c_stops_a_study_at_once_and_keeps_what_finished(tmp_path):
     assert time.time() - t0 < 10, err  # as for the sweep above
     assert proc.returncode == 130 and "interrupted" in err and err.strip().count("\n") == 0
     assert kept()
+
+
+def test_an_interrupted_tool_leaves_at_once_whatever_its_exit_would_wait_for():
+    # Python's exit joins what is left of a process pool (its manager thread,
+    # its workers), and after workers were ended mid-run that join can wait
+    # forever (CPython issues 83386, 94777; once in CI, a sweep said
+    # "interrupted" and had not ended 60 s later).  A thread that never ends
+    # stands for it here: sys.exit would wait for it, exit_interrupted must not.
+    code = ("import sys, threading\n"
+            "threading.Thread(target=threading.Event().wait).start()\n"
+            "print('interrupted', file=sys.stderr)\n"
+            "from chainode._pool import exit_interrupted\n"
+            "exit_interrupted(130)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 130 and p.stderr.strip() == "interrupted" and p.stdout == ""

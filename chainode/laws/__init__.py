@@ -60,13 +60,21 @@ NORMAL_LAWS = {"hertz": hertz, "thornton": thornton}
 WALL_LAWS = {"linear_coulomb": linear_coulomb, "mindlin_deresiewicz": mindlin_deresiewicz}
 
 
+#: what else a law's module must have (besides STATE and OPS): its state for a
+#: run and at the end, its state through the C callbacks, and (normal laws)
+#: what the stability limit and the largest force felt need
+HOOKS = {"contact": ("state_for", "describe", "from_c", "c_arrays", "stiffest",
+                     "loading_force_of"),
+         "wall": ("state_for", "describe", "from_c", "c_arrays")}
+
+
 def _check_registry(registry, ops, kind):
     """Every law names its state and has every operation (a newcomer's law, checked at import)."""
     for name, mod in registry.items():
         missing = [op for op in ops if op not in getattr(mod, "OPS", {})]
-        if missing or not hasattr(mod, "STATE"):
-            raise TypeError(f"{kind} law {name!r} ({mod.__name__}) lacks "
-                            f"{', '.join(missing) or 'STATE'}")
+        missing += [h for h in ("STATE", *HOOKS[kind]) if not hasattr(mod, h)]
+        if missing:
+            raise TypeError(f"{kind} law {name!r} ({mod.__name__}) lacks {', '.join(missing)}")
     if sum(mod.STATE is None for mod in registry.values()) > 1:
         raise TypeError(f"only one {kind} law may have no state (it is told apart by its type)")
 
@@ -111,11 +119,15 @@ def _dispatcher(registry, kind, op, args, name):
     (Made from the signature in NORMAL_OPS or WALL_OPS: the overload's
     implementation must take the same arguments as the function.)
     """
+    def lookup(state):  # (in Python: the law of this state)
+        return _module_of_state(registry, state, kind).OPS[op]
+
+    def impl_of(t):  # (in numba, at typing: the law of this type, None if not a law's)
+        mod = _module_of_type(registry, t)
+        return None if mod is None else mod.OPS[op]
+
     first = args.split(",")[0]
-    ns = {"__name__": __name__,
-          "lookup": lambda state: _module_of_state(registry, state, kind).OPS[op],
-          "impl_of": lambda t: (lambda m: None if m is None else m.OPS[op])(
-              _module_of_type(registry, t))}
+    ns = {"__name__": __name__, "lookup": lookup, "impl_of": impl_of}
     src = (f"def {name}({args}):\n"
            f"    return lookup({first})({args})\n"
            f"def typer({args}):\n"

@@ -110,7 +110,11 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     try:
-        sys.exit(main())
+        rc = main()
+        if rc == 130:  # interrupted: out at once (see _pool.exit_interrupted)
+            from .._pool import exit_interrupted
+            exit_interrupted(rc)
+        sys.exit(rc)
     except BrokenPipeError:  # (the listing piped into head)
         sys.stderr.close()
         sys.exit(0)
