@@ -26,7 +26,7 @@ from chainode import _compile
 
 RUN = """
 import json, chainode as cn
-from chainode import _ahead, _cvode_loop, _leapfrog
+from chainode import _ahead, _capi, _cvode_loop, _leapfrog
 c = cn.Chain(n=30, mu=0.3, normal_force=4.0)
 a = cn.simulate(c, 1e-3, rtol=1e-10, n_out=3)
 b = cn.simulate(c, 1e-3, "central_difference", dt=1e-8, n_out=3)
@@ -37,6 +37,8 @@ print(json.dumps({"cvode": a.dissipated_fraction, "cd": b.dissipated_fraction,
                   "loop_hits": sum(loop.cache_hits.values()),
                   "loop_misses": sum(loop.cache_misses.values()),
                   "cd_hits": sum(_leapfrog.leapfrog.stats.cache_hits.values()),
+                  "callback_hits": _capi._rhs_uniform_c.cfunc.cache_hits
+                  + _capi._root_uniform_c.cfunc.cache_hits,
                   "ahead": _ahead.enabled(), "ahead_failure": _ahead.last_failure}))
 """
 
@@ -114,8 +116,9 @@ def test_a_force_law_edited_in_one_place_changes_both_integrators(runs):
 
 def test_an_unchanged_package_loads_its_kernels_from_the_cache(runs):
     base, variant, again, _ = runs
-    # unchanged sources: both loops loaded from the cache
-    assert again["loop_hits"] == 1 and again["cd_hits"] == 1
+    # unchanged sources: both loops and CVODE's C callbacks loaded from the cache
+    # (the callbacks were once compiled again in every process: see docs/engine.md)
+    assert again["loop_hits"] == 1 and again["cd_hits"] == 1 and again["callback_hits"] == 2
     assert variant["cd_hits"] == 0  # the edit to laws/hertz.py recompiled the central difference
     assert again["cvode"] == base["cvode"] and again["cd"] == base["cd"]
 
