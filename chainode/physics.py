@@ -1,8 +1,10 @@
 """The model, written once: forces, energies, switching guards and the ledger terms.
 
 Every integrator and every ledger calls these small compiled functions; to
-change the physics, edit them here (and nowhere else).  MODEL.md gives the
-equations; the names below follow it.
+change the physics, edit them here (and nowhere else), or, for a contact
+law, its own module in :mod:`chainode.laws` (Hertz's and the paper's wall
+law are re-exported here).  MODEL.md gives the equations; the names below
+follow it.
 
 State of sphere ``i`` (array index, striker = 0): displacement ``x_i`` from
 the touching start position and velocity ``v_i``.  Each walled sphere adds a
