@@ -22,7 +22,7 @@ from .laws import (
     contact_law_force,
     contact_law_step,
     contact_law_work,
-    wall_law_microslip,
+    wall_law_sample,
     wall_law_step,
     wall_memory_count,
 )
@@ -161,8 +161,9 @@ def _microslip(st, par, sp, na):
     if wall_memory_count(st.walls) != 0:
         for i in range(par.first_wall, na):
             if at(sp.walled, i):
-                w += wall_law_microslip(st.walls, i, st.x[i], st.mode[i], at(sp.wall_k, i),
-                                        at(sp.wall_f, i), at(sp.s_max, i))
+                k, f = at(sp.wall_k, i), at(sp.wall_f, i)
+                w += wall_law_sample(st.walls, i, st.x[i], st.mode[i], 0.0, k, f, k, f,
+                                     at(sp.s_max, i))[3]
     return w
 
 

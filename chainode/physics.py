@@ -28,7 +28,7 @@ from numba import types
 from numba.extending import overload
 
 from ._compile import inline, kernel
-from .laws import contact_law, contact_law_work, wall_law_microslip, wall_law_shear
+from .laws import contact_law, contact_law_work, wall_law_sample
 from .laws.hertz import contact, contact_energy, contact_force, contact_stiffness, in_contact
 from .laws.linear_coulomb import (
     GUARD_BAND,  # (the paper's wall law, its own module)
@@ -331,10 +331,10 @@ def shears(x, mode, anchor, sp, out, walls):
     micro = 0.0
     for i in range(x.size):
         if i > 0 and at(sp.walled, i):  # (the striker has no walls)
-            out[i] = wall_law_shear(walls, i, x[i], mode[i], anchor[i], at(sp.wall_k, i),
-                                    at(sp.wall_f, i), at(sp.s_max, i))
-            micro += wall_law_microslip(walls, i, x[i], mode[i], at(sp.wall_k, i),
-                                        at(sp.wall_f, i), at(sp.s_max, i))
+            k, f = at(sp.wall_k, i), at(sp.wall_f, i)
+            out[i], mw = wall_law_sample(walls, i, x[i], mode[i], anchor[i], k, f, k, f,
+                                         at(sp.s_max, i))[2:]
+            micro += mw
         else:
             out[i] = 0.0
     return micro

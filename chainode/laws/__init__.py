@@ -27,8 +27,8 @@ from __future__ import annotations
 from numba import types
 from numba.extending import overload
 
-__all__ = ["WALL_LAWS", "wall_law_force", "wall_law_sample", "wall_law_stiffness", "wall_law_shear",
-           "wall_law_microslip", "wall_law_guard", "wall_memory_count", "NORMAL_LAWS",
+__all__ = ["WALL_LAWS", "wall_law_force", "wall_law_sample", "wall_law_stiffness",
+           "wall_law_guard", "wall_memory_count", "NORMAL_LAWS",
            "law_module", "contact_law_force", "contact_law",
            "contact_law_energy",
            "contact_law_stiffness", "contact_law_work", "contact_law_guard",
@@ -45,8 +45,6 @@ NORMAL_OPS = {"force": "c, j, d, k", "contact": "c, j, d, k", "energy": "c, j, d
 #: the same per unit mass); ``step`` is the central difference's rule
 WALL_OPS = {"force": "w, i, x, mode, anchor, k, f, s_max",
             "stiffness": "w, i, x, mode, k, s_max",
-            "shear": "w, i, x, mode, anchor, k, f, s_max",
-            "microslip": "w, i, x, mode, k, f, s_max",
             "guard": "w, i, x, v, mode, anchor, limit, s_max",
             "sample": "w, i, x, mode, anchor, k, f, km, fm, s_max",
             "switch": "w, i, x, v, mode, f, s_max",
@@ -162,8 +160,6 @@ contact_law_step = _normal("step")
 
 wall_law_force = _wall("force")
 wall_law_stiffness = _wall("stiffness")
-wall_law_shear = _wall("shear")
-wall_law_microslip = _wall("microslip")
 wall_law_guard = _wall("guard")
 #: (force, stiffness, shear, microslip work) of a sphere's walls at once: the
 #: force and stiffness with ``km``, ``fm``, the shear and microslip with ``k``,

@@ -126,16 +126,6 @@ def _stiffness(w, i, x, mode, k, s_max):
 
 
 @inline
-def _shear(w, i, x, mode, anchor, k, f, s_max):
-    return shear(x, mode, anchor, s_max)
-
-
-@inline
-def _microslip(w, i, x, mode, k, f, s_max):
-    return 0.0
-
-
-@inline
 def _guard(w, i, x, v, mode, anchor, limit, s_max):
     return guard(x, v, mode, anchor, limit)
 
@@ -158,5 +148,5 @@ def _step(w, i, s, dx, x_old, x_new, mode, s_max, f, k):
 
 
 #: the law's operations, by the names of :data:`chainode.laws.WALL_OPS`
-OPS = {"force": _force, "stiffness": _stiffness, "shear": _shear, "microslip": _microslip,
-       "guard": _guard, "sample": _sample, "switch": _switch, "step": _step}
+OPS = {"force": _force, "stiffness": _stiffness, "guard": _guard, "sample": _sample,
+       "switch": _switch, "step": _step}

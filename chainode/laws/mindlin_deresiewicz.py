@@ -81,6 +81,7 @@ SWITCH_REVERSAL, SWITCH_MEMORY, SWITCH_FULL_SLIP, SWITCH_STICK = range(4)
 TINY = 1e-300
 
 
+@inline
 def full_slip_displacement(s_max):
     """``delta_s = 1.5 f / k``: 1.5 times the paper's stick limit ``s_max = f / k``."""
     return 1.5 * s_max
@@ -311,7 +312,7 @@ def sample(w, i, x, mode, k_lin, f, km, fm, s_max):
     if mode != 0:
         t = mode * f
         return -(mode * fm), 0.0, mode * s_max, w.w_closed[i] - 0.5 * t * t / k_lin
-    c, work, sb = _curve(w, i, x, f, 1.5 * s_max)
+    c, work, sb = _curve(w, i, x, f, full_slip_displacement(s_max))
     t = f * c
     return -(fm * c), km * sb, t * (1.0 / k_lin), w.w_closed[i] + work - 0.5 * t * t / k_lin
 
@@ -408,31 +409,19 @@ def _step_across(w, i, x_old, x_new, mode, f, ds):
 def _force(w, i, x, mode, anchor, k, f, s_max):
     if mode != 0:
         return -(mode * f)
-    return -load(w, i, x, f, 1.5 * s_max)
+    return -load(w, i, x, f, full_slip_displacement(s_max))
 
 
 @inline
 def _stiffness(w, i, x, mode, k, s_max):
     if mode != 0:
         return 0.0
-    return stiffness(w, i, x, k, 1.5 * s_max)
-
-
-@inline
-def _shear(w, i, x, mode, anchor, k, f, s_max):
-    if mode != 0:
-        return mode * s_max
-    return load(w, i, x, f, 1.5 * s_max) / k
-
-
-@inline
-def _microslip(w, i, x, mode, k, f, s_max):
-    return microslip(w, i, x, mode, f, k, 1.5 * s_max)
+    return stiffness(w, i, x, k, full_slip_displacement(s_max))
 
 
 @inline
 def _guard(w, i, x, v, mode, anchor, limit, s_max):
-    return guard(w, i, x, v, mode, 1.5 * s_max)
+    return guard(w, i, x, v, mode, full_slip_displacement(s_max))
 
 
 @inline
@@ -442,12 +431,12 @@ def _sample(w, i, x, mode, anchor, k, f, km, fm, s_max):
 
 @inline
 def _switch(w, i, x, v, mode, f, s_max):
-    return switch(w, i, x, v, mode, f, 1.5 * s_max)[0]
+    return switch(w, i, x, v, mode, f, full_slip_displacement(s_max))[0]
 
 
 @inline
 def _step(w, i, s, dx, x_old, x_new, mode, s_max, f, k):
-    new, slid, t, work = step_work(w, i, x_old, x_new, mode, f, 1.5 * s_max)
+    new, slid, t, work = step_work(w, i, x_old, x_new, mode, f, full_slip_displacement(s_max))
     return t * (1.0 / k), new, slid, -t, work  # (1 / k hoisted out of the loop)
 
 
@@ -470,5 +459,5 @@ def c_arrays(state):
 
 
 #: the law's operations, by the names of :data:`chainode.laws.WALL_OPS`
-OPS = {"force": _force, "stiffness": _stiffness, "shear": _shear, "microslip": _microslip,
-       "guard": _guard, "sample": _sample, "switch": _switch, "step": _step}
+OPS = {"force": _force, "stiffness": _stiffness, "guard": _guard, "sample": _sample,
+       "switch": _switch, "step": _step}
