@@ -83,6 +83,8 @@ def _declare(lib):
         "CVodeGetDky": (C.c_int, [_vp, C.c_double, C.c_int, _vp]),
         "CVodeGetNumSteps": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeGetNumRhsEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
+        "CVodeGetNumErrTestFails": (C.c_int, [_vp, C.POINTER(C.c_long)]),
+        "CVodeGetNumGEvals": (C.c_int, [_vp, C.POINTER(C.c_long)]),
         "CVodeGetCurrentOrder": (C.c_int, [_vp, C.POINTER(C.c_int)]),
         "CVodeGetLastOrder": (C.c_int, [_vp, C.POINTER(C.c_int)]),
         "CVodeFree": (None, [C.POINTER(_vp)]),
@@ -482,7 +484,9 @@ class CApiStepper:
         for field, name in (("f_cvode", "CVode"), ("f_get_dky", "CVodeGetDky"),
                             ("f_reinit", "CVodeReInit"), ("f_set_stop_time", "CVodeSetStopTime"),
                             ("f_num_steps", "CVodeGetNumSteps"),
-                            ("f_num_rhs", "CVodeGetNumRhsEvals")):
+                            ("f_num_rhs", "CVodeGetNumRhsEvals"),
+                            ("f_num_err_fails", "CVodeGetNumErrTestFails"),
+                            ("f_num_g", "CVodeGetNumGEvals")):
             r[field] = C.cast(L[name], _vp).value
 
     def resize(self, t_hist, y_hist, f_hist):
@@ -544,10 +548,15 @@ class CApiStepper:
             raise RuntimeError(f"{what} failed with flag {flag}")
 
     def counters(self):
-        """(steps, rhs evaluations, jacobian evaluations) since construction."""
+        """The counters since construction, restarts included.
+
+        (steps, rhs evaluations, jacobian evaluations: 0, error-test failures,
+        root evaluations)
+        """
         rec = self.record.copy()  # restarted instances' counters plus the current one's
         add_counters(rec[0])
-        return np.array([rec[0]["steps"], rec[0]["rhs_evals"], 0], np.int64)
+        return np.array([rec[0]["steps"], rec[0]["rhs_evals"], 0, rec[0]["err_fails"],
+                         rec[0]["root_evals"]], np.int64)
 
     def close(self):
         """Free the SUNDIALS objects."""

@@ -69,7 +69,7 @@ __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS
 
 CAPI, PYTHON = 0, 1
 CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
-CV_ONE_STEP = 2
+CV_NORMAL, CV_ONE_STEP = 1, 2
 
 #: A stepper as the compiled loop sees it.
 STEPPER = np.dtype([
@@ -87,8 +87,12 @@ STEPPER = np.dtype([
     ("f_set_stop_time", "i8"),
     ("f_num_steps", "i8"),
     ("f_num_rhs", "i8"),
+    ("f_num_err_fails", "i8"),
+    ("f_num_g", "i8"),
     ("steps", "i8"),        # counters of CVODE instances already restarted
     ("rhs_evals", "i8"),
+    ("err_fails", "i8"),    # ... error-test failures, root-function evaluations
+    ("root_evals", "i8"),
     ("f_resize", "i8"),     # CVodeResizeHistory (0: none), CVodeGetCurrentOrder, ...
     ("f_order", "i8"),
     ("f_last_order", "i8"),  # ... CVodeGetLastOrder
@@ -301,12 +305,19 @@ def reinit(stp, t, y, t_end):
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
 def add_counters(stp):
-    """Add CVODE's step and RHS counters to the record (before CVodeReInit zeroes them)."""
+    """Add CVODE's counters to the record (before CVodeReInit zeroes them).
+
+    Steps, right-hand sides, error-test failures, root-function evaluations.
+    """
     cnt = i64_array(stp.counter, 1)  # a C long: 64 bits on the platforms of the wheel
     c_get_counter(stp.f_num_steps, stp.mem, stp.counter)
     stp.steps += cnt[0]
     c_get_counter(stp.f_num_rhs, stp.mem, stp.counter)
     stp.rhs_evals += cnt[0]
+    c_get_counter(stp.f_num_err_fails, stp.mem, stp.counter)
+    stp.err_fails += cnt[0]
+    c_get_counter(stp.f_num_g, stp.mem, stp.counter)
+    stp.root_evals += cnt[0]
 
 
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
@@ -360,6 +371,36 @@ def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
         rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), stp.nv_offset, n))
     return np.int64(c_resize_history(stp.f_resize, stp.mem, stp.hist_t, stp.hist_y, stp.hist_f,
                                      np.int32(need), np.int32(need)))
+
+
+#: :func:`clear_root_flag` asks CVODE for the state this fraction of ``t``
+#: before the switch at ``t`` (10^4 times CVODE's time roundoff there)
+CLEAR_BACK = 1e-10
+
+
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+def clear_root_flag(stp, t, t_prev):
+    """After a rebuild at the switch ``t``: CVODE's "a root was found here" flag cleared.
+
+    CVODE clears it only when a call finds no root between the last root
+    and a later current time; a rebuild sets its time back to the root, so
+    the flag stays set, and every later call evaluated the root functions
+    once more at the last step end (with a dense output): 2.1 root
+    evaluations per step instead of 1 (CVodeGetNumGEvals, paper case, rtol
+    1e-10).  Two calls clear it: one that returns the state ``CLEAR_BACK t``
+    before ``t`` (CV_NORMAL: interpolated, no step), then one that finds no
+    root between ``t`` and ``t`` and returns ``t`` (CV_ONE_STEP: no step
+    either).  Both write to the dense-output vector, not the state.  Only
+    where that time lies inside CVODE's last step (it began at ``t_prev``,
+    the step end before the switch); else the flag stays.
+    """
+    back = CLEAR_BACK * abs(t)
+    if 2.0 * back >= t - t_prev:
+        return np.int64(0)
+    flag = c_cvode(stp.f_cvode, stp.mem, t - back, stp.dky, stp.tret, CV_NORMAL)
+    if flag < 0:
+        return np.int64(flag)
+    return np.int64(c_cvode(stp.f_cvode, stp.mem, t, stp.dky, stp.tret, CV_ONE_STEP))
 
 
 # ------------------------------------------------------------------- the loop
@@ -454,6 +495,11 @@ def _on_root(stp, lp, drv, ya, par, sp, hs, tr, log, frames, first, hist):
             return False
         if flag != TOO_LITTLE_HISTORY:
             drv.rebuilds += 1
+            flag = clear_root_flag(stp, t, hist.t[drv.hist_head])
+            if flag < 0:
+                drv.exit = EXIT_CVODE_FAILED
+                drv.flag = flag
+                return False
             push_history(hist, drv, t, ya)
             return True
     if restart:

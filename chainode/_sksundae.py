@@ -89,12 +89,15 @@ class SksundaeStepper:
             self._last = None
 
     def counters(self):
-        """(steps: 0, the loop counts them; rhs evaluations; jacobian evaluations)."""
+        """(steps: 0, the loop counts them; rhs evaluations; jacobian evaluations; 0; 0).
+
+        (Error-test failures and root evaluations: not reported by this backend.)
+        """
         f, j = self._nfev, self._njev
         if self._last is not None:
             f += int(self._last.nfev)
             j += int(self._last.njev)
-        return np.array([0, f, j], np.int64)
+        return np.array([0, f, j, 0, 0], np.int64)
 
     def close(self):
         """Forget the solver."""

@@ -171,7 +171,7 @@ class _Run:
     hist: object = None
     t: float = 0.0
     resizes: int = 0
-    counts: np.ndarray = field(default_factory=lambda: np.zeros(3, np.int64))
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(5, np.int64))
 
 
 class CvodeIntegrator(Integrator):
@@ -526,7 +526,7 @@ class CvodeIntegrator(Integrator):
     def _run_record(self, t, y, hs, tr, log, d, frames, counts) -> RunRecord:
         n = self.chain.n
         sp = self.spheres
-        steps, nfev, njev = (int(v) for v in counts)
+        steps, nfev, njev, netf, nge = (int(v) for v in counts)
         if self.setting("backend") == "sksundae":  # it does not report steps
             steps = int(d["steps"])
         nev = int(d["events"])
@@ -551,5 +551,5 @@ class CvodeIntegrator(Integrator):
             spheres=SphereRecords(work_sphere, vmax, tr.tvmax.copy(), dmax[:n - 1],
                                   tr.tdmax[:n - 1].copy(), hs.first_slip.copy()),
             events=tuple(a[:nev].copy() for a in log),
-            cost=RunCost(steps, nfev, njev, int(d["restarts"]), int(d["rebuilds"])),
+            cost=RunCost(steps, nfev, njev, int(d["restarts"]), int(d["rebuilds"]), netf, nge),
             contacts=hs.contacts, walls=hs.walls)

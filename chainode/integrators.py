@@ -162,13 +162,18 @@ class SphereRecords:
 
 @dataclass
 class RunCost:
-    """What a run cost: accepted steps, right-hand sides, Jacobians, restarts, rebuilds."""
+    """What a run cost: steps, right-hand sides, Jacobians, restarts, rebuilds, and more.
+
+    (CVODE also reports its error-test failures and root-function evaluations.)
+    """
 
     steps: int
     rhs_evals: int
     jac_evals: int = 0
     restarts: int = 0
     rebuilds: int = 0
+    error_test_failures: int = 0
+    root_evals: int = 0
 
 
 @dataclass
@@ -401,6 +406,7 @@ class Integrator(ABC):
             method=self.name, steps=int(cost.steps), rhs_evals=int(cost.rhs_evals),
             jac_evals=int(cost.jac_evals), events=int(rec.events[0].size),
             restarts=int(cost.restarts), rebuilds=int(cost.rebuilds), wall_time=wall,
+            error_test_failures=int(cost.error_test_failures), root_evals=int(cost.root_evals),
             settings=_plain(self.effective()))
         notes = list(chain.notes) + list(rec.notes) + ([note] if note else [])
         if float(rec.t_end) < self.final_time() * (1 - 1e-12):

@@ -45,6 +45,12 @@ class SolverStats:
         rebuilt in the new modes (``restart="rebuild"``; CVODE only).
     settings : dict
         The integrator settings used (``rtol``/``atol``/``max_step`` or ``dt``).
+    error_test_failures : int
+        Steps CVODE rejected by its local error test and took again smaller
+        (CVODE on the capi backend only; 0 otherwise).
+    root_evals : int
+        Evaluations of the switching functions by CVODE: one per step, plus
+        those that locate each switch (capi backend only; 0 otherwise).
     """
 
     method: str
@@ -56,6 +62,8 @@ class SolverStats:
     wall_time: float
     rebuilds: int = 0
     settings: dict = field(default_factory=dict)
+    error_test_failures: int = 0
+    root_evals: int = 0
 
     def as_dict(self) -> dict:
         """Plain-dict view (JSON-friendly)."""

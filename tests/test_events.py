@@ -94,6 +94,19 @@ def test_restart_policy_does_not_change_the_answer(base, restart):
     np.testing.assert_allclose(other.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
 
 
+def test_a_rebuild_leaves_one_root_evaluation_per_step(base):
+    # CVODE evaluates the switching functions once per step, plus ~10 times
+    # to locate each switch.  A rebuild sets CVODE's time back to the root,
+    # which left its "root found" flag set: every later step then paid one
+    # more evaluation (measured 2.1 per step, 1.1 extra; clear_root_flag:
+    # 0.22 extra, ~12 a switch, on this run 0.26).  0.5 is 2x from both;
+    # the count moves by a few per switch with rounding, not by 2x.
+    st = base.stats
+    assert st.rebuilds > 100 and st.root_evals > st.steps
+    assert (st.root_evals - st.steps) / st.steps < 0.5, (st.root_evals, st.steps)
+    assert st.error_test_failures > 0  # counted (the contacts' onsets fail some steps)
+
+
 def test_window_does_not_change_the_answer(base):
     # integrating only the moving spheres: the left-out ones move < 1e-100 m
     full = cn.simulate(CHAIN, 3e-3, t_eval=np.linspace(0, 3e-3, 11), rtol=1e-10, window=False)
