@@ -34,6 +34,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 CONFIGS = {
+    "cvode rtol=1e-5": dict(rtol=1e-5),
     "cvode rtol=1e-6": dict(rtol=1e-6),
     "cvode rtol=1e-8": dict(rtol=1e-8),
     "cvode rtol=1e-10": dict(rtol=1e-10),

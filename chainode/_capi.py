@@ -181,6 +181,7 @@ CALLBACK_DATA = np.dtype([
     ("anchor", "i8"), ("limit", "i8"),
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
+    ("room", "i8"),  # the spheres' guards (the window's, then 1s up to room: see guards)
     ("atol", "i8"), ("rtol", "f8"),  # (a resizable stepper's error weights: see _ewt_c)
     # a contact law with history: the addresses of its state's arrays, a depth (0: Hertz)
     ("law_arrays", "i8"), ("law_depth", "i8"),
@@ -271,7 +272,7 @@ def _root_template(t, yv, gout, ud):
     hs = _hybrid_state(cb, contacts_of(cb.law_arrays, cb.n, cb.law_depth),
                        walls_of(cb.wall_arrays, cb.n, cb.wall_depth))
     guards(nvector_data(yv, cb.nv_offset, cb.neq), pars[0], spheres_of(cb), hs,
-           carray(gout, (cb.ng,)))
+           carray(gout, (cb.ng,)), cb.room)
     return 0
 
 
@@ -365,7 +366,8 @@ class CApiStepper:
     :class:`~chainode.physics.SphereColumns` and :func:`column_table` of
     the same as arrays; ``hs``: the
     :class:`~chainode._hybrid.HybridState` (both must outlive the stepper);
-    ``neq``: state length; ``ng``: root functions; ``settings``: the
+    ``neq``: state length; ``ng``: root functions, ``room``: of them the
+    spheres' guards (default ``neq / 2 - 1``: see ``_hybrid.guards``); ``settings``: the
     run's settings (``Integrator.effective()``: the resolved
     :class:`chainode.CvodeOptions` with the run's decisions, ``max_step``
     among them); ``max_num_steps``: CVODE's limit per call.
@@ -374,7 +376,7 @@ class CApiStepper:
     name = "capi"
 
     def __init__(self, params, spheres, hs, neq, ng, settings, atol, max_num_steps,
-                 t_end, resizable=False, rebuild=False):
+                 t_end, resizable=False, rebuild=False, room=None):
         lib = _load()
         if lib is None:
             raise RuntimeError(f"CVODE C API unavailable: {_ERR}")
@@ -391,6 +393,7 @@ class CApiStepper:
                 d[name] = getattr(hs, name).ctypes.data
         d["n"], d["zeno_switches"] = hs.mode.size, hs.recent.shape[1]
         d["neq"], d["ng"], d["nv_offset"] = neq, ng, L["_offset"]
+        d["room"] = self.room = neq // 2 - 1 if room is None else room
         from .laws import law_module, wall_law_module
         normal, wall = law_module(hs.contacts), wall_law_module(hs.walls)
         for state, mod, field in ((hs.contacts, normal, "law"), (hs.walls, wall, "wall")):
@@ -399,6 +402,10 @@ class CApiStepper:
                 self._keep += (arrays,)
                 d[field + "_arrays"], d[field + "_depth"] = arrays.ctypes.data, depth
         table = CALLBACKS[_law_name(normal), _law_name(wall), bool(params[0]["uniform"])]
+        # a resizable stepper's vectors have room for the whole chain (their
+        # length is set in place as the window grows: see resize)
+        self._cap = 2 * hs.mode.size if resizable else neq
+        self._lengths = {}  # a vector's length field, by vector (see _set_length)
         self._vectors(neq, settings, atol)
         self._set_up_cvode(table, settings, atol, neq, ng,
                            max_num_steps, resizable)
@@ -409,9 +416,7 @@ class CApiStepper:
         L = self._lib
         self._ctx = _vp()
         self._check(L["SUNContext_Create"](0, C.byref(self._ctx)), "SUNContext_Create")
-        self._yv = L["N_VNew_Serial"](neq, self._ctx)
-        self._av = L["N_VNew_Serial"](neq, self._ctx)
-        self._dky = L["N_VNew_Serial"](neq, self._ctx)
+        self._yv, self._av, self._dky = (self._new_vector(neq) for _ in range(3))
         #: operation-table entries pointed at :mod:`chainode._nvector` (before
         #: CVodeInit: CVODE and the nonlinear solver clone their vectors from these)
         self.vector_kernels = 0
@@ -419,10 +424,31 @@ class CApiStepper:
             for v in (self._yv, self._av):
                 self.vector_kernels = _nvector.install(L["_nvec"], v, L["_offset"],
                                                        scratch_vector(L, self._ctx))
-        y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (neq,))
-        y[:] = 0.0
-        self._y = y
+        self._ybuf = np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._yv), (self._cap,))
+        self._ybuf[:] = 0.0
+        self._y = self._ybuf[:neq]
         np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = atol[:neq]
+
+    def _new_vector(self, neq):
+        """A serial N_Vector of ``neq`` entries with room for ``self._cap``."""
+        v = self._lib["N_VNew_Serial"](self._cap, self._ctx)
+        if neq != self._cap:
+            self._set_length(v, neq)
+        return v
+
+    def _set_length(self, v, neq):
+        """The length of the serial vector ``v`` set in place (its data has room for it).
+
+        The content struct is ``{sunindextype length; sunbooleantype own_data;
+        sunrealtype *data}``: the data pointer's offset (measured at load,
+        8 or 16 bytes) says the width of the length, which comes first.
+        """
+        assert neq <= self._cap
+        lengths = self._lengths.get(v)
+        if lengths is None:  # (a cast per call measured ~1 us: the field is kept)
+            width = {8: C.c_int32, 16: C.c_int64}[self._lib["_offset"]]
+            lengths = self._lengths[v] = width.from_address(C.cast(v, C.POINTER(C.c_int64))[0])
+        lengths.value = neq
 
     def _set_up_cvode(self, callbacks, settings, atol, neq, ng, max_num_steps, resizable):
         """CVODE made and set: method, callbacks, tolerances, solver, roots, limits."""
@@ -466,13 +492,11 @@ class CApiStepper:
         r["tret"] = self._scalars.ctypes.data
         r["counter"] = self._scalars.ctypes.data + 8
         self._hist = None
-        if rebuild:  # room for a history rebuilt at a switch (see _cvode_loop.rebuild_history)
-            self._hist = [L["N_VNew_Serial"](neq, self._ctx) for _ in range(2 * HISTORY)]
-            if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
-                _nvector.install(L["_nvec"], self._hist[0], L["_offset"],
-                                 scratch_vector(L, self._ctx))
+        if rebuild or self._cap > neq:  # room for a history (rebuild_history, resize)
             self._hist_t = np.zeros(HISTORY)
-            self._hist_p = np.array(self._hist, np.int64)  # (N_Vector pointers: 8 bytes)
+            self._hist_p = np.zeros(2 * HISTORY, np.int64)  # (N_Vector pointers: 8 bytes)
+            self._new_history_room(neq)
+        if rebuild:  # (see _cvode_loop.rebuild_history)
             r["hist_t"] = self._hist_t.ctypes.data
             r["hist_y"] = self._hist_p.ctypes.data
             r["hist_f"] = self._hist_p.ctypes.data + 8 * HISTORY
@@ -488,6 +512,24 @@ class CApiStepper:
                             ("f_num_err_fails", "CVodeGetNumErrTestFails"),
                             ("f_num_g", "CVodeGetNumGEvals")):
             r[field] = C.cast(L[name], _vp).value
+
+    def _new_history_room(self, neq):
+        """The vectors a history is handed to CVODE in (a rebuild, a resize): ``neq`` long.
+
+        Made once, with room for the whole chain; a resize sets their length.
+        """
+        L = self._lib
+        if self._hist is None:
+            self._hist = [self._new_vector(neq) for _ in range(2 * HISTORY)]
+            if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
+                _nvector.install(L["_nvec"], self._hist[0], L["_offset"],
+                                 scratch_vector(L, self._ctx))
+            self._hist_p[:] = self._hist
+            self._room = [np.ctypeslib.as_array(L["N_VGetArrayPointer"](v), (self._cap,))
+                          for v in self._hist]
+        else:
+            for v in self._hist:
+                self._set_length(v, neq)
 
     def resize(self, t_hist, y_hist, f_hist):
         """Give CVODE a longer state without a restart: CVodeResizeHistory.
@@ -505,37 +547,39 @@ class CApiStepper:
         L = self._lib
         neq = y_hist.shape[1]
         m = len(t_hist)
-        ctx = self._ctx
-        new = [L["N_VNew_Serial"](neq, ctx) for _ in range(3 + 2 * m)]
-        yv, av, dky, hy, hf = new[0], new[1], new[2], new[3:3 + m], new[3 + m:]
-        if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
-            for v in (yv, av, hy[0]):
-                _nvector.install(L["_nvec"], v, L["_offset"], scratch_vector(L, ctx))
-        for vs, rows in ((hy, y_hist), (hf, f_hist)):
-            for v, row in zip(vs, rows):
-                np.ctypeslib.as_array(L["N_VGetArrayPointer"](v), (neq,))[:] = row
-        np.ctypeslib.as_array(L["N_VGetArrayPointer"](av), (neq,))[:] = self._atol[:neq]
+        if m > HISTORY:
+            raise ValueError(f"a history of {m} step ends; room for {HISTORY}")
+        for v in (self._yv, self._av, self._dky):  # the same vectors, longer
+            self._set_length(v, neq)
+        self._new_history_room(neq)
+        for j in range(m):
+            self._room[j][:neq] = y_hist[j]
+            self._room[HISTORY + j][:neq] = f_hist[j]
+        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = self._atol[:neq]
         th = np.ascontiguousarray(t_hist, float)
-        hy_arr, hf_arr = (_vp * m)(*hy), (_vp * m)(*hf)
-        try:
-            d = self._data[0]
-            d["neq"] = neq  # (the callbacks read the length from here)
-            self._check(L["CVodeResizeHistory"](self._mem, th.ctypes.data_as(
-                C.POINTER(C.c_double)), hy_arr, hf_arr, m, m), "CVodeResizeHistory")
-            nls = L["SUNNonlinSol_FixedPoint"](yv, 0, ctx)
-            self._check(L["CVodeSetNonlinearSolver"](self._mem, nls), "SetNonlinearSolver")
-        finally:
-            for v in hy + hf:
-                L["N_VDestroy"](v)
+        d = self._data[0]
+        d["neq"] = neq  # (the callbacks read the length from here)
+        p = self._hist_p.ctypes.data
+        self._check(L["CVodeResizeHistory"](self._mem, th.ctypes.data_as(C.POINTER(C.c_double)),
+                                            C.cast(p, C.POINTER(_vp)),
+                                            C.cast(p + 8 * HISTORY, C.POINTER(_vp)), m, m),
+                    "CVodeResizeHistory")
+        nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
+        self._check(L["CVodeSetNonlinearSolver"](self._mem, nls), "SetNonlinearSolver")
         L["SUNNonlinSolFree"](self._nls)
-        for v in (self._yv, self._av, self._dky):
-            L["N_VDestroy"](v)
-        self._nls, self._yv, self._av, self._dky = nls, yv, av, dky
-        self._y = np.ctypeslib.as_array(L["N_VGetArrayPointer"](yv), (neq,))
+        self._nls = nls
+        self._y = self._ybuf[:neq]
         self._y[:] = y_hist[0]
-        r = self.record[0]
-        r["yout"], r["dky"] = int(yv), int(dky)
         return self._y
+
+    def order(self) -> int:
+        """The higher of CVODE's current and last order."""
+        q = C.c_int(0)
+        orders = []
+        for name in ("CVodeGetCurrentOrder", "CVodeGetLastOrder"):
+            self._check(self._lib[name](self._mem, C.byref(q)), name)
+            orders.append(q.value)
+        return max(orders)
 
     def state_view(self, y):
         """Where the event loop keeps the active state: CVODE's output vector (``y`` copied in)."""

@@ -477,9 +477,10 @@ def _on_root(stp, lp, drv, ya, par, sp, hs, tr, log, frames, first, hist):
         drv.sphere = log.index[drv.events - 1] + 1  # the one too many
         return False
     k = drv.window
-    grow = k < lp.n and edge_guard(ya) <= 0.0  # the window's edge guard fired
+    # the window's edge guard fired (a resized window grows at the next step end)
+    grow = k < lp.n and not lp.resize and edge_guard(ya) <= 0.0
     restart = new_slip or changed > 0 or lp.restart_always or grow
-    if restart and lp.window and k < lp.n:
+    if restart and lp.window and k < lp.n and not lp.resize:
         k_new = window_size(ya, k, lp.n, grow, lp.window_margin, lp.window_slack)
         if k_new > k:
             drv.exit = EXIT_WINDOW

@@ -40,9 +40,9 @@ from .physics import (
     stick_limit,
 )
 
-__all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "jacobian",
-           "guards", "edge_guard", "switch_modes", "switch_contacts", "window_size", "SWITCH_OK",
-           "SWITCH_ZENO",
+__all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "rates",
+           "jacobian", "guards", "edge_guard", "switch_modes", "switch_contacts", "window_size",
+           "SWITCH_OK", "SWITCH_ZENO",
            "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
 
 #: The discrete state of the walled spheres, one entry per sphere.
@@ -105,6 +105,13 @@ def new_event_log(capacity: int) -> EventLog:
 def grow_event_log(log: EventLog, extra: int) -> EventLog:
     """The same log with room for ``extra`` more switches."""
     return EventLog(*(np.concatenate([a, np.empty(extra, a.dtype)]) for a in log))
+
+
+@kernel
+def rates(ys, par, sp, hs, fs):
+    """:func:`rhs` of every row of ``ys`` into the rows of ``fs`` (one call from Python)."""
+    for r in range(ys.shape[0]):
+        rhs(ys[r], par, sp, hs, fs[r])
 
 
 @inline
@@ -198,32 +205,42 @@ def edge_guard(y):
 
 
 @inline
-def guards(y, par, sp, hs, g):
+def guards(y, par, sp, hs, g, room):
     """The root functions: ``g[k]`` is the guard of sphere ``k + 1``.
 
-    A frictionless chain has one constant guard (CVODE then still calls back
-    once per step).  A contact law with branches (:mod:`chainode.laws`) adds
-    the guard of each contact next (``g[ns + j]``, contact ``j``).  When
-    ``g`` has one more entry than these, the last one is the edge guard of
-    the active window, ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before
-    the window's end.
+    ``room`` (at least ``n - 1``) entries hold the spheres' guards; those
+    beyond the window's spheres are 1, so that a window that grows within
+    them (a resize, :mod:`chainode.cvode`) leaves CVODE's root state valid:
+    a sphere that joins is at rest and sticks, its guard as positive as the
+    1 CVODE saw.  A frictionless chain has one constant guard (CVODE then
+    still calls back once per step).  A contact law with branches
+    (:mod:`chainode.laws`) adds the guards of the contacts next, as many
+    entries as ``room + 1`` spheres have contacts (``g[ns + j]``, contact
+    ``j``; 1 beyond the window's).  When ``g`` has one more entry than
+    these, the last one is the edge guard of the active window, ``EDGE_X -
+    |x|`` of the sphere ``EDGE_LAG`` before the window's end.
     """
     n = y.size // 2
     frictionless = par.first_wall >= hs.mode.size
-    ns = 1 if frictionless else n - 1
+    ns = 1 if frictionless else room
     nc = contact_guard_count(hs.contacts, n)
+    ncr = contact_guard_count(hs.contacts, room + 1)
     # the edge guard first: written after the loop, numba's IR inlining into
     # the C root callback dropped it (the callback then left gout[ns] unset)
-    if g.size > ns + nc:
-        g[ns + nc] = edge_guard(y)
+    if g.size > ns + ncr:
+        g[ns + ncr] = edge_guard(y)
     if frictionless:
         g[0] = 1.0
     else:
         for i in range(1, n):
             g[i - 1] = sphere_guard(i, y, sp, hs)
+        for i in range(n - 1, ns):
+            g[i] = 1.0
     for j in range(nc):
         g[ns + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
                                       y[2 * j + 1] - y[2 * j + 3])
+    for j in range(nc, ncr):
+        g[ns + j] = 1.0
 
 
 @kernel

@@ -45,7 +45,7 @@ class SksundaeStepper:
             jacobian(y, par, spheres, hs, jj)
 
         def events(t, y, g):
-            guards(y, par, spheres, hs, g)
+            guards(y, par, spheres, hs, g, y.size // 2 - 1)
 
         events.direction = [-1] * ng  # every guard fires going + -> -
         events.terminal = [False] * ng  # the loop decides what a root means

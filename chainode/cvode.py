@@ -64,7 +64,7 @@ from ._hybrid import (
     guards,
     new_event_log,
     new_hybrid_state,
-    rhs,
+    rates,
     window_size,
 )
 from ._observer import close_segment, new_tracker, open_segment
@@ -95,6 +95,10 @@ ATOL_FACTOR = 1e-2
 WINDOW_MARGIN = 12
 #: the window grows (at a restart) once fewer than this many are left
 WINDOW_SLACK = 4
+#: a resized window keeps slots for the guards of at least this many spheres
+#: (of the whole chain up to it; beyond, twice the window's: a wider window
+#: than that starts a new CVODE instance)
+ROOT_ROOM = 512
 #: the compiled loop returns to Python after this many unknowns times steps
 #: (~0.1 s whatever the window), where a pending KeyboardInterrupt is raised,
 #: progress is shown, and the run resumes
@@ -223,10 +227,15 @@ class CvodeIntegrator(Integrator):
         return self.t_end / self.settings["max_step"] * 1.5e-6 * max(1.0, self.reach() / 80)
 
     def _stepper(self, k, atol):
-        """A new CVODE instance for a window of ``k`` spheres."""
+        """A new CVODE instance for a window of ``k`` spheres.
+
+        A resized window keeps its root functions' count as it grows: slots
+        for the guards of ``room`` spheres (see ``_hybrid.guards``).
+        """
         n, st = self.chain.n, self.effective()
-        ns = k - 1 if self.chain.frictional else 1  # switching guards (or one constant guard)
-        ns += k - 1 if self.chain.contact != "hertz" else 0  # a contact law's branches
+        room = min(n - 1, max(ROOT_ROOM, 2 * k)) if self._resize else k - 1
+        ns = room if self.chain.frictional else 1  # switching guards (or one constant guard)
+        ns += room if self.chain.contact != "hertz" else 0  # a contact law's branches
         # plus the edge guard (a resized window grows at a step end instead)
         ng = ns + (1 if k < n and not self._resize else 0)
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
@@ -236,7 +245,7 @@ class CvodeIntegrator(Integrator):
         if self._resize or self._rebuild:  # (error weights from a callback: see _capi)
             return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st, atol,
                        max_num_steps, self.t_end, resizable=True,
-                       rebuild=self._rebuild)
+                       rebuild=self._rebuild, room=room)
         return cls(self.params, (self.spheres, self._table), self.hs, 2 * k, ng, st,
                    atol[:2 * k],
                    max_num_steps, self.t_end)
@@ -388,7 +397,8 @@ class CvodeIntegrator(Integrator):
         if edge and run.k > edge:  # the columns follow the window
             run.frames = new_frames(self.t_eval.size, min(n, max(run.k, 2 * edge)), run.y,
                                     self.hs, run.frames, int(d["frame"]), cap=run.cap)
-        if int(d["flag"]) == GROW_RESIZE:  # the same instance, resized
+        if int(d["flag"]) == GROW_RESIZE and run.k - 1 <= run.stepper.room:
+            # the same instance, resized
             run.hist, run.ya = self._resized(run.stepper, run.hist, d, t, run.y, k_old, run.k,
                                              run.atol)
             run.resizes += 1
@@ -421,9 +431,7 @@ class CvodeIntegrator(Integrator):
         want = st["window_growth"]
         if want == "restart":
             return False
-        why = ("the chain is frictional (its root functions change with the window)"
-               if self.chain.frictional else
-               "the backend is scikit-sundae" if self.setting("backend") != "capi" else
+        why = ("the backend is scikit-sundae" if self.setting("backend") != "capi" else
                "this SUNDIALS has no CVodeResizeHistory" if not _capi.can_resize() else None)
         if why and want == "resize":
             raise ValueError(f"window_growth='resize' is not possible here: {why}")
@@ -437,14 +445,15 @@ class CvodeIntegrator(Integrator):
         Returns (the history ring, widened if needed; the new active state).
         """
         par, sp, hs = self.params[0], self.spheres, self.hs
-        m, head = int(d["hist_n"]), int(d["hist_head"])
+        # the step ends CVODE reads: as many as its order (+ 1) and one more
+        m = min(int(d["hist_n"]), stepper.order() + 2)
+        head = int(d["hist_head"])
         rows = [(head - j) % hist.t.size for j in range(m)]
         yh = np.empty((m, 2 * k))
         yh[:, :2 * k_old] = hist.y[rows, :2 * k_old]
         yh[:, 2 * k_old:] = y[2 * k_old:2 * k]  # (at rest, all the time)
         fh = np.empty_like(yh)
-        for r in range(m):
-            rhs(yh[r], par, sp, hs, fh[r])
+        rates(yh, par, sp, hs, fh)
         close_segment(t, y[:2 * k_old], par, sp, hs, self.tracker)
         ya = stepper.resize(hist.t[rows], yh, fh)
         y[:2 * k] = ya
@@ -454,6 +463,7 @@ class CvodeIntegrator(Integrator):
             wide.t[:] = hist.t
             wide.y[:, :hist.y.shape[1]] = hist.y
             hist = wide
+        hist.y[:, 2 * k_old:2 * k] = ya[2 * k_old:]  # (joiners at rest: a rebuild reads them)
         return hist, ya
 
     def _ring(self, d, t, ya, k):
@@ -494,7 +504,7 @@ class CvodeIntegrator(Integrator):
         st = self.settings
         if not sphere and self.chain.frictional:  # the sphere nearest a switch
             g = np.zeros(y.size // 2 - 1)
-            guards(y, self.params[0], self.spheres, hs, g)
+            guards(y, self.params[0], self.spheres, hs, g, g.size)
             sphere = int(np.argmin(g)) + 2
         mode = MODE_NAMES[int(hs.mode[sphere - 1])] if sphere else None
         where = (f" (window {int(d['window'])} spheres; nearest a switch: sphere {sphere}, "

@@ -44,7 +44,7 @@ def test_window_residual_within_1p5x_of_the_whole_chain(name):
     assert _gmean(ratios) <= 1.5, np.round(ratios, 2)
 
 
-def test_frictionless_growth_resizes_and_frictional_growth_restarts():
+def test_growth_resizes_frictionless_and_frictional_chains():
     fl = cn.simulate(CASES["frictionless N=90 V0=0.6"], 3e-3, rtol=1e-10, n_out=2)
     st = fl.stats.settings
     assert st["window_growth"] == "resize" and st["window_resizes"] >= 5
@@ -52,8 +52,19 @@ def test_frictionless_growth_resizes_and_frictional_growth_restarts():
     old = cn.simulate(CASES["frictionless N=90 V0=0.6"], 3e-3, rtol=1e-10, n_out=2,
                       window_growth="restart")
     assert old.stats.settings["window_growth"] == "restart" and old.stats.restarts >= 5
-    fr = cn.simulate(CASES["mu=0.3 F_y=4 N=80"], 1e-3, rtol=1e-8, n_out=2)
-    assert fr.stats.settings["window_growth"] == "restart"
+    # a frictional chain too: its root functions have a slot for every sphere's
+    # guard from the start (1 beyond the window), so their count stays
+    fr = cn.simulate(CASES["mu=0.3 F_y=4 N=80"], 3e-3, rtol=1e-8, n_out=2)
+    st = fr.stats.settings
+    assert st["window_growth"] == "resize" and st["window_resizes"] >= 3
+    assert fr.stats.restarts == 0 and fr.stats.rebuilds == fr.stats.events
+    assert st["final_window"] == 80
+    old = cn.simulate(CASES["mu=0.3 F_y=4 N=80"], 3e-3, rtol=1e-8, n_out=2,
+                      window_growth="restart")
+    assert old.stats.restarts >= 3
+    # the same switches (sphere, modes) either way
+    keys = ["sphere", "from_mode", "to_mode"]
+    assert np.array_equal(fr.events[keys], old.events[keys])
 
 
 @pytest.mark.rounding
@@ -73,8 +84,8 @@ def test_growth_by_restart_costs_accuracy_that_the_resize_keeps():
 
 def test_resize_where_it_cannot_be_done_is_named():
     with pytest.raises(ValueError, match="window_growth='resize' is not possible here: the "
-                                         "chain is frictional"):
-        cn.simulate(cn.Chain(n=20, mu=0.3), 1e-4, window_growth="resize")
+                                         "backend is scikit-sundae"):
+        cn.simulate(cn.Chain(n=20, mu=0.3), 1e-4, window_growth="resize", backend="sksundae")
     with pytest.raises(ValueError, match="window_growth must be one of"):
         cn.simulate(cn.Chain(n=20), 1e-4, window_growth="grow")
 
