@@ -30,8 +30,18 @@ def test_orders_of_the_central_difference(acc):
 def test_cvode_error_falls_with_rtol(acc):
     rows = [r for r in acc["runs"] if r["case"] == "mu0.3_F4" and r["integrator"] == "adams"]
     rows.sort(key=lambda r: -r["setting"])
-    errs = [r["dissipated_fraction"] for r in rows]
-    assert all(a > b for a, b in zip(errs, errs[1:])), errs
+    errs = [r["dissipated_fraction"] for r in rows]  # rtol 1e-4, 1e-6, 1e-8, 1e-10
+    # from 1e-6 on, each 100x in rtol lowers the error ~70x (4.8e-6, 6.9e-8,
+    # 9.8e-10); at 1e-4 CVODE's step is bounded by max_step (the contact
+    # time / 20) for most of the run (494 steps; 415 at max_step all the
+    # way), at 1e-6 for about half of it (810), so those two errors are of a
+    # size and their order is rounding: over 7 rtols from
+    # r / 1.5 to 1.5 r, geometric mean 6.0e-6 at 1e-4 (samples 1.3e-6 ..
+    # 1.7e-5) against 4.9e-6 at 1e-6 (3.7e-6 .. 7.3e-6).  (Growth by restart
+    # had hidden that with an error of 3.5e-4 at 1e-4.)  So 1e-4 is only
+    # asked to be above 1e-8, where the margin is ~40x.
+    assert errs[1] > errs[2] > errs[3], errs
+    assert errs[0] > errs[2], errs
     res = [r["energy_residual"] for r in rows]
     assert res[0] > 100 * res[-1]
 
