@@ -454,6 +454,9 @@ class CApiStepper:
         """CVODE made and set: method, callbacks, tolerances, solver, roots, limits."""
         L, d = self._lib, self._data[0]
         rhs_c, root_c = callbacks
+        #: the right-hand side as Python calls it (resize: the history's rates),
+        #: the compiled callback itself (no other compile of the model)
+        self._rhs_fn = C.CFUNCTYPE(C.c_int, C.c_double, _vp, _vp, _vp)(rhs_c.address)
         method = CV_ADAMS if settings['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
         mem = self._mem
@@ -531,11 +534,12 @@ class CApiStepper:
             for v in self._hist:
                 self._set_length(v, neq)
 
-    def resize(self, t_hist, y_hist, f_hist):
+    def resize(self, t_hist, y_hist):
         """Give CVODE a longer state without a restart: CVodeResizeHistory.
 
-        ``t_hist``: the last step ends, latest first; ``y_hist``, ``f_hist``:
-        the states and right-hand sides there at the new size (rows);
+        ``t_hist``: the last step ends, latest first; ``y_hist``: the states
+        there at the new size (rows), whose right-hand sides the stepper's
+        own callback computes (in the modes of now);
         CVODE keeps its order and step size and rebuilds its Nordsieck
         array from the history (Adams: two states and the right-hand sides;
         BDF: the states and two right-hand sides).  Its fixed-point solver is
@@ -552,13 +556,15 @@ class CApiStepper:
         for v in (self._yv, self._av, self._dky):  # the same vectors, longer
             self._set_length(v, neq)
         self._new_history_room(neq)
-        for j in range(m):
-            self._room[j][:neq] = y_hist[j]
-            self._room[HISTORY + j][:neq] = f_hist[j]
-        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = self._atol[:neq]
-        th = np.ascontiguousarray(t_hist, float)
         d = self._data[0]
         d["neq"] = neq  # (the callbacks read the length from here)
+        ud = self._data.ctypes.data
+        for j in range(m):
+            self._room[j][:neq] = y_hist[j]
+            if self._rhs_fn(float(t_hist[j]), self._hist[j], self._hist[HISTORY + j], ud):
+                raise RuntimeError("the right-hand side callback failed")
+        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = self._atol[:neq]
+        th = np.ascontiguousarray(t_hist, float)
         p = self._hist_p.ctypes.data
         self._check(L["CVodeResizeHistory"](self._mem, th.ctypes.data_as(C.POINTER(C.c_double)),
                                             C.cast(p, C.POINTER(_vp)),

@@ -40,7 +40,7 @@ from .physics import (
     stick_limit,
 )
 
-__all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs", "rates",
+__all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs",
            "jacobian", "guards", "edge_guard", "switch_modes", "switch_contacts", "window_size",
            "SWITCH_OK", "SWITCH_ZENO",
            "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
@@ -105,13 +105,6 @@ def new_event_log(capacity: int) -> EventLog:
 def grow_event_log(log: EventLog, extra: int) -> EventLog:
     """The same log with room for ``extra`` more switches."""
     return EventLog(*(np.concatenate([a, np.empty(extra, a.dtype)]) for a in log))
-
-
-@kernel
-def rates(ys, par, sp, hs, fs):
-    """:func:`rhs` of every row of ``ys`` into the rows of ``fs`` (one call from Python)."""
-    for r in range(ys.shape[0]):
-        rhs(ys[r], par, sp, hs, fs[r])
 
 
 @inline

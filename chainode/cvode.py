@@ -64,7 +64,6 @@ from ._hybrid import (
     guards,
     new_event_log,
     new_hybrid_state,
-    rates,
     window_size,
 )
 from ._observer import close_segment, new_tracker, open_segment
@@ -441,10 +440,10 @@ class CvodeIntegrator(Integrator):
         """Resize CVODE from ``k_old`` to ``k`` spheres at the step end ``t``.
 
         The history (the last step ends) at the new size: the spheres that
-        join were at rest there; their right-hand sides are computed anew.
+        join were at rest there; the stepper computes the right-hand sides.
         Returns (the history ring, widened if needed; the new active state).
         """
-        par, sp, hs = self.params[0], self.spheres, self.hs
+        par, sp, hs = self.params[0], self.spheres, self.hs  # (of the segments)
         # the step ends CVODE reads: as many as its order (+ 1) and one more
         m = min(int(d["hist_n"]), stepper.order() + 2)
         head = int(d["hist_head"])
@@ -452,10 +451,8 @@ class CvodeIntegrator(Integrator):
         yh = np.empty((m, 2 * k))
         yh[:, :2 * k_old] = hist.y[rows, :2 * k_old]
         yh[:, 2 * k_old:] = y[2 * k_old:2 * k]  # (at rest, all the time)
-        fh = np.empty_like(yh)
-        rates(yh, par, sp, hs, fh)
         close_segment(t, y[:2 * k_old], par, sp, hs, self.tracker)
-        ya = stepper.resize(hist.t[rows], yh, fh)
+        ya = stepper.resize(hist.t[rows], yh)
         y[:2 * k] = ya
         open_segment(t, y[:2 * k], par, sp, hs, self.tracker)
         if hist.y.shape[1] < 2 * k:
