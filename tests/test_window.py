@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import chainode as cn
+import chainode.cvode as cvode_module
 
 CASES = {  # the three chains (3 ms)
     "frictionless N=80 V0=0.88": cn.Chain(n=80, mu=0.0, v0=0.88),
@@ -101,3 +102,21 @@ def test_resized_run_agrees_with_the_whole_chain():
     # (its "peak" is a plateau, its time ill-defined: 7e-3 of a contact time)
     assert np.max(np.abs(a.v - b.v)) / chain.v0 < 1e-9
     assert np.max(np.abs(a.peak_time - b.peak_time)[:-1]) / chain.contact_time < 1e-8
+
+
+def test_a_window_past_its_root_room_starts_a_new_instance(monkeypatch):
+    # the instance has guard slots for ROOT_ROOM spheres (or twice the
+    # window); a window that outgrows them is a new CVODE instance (a
+    # restart) with more room.  With the room cut to 16 the paper's chain
+    # takes that path; the answer must stay that of the default room (the
+    # whole chain): the same switches, the dissipated fraction to ~rtol
+    # (restart policies measured 7.7e-10 apart at this rtol, test_events)
+    chain = CASES["mu=0.3 F_y=4 N=80"]
+    keys = ["sphere", "from_mode", "to_mode"]
+    whole = cn.simulate(chain, 3e-3, rtol=1e-10, n_out=2)
+    monkeypatch.setattr(cvode_module, "ROOT_ROOM", 16)
+    small = cn.simulate(chain, 3e-3, rtol=1e-10, n_out=2)
+    assert whole.stats.restarts == 0 and small.stats.restarts >= 1
+    assert small.stats.settings["final_window"] == 80
+    assert np.array_equal(whole.events[keys], small.events[keys])
+    assert small.dissipated_fraction == pytest.approx(whole.dissipated_fraction, rel=1e-7)
