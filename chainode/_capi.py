@@ -553,8 +553,8 @@ class CApiStepper:
         m = len(t_hist)
         if m > HISTORY:
             raise ValueError(f"a history of {m} step ends; room for {HISTORY}")
-        for v in (self._yv, self._av, self._dky):  # the same vectors, longer
-            self._set_length(v, neq)
+        for v in (self._yv, self._dky):  # the same vectors, longer (the atol vector is
+            self._set_length(v, neq)     # not CVODE's here: the weights come from _ewt_c)
         self._new_history_room(neq)
         d = self._data[0]
         d["neq"] = neq  # (the callbacks read the length from here)
@@ -563,7 +563,6 @@ class CApiStepper:
             self._room[j][:neq] = y_hist[j]
             if self._rhs_fn(float(t_hist[j]), self._hist[j], self._hist[HISTORY + j], ud):
                 raise RuntimeError("the right-hand side callback failed")
-        np.ctypeslib.as_array(L["N_VGetArrayPointer"](self._av), (neq,))[:] = self._atol[:neq]
         th = np.ascontiguousarray(t_hist, float)
         p = self._hist_p.ctypes.data
         self._check(L["CVodeResizeHistory"](self._mem, th.ctypes.data_as(C.POINTER(C.c_double)),

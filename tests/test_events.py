@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from eventlog import without_marginal_slips as _without_marginal_slips
 
 import chainode as cn
 
@@ -31,23 +32,6 @@ def test_no_switch_missed_with_a_much_smaller_step_bound(base):
     assert base.events.size - a.size <= 4 and fine.events.size - b.size <= 4
     assert np.array_equal(a[KEYS], b[KEYS])
     np.testing.assert_allclose(a["t"], b["t"], rtol=0, atol=1e-9)
-
-
-def _without_marginal_slips(ev, shortest=1e-9):
-    """The log without slips shorter than ``shortest`` (s).
-
-    Sphere 2 oscillates in stick with an amplitude right at the cap late in
-    this run: at rtol 1e-12 it slips for 0.5 ns at t = 2.245 ms (|s| exceeds
-    s_max by ~1e-12 of it), at rtol <= 1e-10 it does not.  Whether such a
-    marginal slip shows depends on resolving |s| - s_max at that level.
-    """
-    keep = np.ones(ev.size, bool)
-    for i in np.unique(ev["index"]):
-        k = np.flatnonzero(ev["index"] == i)
-        for a, b in zip(k[:-1], k[1:]):
-            if ev["from_mode"][a] == 0 and ev["t"][b] - ev["t"][a] < shortest:
-                keep[[a, b]] = False
-    return ev[keep]
 
 
 def test_switch_times_converge_with_rtol(base):

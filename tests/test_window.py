@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from eventlog import without_marginal_slips
 
 import chainode as cn
 import chainode.cvode as cvode_module
@@ -63,9 +64,12 @@ def test_growth_resizes_frictionless_and_frictional_chains():
     old = cn.simulate(CASES["mu=0.3 F_y=4 N=80"], 3e-3, rtol=1e-8, n_out=2,
                       window_growth="restart")
     assert old.stats.restarts >= 3
-    # the same switches (sphere, modes) either way
+    # the same switches (sphere, modes) either way, marginal slips aside (a
+    # slip of < 1 ns at the cap shows or not with rounding: test_events)
     keys = ["sphere", "from_mode", "to_mode"]
-    assert np.array_equal(fr.events[keys], old.events[keys])
+    a, b = without_marginal_slips(fr.events), without_marginal_slips(old.events)
+    assert fr.events.size - a.size <= 4 and old.events.size - b.size <= 4
+    assert np.array_equal(a[keys], b[keys])
 
 
 @pytest.mark.rounding
@@ -118,5 +122,7 @@ def test_a_window_past_its_root_room_starts_a_new_instance(monkeypatch):
     small = cn.simulate(chain, 3e-3, rtol=1e-10, n_out=2)
     assert whole.stats.restarts == 0 and small.stats.restarts >= 1
     assert small.stats.settings["final_window"] == 80
-    assert np.array_equal(whole.events[keys], small.events[keys])
+    a, b = without_marginal_slips(whole.events), without_marginal_slips(small.events)
+    assert whole.events.size - a.size <= 4 and small.events.size - b.size <= 4
+    assert np.array_equal(a[keys], b[keys])
     assert small.dissipated_fraction == pytest.approx(whole.dissipated_fraction, rel=1e-7)
