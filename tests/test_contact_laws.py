@@ -439,17 +439,16 @@ def c_arrays(state):
 '''
 
 THIRD = """
-import json, numpy as np, chainode as cn
+import json, sys, numpy as np, chainode as cn
 from chainode import _capi
 twin = cn.simulate(cn.Chain(n=20, contact="hertz_twin"), 2e-4, "central_difference")
-hertz = cn.simulate(cn.Chain(n=20), 2e-4, "central_difference")
-print(json.dumps({"same": all(np.array_equal(getattr(twin, k), getattr(hertz, k))
-                              for k in ("x", "v", "s", "peak_velocity", "max_overlap")),
-                  "energy": all(np.array_equal(twin.energy[k], hertz.energy[k])
-                                for k in hertz.energy),
-                  "state": sorted(twin.contact_state),
+np.savez(sys.argv[1], **{k: getattr(twin, k) for k in FIELDS},
+         **{"energy_" + k: v for k, v in twin.energy.items()})
+print(json.dumps({"state": sorted(twin.contact_state),
                   "callbacks": [k for k in _capi.CALLBACKS if k[0] == "hertz_twin"]}))
 """
+#: the arrays of the twin's run that must equal Hertz's bit for bit
+FIELDS = ("x", "v", "s", "peak_velocity", "max_overlap")
 
 
 def test_a_third_law_is_its_module_and_one_registry_line(tmp_path):
@@ -476,11 +475,22 @@ def test_a_third_law_is_its_module_and_one_registry_line(tmp_path):
     reg.write_text(text)
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
            "CHAINODE_COMPILE_AHEAD": "0"}
-    out = subprocess.run([sys.executable, "-c", THIRD], capture_output=True, text=True,
-                         timeout=900, env=env, cwd=str(tmp_path))
+    # the twin runs in the copy; Hertz's run, the same compiled arithmetic, in
+    # this process (from the suite's cache: the copy compiles only the twin)
+    arrays = tmp_path / "twin.npz"
+    out = subprocess.run([sys.executable, "-c", f"FIELDS = {FIELDS!r}\n" + THIRD, str(arrays)],
+                         capture_output=True, text=True, timeout=900, env=env,
+                         cwd=str(tmp_path))
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
-    assert r["same"] and r["energy"]
+    twin = np.load(arrays)
+    hertz = cn.simulate(cn.Chain(n=20), 2e-4, "central_difference")
+    for k in FIELDS:
+        assert np.array_equal(twin[k], getattr(hertz, k)), k
+    assert set(hertz.energy) == {k[len("energy_"):] for k in twin.files if
+                                 k.startswith("energy_")}
+    for k, v in hertz.energy.items():
+        assert np.array_equal(twin["energy_" + k], v), k
     assert r["state"] == ["calls"]
     # CVODE's C callbacks for the new law were made by the registry too (two kinds
     # of spheres times two wall laws; compiled at a run's first use, not here)

@@ -193,22 +193,31 @@ def test_both_integrators_against_an_independent_model():
 
 # ----------------------------------------------------- read-only installations
 def test_no_writable_cache_directory_compiles_in_memory():
-    # The import compiles the C callbacks (``callback``) and the central
-    # difference its kernels (``kernel``, ``inline``): every decorator of
-    # _compile without a cache.  (The CVODE loop is made by the same
-    # decorators; compiling it here too cost a minute of the suite.)
+    # Every decorator of _compile without a cache: two C callbacks
+    # (``callback``; the right-hand side inlines the whole model) and a
+    # ``kernel`` that calls an ``inline`` function and ``at``.  (The CVODE
+    # loop and the central difference are made by the same decorators;
+    # compiling the central difference here too cost 8 s of the suite, the
+    # CVODE loop a minute.)  The kernel's numbers are checked against numpy:
+    # the same products, so equal to rounding (rtol 1e-15).
     code = ("import tempfile\n"
             "def no(*a, **k):\n"
             "    raise OSError('read-only file system')\n"
             "tempfile.TemporaryFile = no\n"
+            "import numpy as np\n"
             "import chainode as cn\n"
-            "from chainode import _compile, _capi\n"
+            "from chainode import _compile, _capi, physics\n"
             "assert _compile.CACHE_DIR is None\n"
             "assert _capi._rhs_uniform_c.address and _capi._root_c.address\n"
-            # (the residual: the scheme's O(dt^2) error at dt 2e-8, 1.05e-7 measured,
-            # not rounding; 1e-6 says only that the compiled kernels are the real ones)
-            "r = cn.simulate(cn.Chain(n=10), 1e-4, 'central_difference')\n"
-            "print(r.stats.events >= 0 and r.energy_residual < 1e-6)\n")
+            "_, sph = physics.pack_model(cn.Chain(n=10, mu=0.3, normal_force=4.0))\n"
+            "rng = np.random.default_rng(1)\n"
+            "x, start, closed = rng.normal(size=10), rng.normal(size=10), rng.random(10)\n"
+            "mode = np.array([0, 1, -1, 1, 0, -1, 1, 1, 0, -1], np.int8)\n"
+            "out = np.zeros(10)\n"
+            "physics.friction_work(x, mode, start, closed, physics.columns(sph, False), out)\n"
+            "want = closed + sph['wall_f'] * mode * (x - start)\n"
+            "print(np.allclose(out, want, rtol=1e-15, atol=0)\n"
+            "      and np.all((out != closed) == (mode != 0)))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr
