@@ -181,7 +181,7 @@ CALLBACK_DATA = np.dtype([
     ("anchor", "i8"), ("limit", "i8"),
     ("slip_start", "i8"), ("closed_work", "i8"), ("first_slip", "i8"), ("recent", "i8"),
     ("n", "i8"), ("zeno_switches", "i8"), ("neq", "i8"), ("ng", "i8"), ("nv_offset", "i8"),
-    ("room", "i8"),  # the spheres' guards (the window's, then 1s up to room: see guards)
+    ("room", "i8"),  # spheres with contact-guard slots (the window's, then 1s: see guards)
     ("atol", "i8"), ("rtol", "f8"),  # (a resizable stepper's error weights: see _ewt_c)
     # a contact law with history: the addresses of its state's arrays, a depth (0: Hertz)
     ("law_arrays", "i8"), ("law_depth", "i8"),
@@ -366,8 +366,9 @@ class CApiStepper:
     :class:`~chainode.physics.SphereColumns` and :func:`column_table` of
     the same as arrays; ``hs``: the
     :class:`~chainode._hybrid.HybridState` (both must outlive the stepper);
-    ``neq``: state length; ``ng``: root functions, ``room``: of them the
-    spheres' guards (default ``neq / 2 - 1``: see ``_hybrid.guards``); ``settings``: the
+    ``neq``: state length; ``ng``: root functions, ``room``: the spheres
+    whose contacts have a guard slot (default ``neq / 2 - 1``: see
+    ``_hybrid.guards``); ``settings``: the
     run's settings (``Integrator.effective()``: the resolved
     :class:`chainode.CvodeOptions` with the run's decisions, ``max_step``
     among them); ``max_num_steps``: CVODE's limit per call.

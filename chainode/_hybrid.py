@@ -41,8 +41,8 @@ from .physics import (
 )
 
 __all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs",
-           "jacobian", "guards", "edge_guard", "switch_modes", "switch_contacts", "window_size",
-           "SWITCH_OK", "SWITCH_ZENO",
+           "jacobian", "guards", "sphere_guards", "edge_guard", "switch_modes",
+           "switch_contacts", "window_size", "SWITCH_OK", "SWITCH_ZENO",
            "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
 
 #: The discrete state of the walled spheres, one entry per sphere.
@@ -199,41 +199,58 @@ def edge_guard(y):
 
 @inline
 def guards(y, par, sp, hs, g, room):
-    """The root functions: ``g[k]`` is the guard of sphere ``k + 1``.
+    """The root functions: ``g[0]`` is the least guard of the window's spheres.
 
-    ``room`` (at least ``n - 1``) entries hold the spheres' guards; those
-    beyond the window's spheres are 1, so that a window that grows within
-    them (a resize, :mod:`chainode.cvode`) leaves CVODE's root state valid:
-    a sphere that joins is at rest and sticks, its guard as positive as the
-    1 CVODE saw.  A frictionless chain has one constant guard (CVODE then
-    still calls back once per step).  A contact law with branches
-    (:mod:`chainode.laws`) adds the guards of the contacts next, as many
-    entries as ``room + 1`` spheres have contacts (``g[ns + j]``, contact
-    ``j``; 1 beyond the window's).  When ``g`` has one more entry than
-    these, the last one is the edge guard of the active window, ``EDGE_X -
-    |x|`` of the sphere ``EDGE_LAG`` before the window's end.
+    One root function for all the spheres: the least of their guards is
+    continuous, and it turns negative exactly when the first of them does
+    (each fires going + -> -, and every guard is > 0 once a root's switches
+    have settled); the switch at a root looks at every sphere's own guard
+    (:func:`switch_modes`).  So CVODE's root check after each step reads one
+    entry, not one per sphere (it was 8 % of a run's time on the paper's
+    chain), and a window can grow to the whole chain in one CVODE instance.
+    A frictionless chain's is a constant 1 (CVODE then still calls back once
+    per step).  A contact law with branches (:mod:`chainode.laws`) adds the
+    guards of the contacts next, as many entries as ``room + 1`` spheres have
+    contacts (``g[1 + j]``, contact ``j``; 1 beyond the window's, so that a
+    window that grows within them, a resize (:mod:`chainode.cvode`), leaves
+    CVODE's root state valid: the contact of a sphere at rest is open).  When
+    ``g`` has one more entry than these, the last one is the edge guard of
+    the active window, ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before the
+    window's end.
     """
     n = y.size // 2
-    frictionless = par.first_wall >= hs.mode.size
-    ns = 1 if frictionless else room
-    nc = contact_guard_count(hs.contacts, n)
     ncr = contact_guard_count(hs.contacts, room + 1)
     # the edge guard first: written after the loop, numba's IR inlining into
     # the C root callback dropped it (the callback then left gout[ns] unset)
-    if g.size > ns + ncr:
-        g[ns + ncr] = edge_guard(y)
-    if frictionless:
-        g[0] = 1.0
-    else:
-        for i in range(1, n):
-            g[i - 1] = sphere_guard(i, y, sp, hs)
-        for i in range(n - 1, ns):
-            g[i] = 1.0
+    if g.size > 1 + ncr:
+        g[1 + ncr] = edge_guard(y)
+    g[0] = least_sphere_guard(y, sp, hs, par.first_wall < hs.mode.size)
+    nc = contact_guard_count(hs.contacts, n)
     for j in range(nc):
-        g[ns + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
-                                      y[2 * j + 1] - y[2 * j + 3])
+        g[1 + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
+                                     y[2 * j + 1] - y[2 * j + 3])
     for j in range(nc, ncr):
-        g[ns + j] = 1.0
+        g[1 + j] = 1.0
+
+
+@inline
+def least_sphere_guard(y, sp, hs, frictional):
+    """The least :func:`sphere_guard` of the spheres of ``y`` (1 if none, or frictionless)."""
+    g = 1.0
+    if frictional:
+        for i in range(1, y.size // 2):
+            gi = sphere_guard(i, y, sp, hs)
+            if hs.mode[i] == 0:
+                gi *= math.sqrt(at(sp.wall_km, i))
+            g = min(g, gi)
+    return g
+
+
+@kernel
+def sphere_guards(y, sp, hs, out):
+    """Every sphere's own guard: ``out[i - 1]`` of sphere ``i`` (for a failure's message)."""
+    for i in range(1, y.size // 2):
+        out[i - 1] = sphere_guard(i, y, sp, hs)
 
 
 @kernel

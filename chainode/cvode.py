@@ -61,9 +61,9 @@ from ._hybrid import (
     SWITCH_UNSETTLED,
     SWITCH_ZENO,
     grow_event_log,
-    guards,
     new_event_log,
     new_hybrid_state,
+    sphere_guards,
     window_size,
 )
 from ._observer import close_segment, new_tracker, open_segment
@@ -94,9 +94,11 @@ ATOL_FACTOR = 1e-2
 WINDOW_MARGIN = 12
 #: the window grows (at a restart) once fewer than this many are left
 WINDOW_SLACK = 4
-#: a resized window keeps slots for the guards of at least this many spheres
-#: (of the whole chain up to it; beyond, twice the window's: a wider window
-#: than that starts a new CVODE instance)
+#: a resized window of a contact law with branches keeps slots for the
+#: guards of the contacts of at least this many spheres (of the whole chain
+#: up to it; beyond, twice the window's: a wider window than that starts a
+#: new CVODE instance).  The spheres' guards are one root function whatever
+#: the window (``_hybrid.guards``), so a Hertz chain's window never needs one.
 ROOT_ROOM = 512
 #: the compiled loop returns to Python after this many unknowns times steps
 #: (~0.1 s whatever the window), where a pending KeyboardInterrupt is raised,
@@ -229,12 +231,13 @@ class CvodeIntegrator(Integrator):
         """A new CVODE instance for a window of ``k`` spheres.
 
         A resized window keeps its root functions' count as it grows: slots
-        for the guards of ``room`` spheres (see ``_hybrid.guards``).
+        for the contact guards of ``room`` spheres (see ``_hybrid.guards``).
         """
         n, st = self.chain.n, self.effective()
-        room = min(n - 1, max(ROOT_ROOM, 2 * k)) if self._resize else k - 1
-        ns = room if self.chain.frictional else 1  # switching guards (or one constant guard)
-        ns += room if self.chain.contact != "hertz" else 0  # a contact law's branches
+        branches = self.chain.contact != "hertz"  # a contact law's branches: a guard each
+        room = (min(n - 1, max(ROOT_ROOM, 2 * k)) if branches else n - 1) if self._resize \
+            else k - 1
+        ns = 1 + (room if branches else 0)  # the spheres' least guard, the contacts'
         # plus the edge guard (a resized window grows at a step end instead)
         ng = ns + (1 if k < n and not self._resize else 0)
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
@@ -501,7 +504,7 @@ class CvodeIntegrator(Integrator):
         st = self.settings
         if not sphere and self.chain.frictional:  # the sphere nearest a switch
             g = np.zeros(y.size // 2 - 1)
-            guards(y, self.params[0], self.spheres, hs, g, g.size)
+            sphere_guards(y, self.spheres, hs, g)
             sphere = int(np.argmin(g)) + 2
         mode = MODE_NAMES[int(hs.mode[sphere - 1])] if sphere else None
         where = (f" (window {int(d['window'])} spheres; nearest a switch: sphere {sphere}, "

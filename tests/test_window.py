@@ -109,20 +109,25 @@ def test_resized_run_agrees_with_the_whole_chain():
 
 
 def test_a_window_past_its_root_room_starts_a_new_instance(monkeypatch):
-    # the instance has guard slots for ROOT_ROOM spheres (or twice the
-    # window); a window that outgrows them is a new CVODE instance (a
-    # restart) with more room.  With the room cut to 16 the paper's chain
-    # takes that path; the answer must stay that of the default room (the
-    # whole chain): the same switches, the dissipated fraction to ~rtol
-    # (restart policies measured 7.7e-10 apart at this rtol, test_events)
-    chain = CASES["mu=0.3 F_y=4 N=80"]
+    # A contact law with branches has a guard per contact: the instance has
+    # slots for the contacts of ROOT_ROOM spheres (or twice the window); a
+    # window that outgrows them is a new CVODE instance (a restart) with more
+    # room.  With the room cut to 16, a frictional Thornton chain takes that
+    # path; the answer must stay that of the default room (the whole chain):
+    # the same switches, the dissipated fraction to ~rtol (restart policies
+    # measured 7.7e-10 apart at this rtol on the Hertz chain, test_events).
+    # A Hertz chain's spheres share one root function whatever the window
+    # (_hybrid.guards): with the same small room it stays one instance.
     keys = ["sphere", "from_mode", "to_mode"]
-    whole = cn.simulate(chain, 3e-3, rtol=1e-10, n_out=2)
+    hertz = CASES["mu=0.3 F_y=4 N=80"]
+    plastic = cn.Chain(n=80, mu=0.3, normal_force=4.0, contact="thornton", yield_pressure=2e9)
+    whole = cn.simulate(plastic, 3e-3, rtol=1e-10, n_out=2)
     monkeypatch.setattr(cvode_module, "ROOT_ROOM", 16)
-    small = cn.simulate(chain, 3e-3, rtol=1e-10, n_out=2)
+    small = cn.simulate(plastic, 3e-3, rtol=1e-10, n_out=2)
     assert whole.stats.restarts == 0 and small.stats.restarts >= 1
-    assert small.stats.settings["final_window"] == 80
+    assert small.stats.settings["final_window"] > 2 * 16
     a, b = without_marginal_slips(whole.events), without_marginal_slips(small.events)
     assert whole.events.size - a.size <= 4 and small.events.size - b.size <= 4
     assert np.array_equal(a[keys], b[keys])
     assert small.dissipated_fraction == pytest.approx(whole.dissipated_fraction, rel=1e-7)
+    assert cn.simulate(hertz, 3e-3, rtol=1e-10, n_out=2).stats.restarts == 0
