@@ -208,6 +208,7 @@ def guards(y, par, sp, hs, g, room):
     (:func:`switch_modes`).  So CVODE's root check after each step reads one
     entry, not one per sphere (it was 8 % of a run's time on the paper's
     chain), and a window can grow to the whole chain in one CVODE instance.
+    (The stick guards, distances, count as velocities: :func:`least_sphere_guard`.)
     A frictionless chain's is a constant 1 (CVODE then still calls back once
     per step).  A contact law with branches (:mod:`chainode.laws`) adds the
     guards of the contacts next, as many entries as ``room + 1`` spheres have
@@ -235,14 +236,20 @@ def guards(y, par, sp, hs, g, room):
 
 @inline
 def least_sphere_guard(y, sp, hs, frictional):
-    """The least :func:`sphere_guard` of the spheres of ``y`` (1 if none, or frictionless)."""
+    """The least :func:`sphere_guard` of the walled spheres of ``y`` (at most 1).
+
+    A stick guard (a distance) counts times the wall spring's frequency
+    ``sqrt(k_wall / m)``, a velocity like the slip guards' (see ``guards``).
+    """
     g = 1.0
     if frictional:
         for i in range(1, y.size // 2):
-            gi = sphere_guard(i, y, sp, hs)
-            if hs.mode[i] == 0:
-                gi *= math.sqrt(at(sp.wall_km, i))
-            g = min(g, gi)
+            if at(sp.walled, i) != 0:  # (an unwalled sphere's guard: 1, sphere_guard)
+                gi = wall_law_guard(hs.walls, i, y[2 * i], y[2 * i + 1], hs.mode[i],
+                                    hs.anchor[i], hs.limit[i], at(sp.s_max, i))
+                if hs.mode[i] == 0:  # a distance, as a velocity
+                    gi *= math.sqrt(at(sp.wall_km, i))
+                g = min(g, gi)
     return g
 
 
