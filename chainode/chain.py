@@ -759,7 +759,8 @@ class Chain:
         explicitly stays (and is checked against them again).
         """
         kw = self.as_dict()
-        unknown = set(changes) - set(kw)
+        # (as_dict leaves the default laws out; they are parameters all the same)
+        unknown = set(changes) - {f.name for f in fields(self) if f.init}
         if unknown:
             raise TypeError(f"unknown Chain parameter(s): {', '.join(sorted(unknown))}")
         kw.update(changes)

@@ -68,6 +68,10 @@ def test_replace_validates_and_rejects_unknown():
         Chain().replace(mu=-1.0)
     with pytest.raises(TypeError, match="nonsense"):
         Chain().replace(nonsense=1)
+    # the laws too, from the paper's (whose record leaves them out) and back
+    t = Chain().replace(contact="thornton", yield_pressure=2e9, wall_friction="mindlin_deresiewicz")
+    assert t == Chain(contact="thornton", yield_pressure=2e9, wall_friction="mindlin_deresiewicz")
+    assert t.replace(contact="hertz", yield_pressure=None, wall_friction="linear_coulomb") == Chain()
 
 
 def test_kn_follows_the_materials_unless_given():
