@@ -71,7 +71,8 @@ def test_replace_validates_and_rejects_unknown():
     # the laws too, from the paper's (whose record leaves them out) and back
     t = Chain().replace(contact="thornton", yield_pressure=2e9, wall_friction="mindlin_deresiewicz")
     assert t == Chain(contact="thornton", yield_pressure=2e9, wall_friction="mindlin_deresiewicz")
-    assert t.replace(contact="hertz", yield_pressure=None, wall_friction="linear_coulomb") == Chain()
+    back = t.replace(contact="hertz", yield_pressure=None, wall_friction="linear_coulomb")
+    assert back == Chain()
 
 
 def test_kn_follows_the_materials_unless_given():
