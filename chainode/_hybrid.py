@@ -213,8 +213,7 @@ def guards(y, par, sp, hs, g, room):
     per step).  A contact law with branches (:mod:`chainode.laws`) adds the
     guards of the contacts next, as many entries as ``room + 1`` spheres have
     contacts (``g[1 + j]``, contact ``j``; 1 beyond the window's, so that a
-    window that grows within them, a resize (:mod:`chainode.cvode`), leaves
-    CVODE's root state valid: the contact of a sphere at rest is open).  When
+    window can grow within them by a resize, :mod:`chainode.cvode`).  When
     ``g`` has one more entry than these, the last one is the edge guard of
     the active window, ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before the
     window's end.
