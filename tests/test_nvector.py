@@ -98,16 +98,18 @@ def test_kernels_match_library(lib, n):
         assert np.array_equal(ours[k], lib_vals[k]), k
 
 
+# k: every way the combination's terms fall into its passes of four, two, one
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 5, 6, 7, 9, 13])
 @pytest.mark.parametrize("in_place", [False, True])
-def test_fused_kernels_match_library(lib, in_place):
+def test_fused_kernels_match_library(lib, in_place, k):
     """ScaleAddMulti (Z_j = a_j x + Y_j) and LinearCombination (z = sum c_j X_j)."""
     L, f, ctx = lib
-    n, k = 161, 5
-    coef = (_d * k)(0.3, -1.7, 2.5, 1.0, -0.04)
+    n = 161
+    coef = (_d * k)(*[0.3, -1.7, 2.5, 1.0, -0.04, 7.0, -0.5, 1e-3, 3.0, -2.0, 0.1, 9.0, -4.0][:k])
     outs = []
     for patched in (False, True):
         rng = np.random.default_rng(7)
-        vecs = [_vectors(L, ctx, n, patched, rng) for _ in range(4)]
+        vecs = [_vectors(L, ctx, n, patched, rng) for _ in range((2 * k + 3) // 3)]
         flat = [p for group in vecs for p in group][:2 * k + 1]
         x, xa = flat[0]
         ys = [v for v, _ in flat[1:k + 1]]
@@ -116,8 +118,14 @@ def test_fused_kernels_match_library(lib, in_place):
         arrays = {v: a for v, a in flat}
         got = [arrays[z].copy() for z in zs]
         target = ys[0] if in_place else zs[-1]
+        terms = [arrays[y].copy() for y in ys]  # (before: in place, ys[0] is the target)
         assert f["N_VLinearCombination"](k, coef, (_vp * k)(*ys), target) == 0
         got.append(arrays[target].copy())
+        if patched:  # SUNDIALS' order, c0 X0 + c1 X1 + ... left to right: bit for bit
+            want = coef[0] * terms[0]
+            for j in range(1, k):
+                want = want + coef[j] * terms[j]
+            assert np.array_equal(arrays[target], want)
         outs.append(got)
         for group in vecs:
             for v, _ in group:
