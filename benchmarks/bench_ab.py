@@ -6,7 +6,7 @@ worker process of its own, and every configuration is timed alternately
 (A, B, A, B, ...): machine noise hits both alike.  Prints medians and the
 ratio this / base.
 
-    python benchmarks/bench_ab.py [--base d5ca8b1] [--repeats 9] [--only TEXT]
+    python benchmarks/bench_ab.py [--base d5ca8b1] [--repeats 9] [--only TEXT] [--normal-force 4]
 
 One worker per side, not both packages in one process: the two copies then
 share the SUNDIALS library of the wheel, and CVODE runs came out skewed (this
@@ -55,10 +55,10 @@ def extract(rev: str) -> str:
     return tmp
 
 
-def timed(mod, opts, t_eval):
+def timed(mod, opts, t_eval, normal_force=4.0):
     o = dict(opts)
     method = o.pop("method", "cvode")
-    chain = mod.Chain(n=80, mu=0.3, normal_force=4.0)
+    chain = mod.Chain(n=80, mu=0.3, normal_force=normal_force)
     t0 = time.perf_counter()
     mod.simulate(chain, 3e-3, method, t_eval=t_eval, **o)
     return time.perf_counter() - t0
@@ -72,20 +72,22 @@ mod = importlib.import_module(sys.argv[2])
 sys.path.insert(0, sys.argv[3])
 from bench_ab import CONFIGS, timed
 te = np.linspace(0.0, 3e-3, 31)
+fy = float(sys.argv[4])
 for line in sys.stdin:
-    print(repr(timed(mod, CONFIGS[line.strip()], te)), flush=True)
+    print(repr(timed(mod, CONFIGS[line.strip()], te, fy)), flush=True)
 """
 
 
 class Worker:
     """A process that times configurations of one package on request."""
 
-    def __init__(self, path, package):
+    def __init__(self, path, package, normal_force):
         # without compile-ahead helpers: up to ae3c2e5 a helper imported the package
         # by the name "chainode", not the base's "chainode_base", failed, and the
         # base's every run started one again (0.7 s of waiting per run)
         env = {**os.environ, "CHAINODE_COMPILE_AHEAD": "0"}
-        self.p = subprocess.Popen([sys.executable, "-c", WORKER, path, package, HERE],
+        self.p = subprocess.Popen([sys.executable, "-c", WORKER, path, package, HERE,
+                                   repr(normal_force)],
                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                   env=env)
 
@@ -104,6 +106,7 @@ def main():
     ap.add_argument("--base", default="d5ca8b1", help="git revision to compare against")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--only", default="", help="run only the configurations containing this")
+    ap.add_argument("--normal-force", type=float, default=4.0, help="F_y of the chain (N)")
     ap.add_argument("--same-process", action="store_true",
                     help="both packages in this process (see the module docstring)")
     a = ap.parse_args()
@@ -114,23 +117,27 @@ def main():
         new = importlib.import_module("chainode")
         base = importlib.import_module("chainode_base")
         te = np.linspace(0.0, 3e-3, 31)
-        run_new = lambda name: timed(new, CONFIGS[name], te)  # noqa: E731
-        run_base = lambda name: timed(base, CONFIGS[name], te)  # noqa: E731
+        run_new = lambda name: timed(new, CONFIGS[name], te, a.normal_force)  # noqa: E731
+        run_base = lambda name: timed(base, CONFIGS[name], te, a.normal_force)  # noqa: E731
         workers = []
     else:
-        workers = [Worker(ROOT, "chainode"), Worker(base_dir, "chainode_base")]
+        workers = [Worker(ROOT, "chainode", a.normal_force),
+                   Worker(base_dir, "chainode_base", a.normal_force)]
         run_new, run_base = workers[0].time, workers[1].time
     where = "one process" if a.same_process else "one worker process each"
-    print(f"this checkout vs {a.base}: medians of {a.repeats} interleaved repeats ({where})")
-    print(f"{'run':32s} {'this (ms)':>10s} {'base (ms)':>10s} {'ratio':>7s}")
+    print(f"this checkout vs {a.base}, F_y {a.normal_force:g} N: medians of {a.repeats} "
+          f"interleaved repeats ({where}); 'fastest': the ratio of each side's fastest run "
+          "(machine noise only slows a run down: on a busy host it is the steadier one)")
+    print(f"{'run':32s} {'this (ms)':>10s} {'base (ms)':>10s} {'ratio':>7s} {'fastest':>8s}")
     for name in (k for k in CONFIGS if a.only in k):
         run_new(name), run_base(name)  # compile / warm up
         ta, tb = [], []
-        for _ in range(a.repeats):
-            ta.append(run_new(name))
-            tb.append(run_base(name))
+        for k in range(a.repeats):  # (A B, B A, ...: neither side always runs first)
+            for run, out in ((run_new, ta), (run_base, tb))[::1 if k % 2 == 0 else -1]:
+                out.append(run(name))
         ma, mb = statistics.median(ta), statistics.median(tb)
-        print(f"{name:32s} {1e3 * ma:10.1f} {1e3 * mb:10.1f} {ma / mb:7.3f}", flush=True)
+        print(f"{name:32s} {1e3 * ma:10.1f} {1e3 * mb:10.1f} {ma / mb:7.3f}"
+              f" {min(ta) / min(tb):8.3f}", flush=True)
     for w in workers:
         w.close()
 

@@ -41,8 +41,8 @@ from .physics import (
 )
 
 __all__ = ["HybridState", "EventLog", "new_hybrid_state", "new_event_log", "rhs",
-           "jacobian", "guards", "sphere_guards", "edge_guard", "switch_modes",
-           "switch_contacts", "window_size", "SWITCH_OK", "SWITCH_ZENO",
+           "jacobian", "guards", "sphere_guards", "GROUPS", "SPHERE_ROOTS", "edge_guard",
+           "switch_modes", "switch_contacts", "window_size", "SWITCH_OK", "SWITCH_ZENO",
            "SWITCH_UNSETTLED", "SWITCH_LOG_FULL", "EDGE_X", "EDGE_LAG"]
 
 #: The discrete state of the walled spheres, one entry per sphere.
@@ -197,59 +197,63 @@ def edge_guard(y):
     return EDGE_X - abs(y[2 * (y.size // 2 - EDGE_LAG)])
 
 
+#: the spheres' guards are taken in this many groups, sphere ``i`` in group
+#: ``i % GROUPS`` (neighbours, which switch at nearby times, in different ones)
+GROUPS = 4
+#: root functions for the spheres' guards: per group, the least guard of its
+#: spheres in stick (a wall law's mode 0) and of those in slip (see guards)
+SPHERE_ROOTS = 2 * GROUPS
+
+
 @inline
 def guards(y, par, sp, hs, g, room):
-    """The root functions: ``g[0]`` is the least guard of the window's spheres.
+    """The root functions: per group of spheres, the least guard in stick, in slip.
 
-    One root function for all the spheres: the least of their guards is
-    continuous, and it turns negative exactly when the first of them does
+    ``g[2 k]`` is the least guard of the spheres of group ``k`` (see
+    :data:`GROUPS`) in a wall law's mode 0 (stick), ``g[2 k + 1]`` of those
+    in slip; 1 where a group has none (a frictionless chain: every one,
+    and CVODE still calls back once per step).  The least of a set of guards
+    is continuous, and it turns negative exactly when the first of them does
     (each fires going + -> -, and every guard is > 0 once a root's switches
     have settled); the switch at a root looks at every sphere's own guard
-    (:func:`switch_modes`).  So CVODE's root check after each step reads one
-    entry, not one per sphere (it was 8 % of a run's time on the paper's
-    chain), and a window can grow to the whole chain in one CVODE instance.
-    (The stick guards, distances, count as velocities: :func:`least_sphere_guard`.)
-    A frictionless chain's is a constant 1 (CVODE then still calls back once
-    per step).  A contact law with branches (:mod:`chainode.laws`) adds the
-    guards of the contacts next, as many entries as ``room + 1`` spheres have
-    contacts (``g[1 + j]``, contact ``j``; 1 beyond the window's, so that a
-    window can grow within them by a resize, :mod:`chainode.cvode`).  When
-    ``g`` has one more entry than these, the last one is the edge guard of
-    the active window, ``EDGE_X - |x|`` of the sphere ``EDGE_LAG`` before the
-    window's end.
+    (:func:`switch_modes`).  So CVODE's root check after each step reads 8
+    entries, not one per sphere (that check was 8 % of a run's time on the
+    paper's chain), and a window can grow to the whole chain in one CVODE
+    instance.  Why groups, and stick apart from slip: CVODE locates a root
+    by Illinois' secant, which a least of many guards slows down where
+    another guard is the least at the bracket's other end (most of all a
+    distance beside a velocity).  Measured per switch, evaluations beyond
+    one a step (rtol 1e-9, N 700, mu 0.002, 14 ms): one guard per sphere
+    11.7, these 8 functions 16.0, stick and slip only 20.9, one least of
+    all (stick guards scaled to velocities) 31.  A contact law with branches
+    (:mod:`chainode.laws`) adds the guards of the contacts next, as many
+    entries as ``room + 1`` spheres have contacts (``g[SPHERE_ROOTS + j]``,
+    contact ``j``; 1 beyond the window's, so that a window can grow within
+    them by a resize, :mod:`chainode.cvode`).  When ``g`` has one more entry
+    than these, the last one is the edge guard of the active window, ``EDGE_X
+    - |x|`` of the sphere ``EDGE_LAG`` before the window's end.
     """
     n = y.size // 2
     ncr = contact_guard_count(hs.contacts, room + 1)
     # the edge guard first: written after the loop, numba's IR inlining into
     # the C root callback dropped it (the callback then left gout[ns] unset)
-    if g.size > 1 + ncr:
-        g[1 + ncr] = edge_guard(y)
-    g[0] = least_sphere_guard(y, sp, hs, par.first_wall < hs.mode.size)
-    nc = contact_guard_count(hs.contacts, n)
-    for j in range(nc):
-        g[1 + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
-                                     y[2 * j + 1] - y[2 * j + 3])
-    for j in range(nc, ncr):
-        g[1 + j] = 1.0
-
-
-@inline
-def least_sphere_guard(y, sp, hs, frictional):
-    """The least :func:`sphere_guard` of the walled spheres of ``y`` (at most 1).
-
-    A stick guard (a distance) counts times the wall spring's frequency
-    ``sqrt(k_wall / m)``, a velocity like the slip guards' (see ``guards``).
-    """
-    g = 1.0
-    if frictional:
-        for i in range(1, y.size // 2):
+    if g.size > SPHERE_ROOTS + ncr:
+        g[SPHERE_ROOTS + ncr] = edge_guard(y)
+    for k in range(SPHERE_ROOTS):
+        g[k] = 1.0
+    if par.first_wall < hs.mode.size:  # (frictional)
+        for i in range(1, n):
             if at(sp.walled, i) != 0:  # (an unwalled sphere's guard: 1, sphere_guard)
                 gi = wall_law_guard(hs.walls, i, y[2 * i], y[2 * i + 1], hs.mode[i],
                                     hs.anchor[i], hs.limit[i], at(sp.s_max, i))
-                if hs.mode[i] == 0:  # a distance, as a velocity
-                    gi *= math.sqrt(at(sp.wall_km, i))
-                g = min(g, gi)
-    return g
+                k = 2 * (i % GROUPS) + (1 if hs.mode[i] != 0 else 0)
+                g[k] = min(g[k], gi)
+    nc = contact_guard_count(hs.contacts, n)
+    for j in range(nc):
+        g[SPHERE_ROOTS + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],
+                                                y[2 * j + 1] - y[2 * j + 3])
+    for j in range(nc, ncr):
+        g[SPHERE_ROOTS + j] = 1.0
 
 
 @kernel

@@ -57,6 +57,7 @@ from ._cvode_loop import (
     write_frame,
 )
 from ._hybrid import (
+    SPHERE_ROOTS,
     SWITCH_LOG_FULL,
     SWITCH_UNSETTLED,
     SWITCH_ZENO,
@@ -97,7 +98,7 @@ WINDOW_SLACK = 4
 #: a resized window of a contact law with branches keeps slots for the
 #: guards of the contacts of at least this many spheres (of the whole chain
 #: up to it; beyond, twice the window's: a wider window than that starts a
-#: new CVODE instance).  The spheres' guards are one root function whatever
+#: new CVODE instance).  The spheres' guards are 8 root functions whatever
 #: the window (``_hybrid.guards``), so a Hertz chain's window never needs one.
 ROOT_ROOM = 512
 #: the compiled loop returns to Python after this many unknowns times steps
@@ -237,7 +238,7 @@ class CvodeIntegrator(Integrator):
         branches = self.chain.contact != "hertz"  # a contact law's branches: a guard each
         room = (min(n - 1, max(ROOT_ROOM, 2 * k)) if branches else n - 1) if self._resize \
             else k - 1
-        ns = 1 + (room if branches else 0)  # the spheres' least guard, the contacts'
+        ns = SPHERE_ROOTS + (room if branches else 0)  # the spheres' least guards, the contacts'
         # plus the edge guard (a resized window grows at a step end instead)
         ng = ns + (1 if k < n and not self._resize else 0)
         cls = _capi.CApiStepper if st["backend"] == "capi" else SksundaeStepper
