@@ -85,11 +85,12 @@ def test_a_rebuild_leaves_one_root_evaluation_per_step(base):
     # more evaluation (measured 2.1 per step, 1.1 extra; clear_root_flag:
     # 0.22 extra, ~12 a switch, on this run 0.26).  0.5 is 2x from both;
     # the count moves by a few per switch with rounding, not by 2x.
-    # The spheres' guards are one root function, their least, with the stick
-    # guards (distances) scaled to velocities like the slip guards: unscaled,
-    # locating a switch took 31 evaluations on this run (the secant steps of
-    # CVODE's Illinois search lean on the 1e-7 m end of the bracket), scaled
-    # 12.8, one function per sphere 11.6.  20 a switch is 1.5x from either.
+    # The spheres' guards are 8 root functions, the least of 4 groups' stick
+    # and slip guards (_hybrid.guards): locating a switch takes 11.9
+    # evaluations on this run; one function per sphere took 11.6, one least
+    # of all, stick guards (distances) unscaled beside slip guards
+    # (velocities), 31 (the secant steps of CVODE's Illinois search lean on
+    # the 1e-7 m end of the bracket).  20 a switch is 1.5x from either.
     st = base.stats
     assert st.rebuilds > 100 and st.root_evals > st.steps
     assert (st.root_evals - st.steps) / st.steps < 0.5, (st.root_evals, st.steps)
