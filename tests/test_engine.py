@@ -1,6 +1,5 @@
 """The engine room: option records, the Jacobian, small wall forces, an independent model."""
 
-import math
 import os
 import subprocess
 import sys
@@ -109,19 +108,28 @@ def test_any_small_wall_force_runs(fy):
 
 
 def test_vanishing_friction_approaches_the_frictionless_chain():
+    # friction force 2 mu F_y against a contact force ~100 N: the peaks
+    # approach the frictionless ones in proportion to F_y, down to CVODE's own
+    # error at rtol 1e-10 (~4e-9 of v0 on these peaks).  Measured (of v0):
+    # 7.36e-4, 7.29e-5, 7.22e-6 at F_y 1e-2, 1e-3, 1e-4 N (10.1x a decade; 5x
+    # to 20x is asked: a friction term of another order falls 100x or 1x),
+    # 3.8e-9 at 1e-10 N (4.5e-11 at rtol 1e-12: CVODE's error, not friction;
+    # the bound 1e-7 says the limit is reached).  The last sphere is left
+    # out: its peak is the plateau it flies off with (test_window), which in
+    # this limit moves by ~2e-7 of v0 with rounding (2.3e-7 at 1e-10 N and
+    # 7e-9 at 1e-7 N on one version, 6.6e-9 and 2.7e-7 on the one before:
+    # the earlier form of this test, a monotone fall through 1e-7 and 1e-10
+    # N, compared two such samples).
     free = cn.simulate(cn.Chain(n=40, mu=0.0), 1.5e-3, rtol=1e-10, n_out=3)
-    prev = math.inf
-    for fy in (1e-4, 1e-7, 1e-10):
+
+    def off(fy):
         r = cn.simulate(cn.Chain(n=40, mu=0.3, normal_force=fy), 1.5e-3, rtol=1e-10, n_out=3)
-        diff = np.max(np.abs(r.peak_velocity - free.peak_velocity)) / free.chain.v0
-        # friction force 2 mu F_y against a contact force ~100 N: the peaks
-        # converge to the frictionless ones as F_y -> 0, monotonically
-        assert diff < prev
-        prev = diff
-    # measured 1.1e-5, 6.9e-8, 1.1e-8 of v0: at 1e-10 N what is left is
-    # CVODE's own error at rtol 1e-10 (~1e-8 on peaks); the bound 1e-6 only
-    # says the limit is reached, the monotone fall above is the finer check
-    assert prev < 1e-6
+        return np.max(np.abs(r.peak_velocity - free.peak_velocity)[:-1]) / free.chain.v0
+
+    d = [off(fy) for fy in (1e-2, 1e-3, 1e-4)]
+    for a, b in zip(d, d[1:]):
+        assert 5.0 < a / b < 20.0, d
+    assert off(1e-10) < 1e-7
 
 
 def test_small_wall_force_agrees_with_the_central_difference():
