@@ -242,12 +242,9 @@ def guards(y, par, sp, hs, g, room):
     for k in range(SPHERE_ROOTS):
         g[k] = 1.0
     if par.first_wall < hs.mode.size:  # (frictional)
-        for i in range(1, n):
-            if at(sp.walled, i) != 0:  # (an unwalled sphere's guard: 1, sphere_guard)
-                gi = wall_law_guard(hs.walls, i, y[2 * i], y[2 * i + 1], hs.mode[i],
-                                    hs.anchor[i], hs.limit[i], at(sp.s_max, i))
-                k = 2 * (i % GROUPS) + (1 if hs.mode[i] != 0 else 0)
-                g[k] = min(g[k], gi)
+        for i in range(1, n):  # (an unwalled sphere: in stick, its guard 1 changes nothing)
+            k = 2 * (i % GROUPS) + (1 if hs.mode[i] != 0 else 0)
+            g[k] = min(g[k], sphere_guard(i, y, sp, hs))
     nc = contact_guard_count(hs.contacts, n)
     for j in range(nc):
         g[SPHERE_ROOTS + j] = contact_law_guard(hs.contacts, j, y[2 * j] - y[2 * j + 2],

@@ -236,8 +236,9 @@ class CvodeIntegrator(Integrator):
         """
         n, st = self.chain.n, self.effective()
         branches = self.chain.contact != "hertz"  # a contact law's branches: a guard each
-        room = (min(n - 1, max(ROOT_ROOM, 2 * k)) if branches else n - 1) if self._resize \
-            else k - 1
+        room = k - 1  # (spheres whose contacts have guard slots)
+        if self._resize:
+            room = min(n - 1, max(ROOT_ROOM, 2 * k)) if branches else n - 1
         ns = SPHERE_ROOTS + (room if branches else 0)  # the spheres' least guards, the contacts'
         # plus the edge guard (a resized window grows at a step end instead)
         ng = ns + (1 if k < n and not self._resize else 0)

@@ -98,7 +98,7 @@ def test_kernels_match_library(lib, n):
         assert np.array_equal(ours[k], lib_vals[k]), k
 
 
-# k: every way the combination's terms fall into its passes of four, two, one
+# k: 1 to 13 terms (CVODE's dense output at order q combines q + 1 vectors)
 @pytest.mark.parametrize("k", [1, 2, 3, 4, 5, 6, 7, 9, 13])
 @pytest.mark.parametrize("in_place", [False, True])
 def test_fused_kernels_match_library(lib, in_place, k):

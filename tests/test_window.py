@@ -116,14 +116,14 @@ def test_a_window_past_its_root_room_starts_a_new_instance(monkeypatch):
     # path; the answer must stay that of the default room (the whole chain):
     # the same switches, the dissipated fraction to ~rtol (restart policies
     # measured 7.7e-10 apart at this rtol on the Hertz chain, test_events).
-    # A Hertz chain's spheres share one root function whatever the window
+    # A Hertz chain's spheres have 8 root functions whatever the window
     # (_hybrid.guards): with the same small room it stays one instance.
     keys = ["sphere", "from_mode", "to_mode"]
     hertz = CASES["mu=0.3 F_y=4 N=80"]
-    plastic = cn.Chain(n=80, mu=0.3, normal_force=4.0, contact="thornton", yield_pressure=2e9)
-    whole = cn.simulate(plastic, 3e-3, rtol=1e-10, n_out=2)
+    thornton = cn.Chain(n=80, mu=0.3, normal_force=4.0, contact="thornton", yield_pressure=2e9)
+    whole = cn.simulate(thornton, 3e-3, rtol=1e-10, n_out=2)
     monkeypatch.setattr(cvode_module, "ROOT_ROOM", 16)
-    small = cn.simulate(plastic, 3e-3, rtol=1e-10, n_out=2)
+    small = cn.simulate(thornton, 3e-3, rtol=1e-10, n_out=2)
     assert whole.stats.restarts == 0 and small.stats.restarts >= 1
     assert small.stats.settings["final_window"] > 2 * 16
     a, b = without_marginal_slips(whole.events), without_marginal_slips(small.events)
