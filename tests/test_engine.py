@@ -119,7 +119,9 @@ def test_vanishing_friction_approaches_the_frictionless_chain():
     # this limit moves by ~2e-7 of v0 with rounding (2.3e-7 at 1e-10 N and
     # 7e-9 at 1e-7 N on one version, 6.6e-9 and 2.7e-7 on the one before:
     # the earlier form of this test, a monotone fall through 1e-7 and 1e-10
-    # N, compared two such samples).
+    # N, compared two such samples).  Over 5 rtols from 1e-10 / 1.5 to
+    # 1.5e-10: the decade ratios 10.087-10.095, the 1e-10 N difference
+    # 1.6e-9-3.8e-9.
     free = cn.simulate(cn.Chain(n=40, mu=0.0), 1.5e-3, rtol=1e-10, n_out=3)
 
     def off(fy):

@@ -90,7 +90,8 @@ def test_a_rebuild_leaves_one_root_evaluation_per_step(base):
     # evaluations on this run; one function per sphere took 11.6, one least
     # of all, stick guards (distances) unscaled beside slip guards
     # (velocities), 31 (the secant steps of CVODE's Illinois search lean on
-    # the 1e-7 m end of the bracket).  20 a switch is 1.5x from either.
+    # the 1e-7 m end of the bracket).  20 a switch is 1.5x from either; over
+    # 7 rtols from 1e-10 / 1.5 to 1.5e-10 it ranged 11.76-12.02.
     st = base.stats
     assert st.rebuilds > 100 and st.root_evals > st.steps
     assert (st.root_evals - st.steps) / st.steps < 0.5, (st.root_evals, st.steps)
