@@ -21,9 +21,8 @@ transition): 5945 steps lie within 2 us after a closing and 2143 within 2 us
 before one; 4382 within 2 us after an opening and 2884 before one.  So most
 of the cost follows the transition: after a closing the force grows as
 (t - t0)^1.5 (no history can anticipate it); after an opening the history
-still holds the kink.  ``openings.py`` beside this file takes the latter out
-(8 % fewer steps, but slower and less exact); the former would need the
-right-hand side itself to subtract the closing's singular part.
+still holds the kink.  ``transitions_prototype.py`` beside this file treats both
+(fewer steps, no less time: see there).
 """
 
 import numba as nb
