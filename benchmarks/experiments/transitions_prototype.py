@@ -10,7 +10,8 @@ cache of its own::
     CN_OPEN=0 CN_CLOSE=1 NUMBA_CACHE_DIR=/tmp/nc2 PYTHONPATH=<copy> python transitions_prototype.py
 
 (``CN_LEAD=0`` / ``CN_NEXT=0`` drop the leading / second term of the expansions,
-``CN_FAKE=k`` rebuilds CVODE's history every k-th step end to time a rebuild.)
+``CN_FAKE=k`` rebuilds CVODE's history every k-th step end to time a rebuild,
+``CN_REBUILD_CLOSE=0`` switches to the shifted state at a closing without one.)
 
 **Openings** (``CN_OPEN=1``): one more root function per contact, ``d + 1e-18 m``;
 at such a root CVODE's history is rebuilt (as at a wall switch) with the opening's
@@ -49,11 +50,19 @@ per variant alternated; N 80, 3 ms):
 | | openings | 17605 | 57.9 ms | | 7.1e-8 |
 
 The closings' treatment takes 17-28 % fewer steps at the same accuracy (within a
-factor 1.4 either way), but no less time: each rebuild costs ~7 us (``CN_FAKE=20``:
-916 rebuilds, +6.5 ms; CVodeResizeHistory clones and frees ~25 vectors each time)
-and the per-step detection ~0.2 us; with perf, the compiled loop's own code took
-1.18 us per step against 0.68.  What would make it pay: a rebuild without
-CVODE's vector churn, and the detection fused into a pass the loop makes anyway.
+factor 1.4 either way), but no less time: at rtol 1e-10 0.96-0.98x, at 1e-8 1.05x,
+at 1e-6 1.11x, at rtol 3e-5 1.14x (F_y 8 N: 2152 steps instead of 2489 at 1e-6,
+and 504 rebuilds instead of 267).  Each rebuild costs ~7 us (``CN_FAKE=20``: 916
+rebuilds, +6.5 ms): CVodeResizeHistory builds the Nordsieck array twice from the
+nodes (~90 in-place linear sums and ~20 scalings of the whole state at order 6,
+about 4 us) and clones and frees ~25 vectors (~1.5 us), and the history's rates
+take ~7 right-hand sides.  Switching to the shifted state at the step end
+without a rebuild (``CN_REBUILD_CLOSE=0``; the shift and its first three
+derivatives are ~0 there) is not enough: CVODE's corrector has already spread
+the kink over every column of its Nordsieck array (F_y 8 N, rtol 1e-10: 12246
+steps, but a dissipated-fraction error of 8.2e-9 against 1.9e-9).  So this
+treatment pays only with a rebuild far cheaper than CVodeResizeHistory's, which
+SUNDIALS' API does not offer.
 """
 
 import time
