@@ -1,7 +1,8 @@
 """Experiment (session 16, left out): Hertz contact transitions treated analytically.
 
-``contact_transitions.patch`` beside this file (a prototype; apply it to a copy of
-the package with ``git apply``) has two treatments, switched by environment
+``contact_transitions.patch`` beside this file (a prototype made on commit 1436e17:
+``git worktree add /tmp/proto 1436e17 && git -C /tmp/proto apply <this dir>/
+contact_transitions.patch``) has two treatments, switched by environment
 variables that numba freezes at compile time, so give each variant a compile
 cache of its own::
 
