@@ -13,7 +13,7 @@ to CVODE at rtol 1e-8 on the same case.
 
 A run's error is estimated from the run itself: its energy ledger's
 residual times :data:`RESIDUAL_FACTOR`, the largest ratio of the dissipated
-fraction's error to the residual over every training run (1.1 for CVODE,
+fraction's error to the residual over every training run (1.03 for CVODE,
 whose residual follows its error closely; 4.1 for the central difference,
 whose error scatters from 0.004 to 4 times its residual: its clipped
 stick/slip steps add an error of erratic sign).  :func:`choose` takes, for

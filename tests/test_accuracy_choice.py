@@ -64,11 +64,13 @@ def test_the_requested_accuracy_is_reached_on_cases_the_model_has_not_seen(held_
         assert est["method"] in ("cvode", "central_difference")
         to_request.append(actual / (acc * f))
         to_estimate.append(actual / est["estimate"])
-    # measured over these nine groups of five: medians of actual / request 0.003-0.44
-    # (single runs up to 0.62): the bound is the promise itself
+    # measured over these nine groups of five (model refitted in session 16): medians
+    # of actual / request 0.003-0.56 (single runs up to 0.71; 0.003-0.44 and 0.62
+    # with the first fit): the bound is the promise itself
     assert np.median(to_request) <= 1.0
     # the estimate is an upper estimate of the error: medians of actual / estimate
-    # 0.011-0.89 (single runs up to 0.95); 1.5 leaves room for other CPUs
+    # 0.011-0.95 (single runs up to 1.00; 0.011-0.89 and 0.95 with the first fit);
+    # 1.5 leaves room for other CPUs
     assert np.median(to_estimate) <= 1.5
 
 
