@@ -107,6 +107,7 @@ def test_any_small_wall_force_runs(fy):
     assert r.stats.events > 0 and 0.0 < r.dissipated_fraction < 1.0
 
 
+@pytest.mark.rounding
 def test_vanishing_friction_approaches_the_frictionless_chain():
     # friction force 2 mu F_y against a contact force ~100 N: the peaks
     # approach the frictionless ones in proportion to F_y, down to CVODE's own
@@ -119,19 +120,24 @@ def test_vanishing_friction_approaches_the_frictionless_chain():
     # this limit moves by ~2e-7 of v0 with rounding (2.3e-7 at 1e-10 N and
     # 7e-9 at 1e-7 N on one version, 6.6e-9 and 2.7e-7 on the one before:
     # the earlier form of this test, a monotone fall through 1e-7 and 1e-10
-    # N, compared two such samples).  Over 5 rtols from 1e-10 / 1.5 to
-    # 1.5e-10: the decade ratios 10.087-10.095, the 1e-10 N difference
-    # 1.6e-9-3.8e-9.
-    free = cn.simulate(cn.Chain(n=40, mu=0.0), 1.5e-3, rtol=1e-10, n_out=3)
-
-    def off(fy):
-        r = cn.simulate(cn.Chain(n=40, mu=0.3, normal_force=fy), 1.5e-3, rtol=1e-10, n_out=3)
+    # N, compared two such samples).  The differences move with rounding, so
+    # the bounds are on medians over three rtols about 1e-10 (1e-10 / 1.2,
+    # 1e-10, 1.2e-10), each pair of runs at the same rtol.  Over 5 rtols from
+    # 1e-10 / 1.5 to 1.5e-10: the decade ratios 10.087-10.095, the 1e-10 N
+    # difference 1.6e-9-3.8e-9.
+    def off(fy, free, rtol):
+        r = cn.simulate(cn.Chain(n=40, mu=0.3, normal_force=fy), 1.5e-3, rtol=rtol, n_out=3)
         return np.max(np.abs(r.peak_velocity - free.peak_velocity)[:-1]) / free.chain.v0
 
-    d = [off(fy) for fy in (1e-2, 1e-3, 1e-4)]
-    for a, b in zip(d, d[1:]):
-        assert 5.0 < a / b < 20.0, d
-    assert off(1e-10) < 1e-7
+    ratios, limit = [], []
+    for rtol in (1e-10 / 1.2, 1e-10, 1.2e-10):
+        free = cn.simulate(cn.Chain(n=40, mu=0.0), 1.5e-3, rtol=rtol, n_out=3)
+        d = [off(fy, free, rtol) for fy in (1e-2, 1e-3, 1e-4)]
+        ratios.append([a / b for a, b in zip(d, d[1:])])
+        limit.append(off(1e-10, free, rtol))
+    ratios = np.median(ratios, axis=0)
+    assert np.all((5.0 < ratios) & (ratios < 20.0)), ratios
+    assert np.median(limit) < 1e-7, limit
 
 
 def test_small_wall_force_agrees_with_the_central_difference():

@@ -78,25 +78,31 @@ def test_restart_policy_does_not_change_the_answer(base, restart):
     np.testing.assert_allclose(other.peak_velocity, base.peak_velocity, rtol=0, atol=1e-7)
 
 
+@pytest.mark.rounding
 def test_a_rebuild_leaves_one_root_evaluation_per_step(base):
     # CVODE evaluates the switching functions once per step, plus ~10 times
     # to locate each switch.  A rebuild sets CVODE's time back to the root,
     # which left its "root found" flag set: every later step then paid one
     # more evaluation (measured 2.1 per step, 1.1 extra; clear_root_flag:
-    # 0.22 extra, ~12 a switch, on this run 0.26).  0.5 is 2x from both;
-    # the count moves by a few per switch with rounding, not by 2x.
+    # 0.22 extra, ~12 a switch, on this run 0.26).  0.5 is 2x from both.
     # The spheres' guards are 8 root functions, the least of 4 groups' stick
     # and slip guards (_hybrid.guards): locating a switch takes 11.9
     # evaluations on this run; one function per sphere took 11.6, one least
     # of all, stick guards (distances) unscaled beside slip guards
     # (velocities), 31 (the secant steps of CVODE's Illinois search lean on
-    # the 1e-7 m end of the bracket).  20 a switch is 1.5x from either; over
-    # 7 rtols from 1e-10 / 1.5 to 1.5e-10 it ranged 11.76-12.02.
-    st = base.stats
-    assert st.rebuilds > 100 and st.root_evals > st.steps
-    assert (st.root_evals - st.steps) / st.steps < 0.5, (st.root_evals, st.steps)
-    assert (st.root_evals - st.steps) / st.events < 20, (st.root_evals, st.steps, st.events)
-    assert st.error_test_failures > 0  # counted (the contacts' onsets fail some steps)
+    # the 1e-7 m end of the bracket).  20 a switch is 1.5x from either.
+    # Both counts move with rounding (a few evaluations a switch), so the
+    # bounds are on medians over three rtols about 1e-10 (1e-10 / 1.2, 1e-10,
+    # 1.2e-10); over 7 rtols from 1e-10 / 1.5 to 1.5e-10 the evaluations per
+    # switch ranged 11.76-12.02.
+    runs = [base] + [cn.simulate(CHAIN, 3e-3, rtol=rtol, n_out=11)
+                     for rtol in (1e-10 / 1.2, 1.2e-10)]
+    st = [r.stats for r in runs]
+    assert all(s.rebuilds > 100 and s.root_evals > s.steps for s in st)
+    per_step = np.median([(s.root_evals - s.steps) / s.steps for s in st])
+    per_switch = np.median([(s.root_evals - s.steps) / s.events for s in st])
+    assert per_step < 0.5 and per_switch < 20, (per_step, per_switch)
+    assert all(s.error_test_failures > 0 for s in st)  # counted (the contacts' onsets fail some)
 
 
 def test_window_does_not_change_the_answer(base):
