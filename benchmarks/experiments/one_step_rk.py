@@ -34,13 +34,13 @@ CVODE      1e-10    19148          51.2       4.5e-9
 CVODE      1e-12    37735          102        2.6e-10
 =========  =======  ======  =====  =========  ==============
 
-(Two runs of the script agreed to within 8 % in every time.)
+(An earlier run, fastest of 5 instead of the median, gave times 3-9 % lower.)
 
 At an energy error of a few 1e-9 CVODE (chainode's whole run, observer and
-frames included) takes 51 ms, RK45 81 ms (1.6x) and DOP853 118 ms (2.3x); the energy error of
-both stalls near 1e-5 from rtol 1e-6 to 1e-8 (their embedded estimates
-miss the error of a step across a transition).
-The contacts' transitions (F = K d^1.5, singular at d = 0) defeat the
+frames included) takes 51 ms, RK45 81 ms (1.6x) and DOP853 118 ms (2.3x).
+The energy error of both Runge-Kutta methods stalls near 1e-5 from rtol 1e-6
+to 1e-8 (their embedded estimates miss the error of a step across a
+transition).  The contacts' transitions (F = K d^1.5, singular at d = 0) defeat the
 high-order method: 64 % of DOP853's steps at rtol 1e-12 are rejected, and
 per unit of energy error RK45's 5th order does better.  At loose tolerances
 the picture turns: both are held at max_step (1250 steps, none rejected) and
