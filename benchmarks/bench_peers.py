@@ -47,6 +47,14 @@ chainode 3e-11 at both forces): diffrax-jit 2.2 / 2.6x (rtol 3e-11 /
 3e-12), diffrax 4.4 / 4.9x, Assimulo with numba callbacks 19.0 / 11.7x
 (3e-12 / 1e-10).
 
+Re-measured in session 17 (``--repeats 5 --target 1e-9 --peers chainode
+diffrax-jit assimulo``; jax 0.10.2, diffrax 0.7.2, assimulo-testing 3.9.0b2),
+x chainode at F_y 4 / 8 N: diffrax-jit 3.2 / 3.3x at rtol 1e-8, 3.3 / 2.5x at
+1e-10, 2.4 / 2.6x at equal accuracy (rtol 3e-11 / 3e-12); Assimulo 17.3 /
+16.7x, 16.5 / 15.5x and 22.1 / 11.6x (3e-12 / 1e-10); chainode at 3e-11 for
+both (errors 4.5e-10 / 1.6e-10).  The issue's must-reach at equal accuracy
+(5x diffrax-jit, 30x Assimulo) is not met.
+
 Each peer must reproduce chainode's switch count and depth; its dissipated
 fraction is compared with chainode at rtol 1e-13 (``restart="always"``,
 which independent codes agree with, issue 16).  Times are medians over
