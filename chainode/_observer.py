@@ -46,7 +46,8 @@ from .physics import (
 )
 
 __all__ = ["PeakTracker", "Sample", "CLOCK", "SAMPLE_FRACTION", "new_tracker",
-           "observe_step_end", "close_segment", "open_segment", "hermite_max"]
+           "observe_step_end", "close_segment", "open_segment", "hermite_max",
+           "hermite_bound"]
 
 
 #: One sample of the chain: per sphere velocity, acceleration and jerk; per
@@ -388,13 +389,9 @@ def open_segment(t, y, par, sp, hs, tr):
     c.has_pending = 0
 
 
-@kernel
-def hermite_max(f0, d0, c0, f1, d1, c1, h):
-    """Max of the quintic Hermite on [0, h] between a +/- sign change of f'.
-
-    ``f, d, c`` are value, first and second derivative at each end; requires
-    ``d0 > 0 >= d1``.  Returns (offset, value).
-    """
+@inline
+def _hermite_coefficients(f0, d0, c0, f1, d1, c1, h):
+    """The quintic Hermite on [0, h] as ``a0 + a1 tau + ... + a5 tau^5``, tau in [0, 1]."""
     a0 = f0
     a1 = h * d0
     a2 = 0.5 * h * h * c0
@@ -404,6 +401,17 @@ def hermite_max(f0, d0, c0, f1, d1, c1, h):
     a3 = 10.0 * A - 4.0 * B + 0.5 * C
     a4 = -15.0 * A + 7.0 * B - C
     a5 = 6.0 * A - 3.0 * B + 0.5 * C
+    return a0, a1, a2, a3, a4, a5
+
+
+@kernel
+def hermite_max(f0, d0, c0, f1, d1, c1, h):
+    """Max of the quintic Hermite on [0, h] between a +/- sign change of f'.
+
+    ``f, d, c`` are value, first and second derivative at each end; requires
+    ``d0 > 0 >= d1``.  Returns (offset, value).
+    """
+    a0, a1, a2, a3, a4, a5 = _hermite_coefficients(f0, d0, c0, f1, d1, c1, h)
     lo = 0.0
     hi = 1.0
     for _ in range(60):  # bisection on p'(tau), which goes from + to -
@@ -420,17 +428,41 @@ def hermite_max(f0, d0, c0, f1, d1, c1, h):
     return tau * h, val
 
 
+@kernel
+def hermite_bound(f0, d0, c0, f1, d1, c1, h):
+    """An upper bound of the quintic Hermite of :func:`hermite_max` on [0, h].
+
+    ``a0 + sum of the positive a_k``: every ``tau^k`` lies in [0, 1].
+    """
+    a0, a1, a2, a3, a4, a5 = _hermite_coefficients(f0, d0, c0, f1, d1, c1, h)
+    return (a0 + max(a1, 0.0) + max(a2, 0.0) + max(a3, 0.0) + max(a4, 0.0)
+            + max(a5, 0.0))
+
+
+#: a segment's maximum is searched for (bisection, :func:`hermite_max`) unless
+#: the :func:`hermite_bound` of its interpolant lies below the running
+#: maximum by more than this fraction of it (far more than the bound's
+#: rounding, so that the search is left out only where it could not have
+#: changed the maximum: the result is the same to the bit)
+BOUND_MARGIN = 1e-12
+
+
 @inline
 def _segment_max(turned, f0, d0, c0, f1, d1, c1, t0, t1, best, t_best):
     """The running maximum (value, time) after the segment [t0, t1].
 
     ``turned``: the derivative changed sign from + to - inside, so the
     maximum may lie there (on the quintic Hermite); else only the end counts.
+    Most such maxima are a vibration's, far below the running maximum (the
+    wave's peak): :func:`hermite_bound` leaves their search out (at rtol
+    3e-5 on the paper's chain the search was 12 % of a run).
     """
     if turned and t1 > t0:
-        off, val = hermite_max(f0, d0, c0, f1, d1, c1, t1 - t0)
-        if val > best:
-            best, t_best = val, t0 + off
+        h = t1 - t0
+        if hermite_bound(f0, d0, c0, f1, d1, c1, h) >= best - BOUND_MARGIN * abs(best):
+            off, val = hermite_max(f0, d0, c0, f1, d1, c1, h)
+            if val > best:
+                best, t_best = val, t0 + off
     if f1 > best:
         best, t_best = f1, t1
     return best, t_best
