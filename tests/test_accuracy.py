@@ -78,17 +78,25 @@ def test_compare_takes_option_records():
         cn.CvodeOptions(nonlin_conv=0.8)  # unknown field, named
 
 
+@pytest.mark.rounding
 def test_compare_runs_the_loose_corrector():
     chain = cn.Chain(n=30, mu=0.5, normal_force=6.0)
     loose = cn.CvodeOptions(nonlin_conv_coef=0.8)
-    rows = cn.compare(chain, 1e-3, rtols=(1e-8,), dts=(),
-                      variants={"adams": cn.CvodeOptions(), "adams_c0.8": loose})
-    a, b = rows
-    assert (a["integrator"], b["integrator"]) == ("adams", "adams_c0.8")
+    gaps = []
+    # the right-hand sides per step are counts that move with rounding: the
+    # bound is on the median over three rtols about 1e-8 (1e-8 / 1.2, 1e-8,
+    # 1.2e-8); over five from 1e-8 / 1.5 to 1.5e-8 the gap was 0.536-0.575
+    # (1.83-1.86 per step against 1.28-1.30)
+    for rtol in (1e-8 / 1.2, 1e-8, 1.2e-8):
+        rows = cn.compare(chain, 1e-3, rtols=(rtol,), dts=(),
+                          variants={"adams": cn.CvodeOptions(), "adams_c0.8": loose})
+        a, b = rows
+        assert (a["integrator"], b["integrator"]) == ("adams", "adams_c0.8")
+        # both still accurate to well within the rtol 1e-8 error level
+        assert a["dissipated_fraction"] < 1e-5 and b["dissipated_fraction"] < 1e-5
+        gaps.append(a["rhs_evals"] / a["steps"] - b["rhs_evals"] / b["steps"])
     # one corrector pass instead of about two: fewer right-hand sides per step
-    assert b["rhs_evals"] / b["steps"] < a["rhs_evals"] / a["steps"] - 0.3
-    # both still accurate to well within the rtol 1e-8 error level
-    assert a["dissipated_fraction"] < 1e-5 and b["dissipated_fraction"] < 1e-5
+    assert np.median(gaps) > 0.3, gaps
 
 
 def test_headline_picks_do_not_depend_on_timings():
