@@ -80,6 +80,11 @@ class CompilePlan:
         return h.hexdigest()[:16]
 
 
+def fingerprint_of(x):
+    """:meth:`CompilePlan.fingerprint`'s summary of one argument (arrays, tuples, others)."""
+    return _fingerprint(x)
+
+
 def _fingerprint(x):
     if isinstance(x, np.ndarray):
         return (x.dtype, x.ndim, x.flags.c_contiguous, x.flags.writeable, x.flags.aligned)
@@ -90,6 +95,9 @@ def _fingerprint(x):
 
 #: fingerprints of the plans this process found compiled (a run checks in microseconds)
 _DONE: set = set()
+#: the integrators' :meth:`~chainode.integrators.Integrator.plan_key` of those plans:
+#: a run whose key is here makes no plan at all (its dry set-up took ~0.3 ms a run)
+_DONE_KEYS: set = set()
 
 
 def enabled() -> bool:
@@ -173,16 +181,20 @@ def compile_ahead(integrator) -> _Ahead:
     global last_failure
     if not enabled():
         return _Ahead()
+    quick = integrator.plan_key()
+    if quick is not None and quick in _DONE_KEYS:
+        return _Ahead()
     plan = integrator.compile_plan()
     if plan is None or not plan.helper:
         return _Ahead()
     fp = plan.fingerprint()
     if fp in _DONE:
+        _done(fp, quick)
         return _Ahead()
     stem = plan_stem(plan)
     marker = stem + ".ahead"
     if os.path.exists(marker):
-        _DONE.add(fp)
+        _done(fp, quick)
         return _Ahead()
     try:
         import fcntl
@@ -194,7 +206,7 @@ def compile_ahead(integrator) -> _Ahead:
         return _Ahead()
     if os.path.exists(marker):  # (it was)
         lock.close()
-        _DONE.add(fp)
+        _done(fp, quick)
         return _Ahead()
     try:
         helper, payload = _start_helper(integrator, stem)
@@ -209,6 +221,13 @@ def compile_ahead(integrator) -> _Ahead:
         ahead.cancel()
         raise
     return ahead
+
+
+def _done(fp, quick) -> None:
+    """Remember a plan found compiled, by its fingerprint and its integrator's key."""
+    _DONE.add(fp)
+    if quick is not None:
+        _DONE_KEYS.add(quick)
 
 
 def _start_helper(integ, stem):

@@ -23,7 +23,7 @@ import numpy as np
 from numba import carray, types
 
 from . import _nvector
-from ._cinterop import as_pointer, nvector_data
+from ._cinterop import as_pointer, copy_into_vectors, nvector_data, set_lengths
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
@@ -529,11 +529,9 @@ class CApiStepper:
                 _nvector.install(L["_nvec"], self._hist[0], L["_offset"],
                                  scratch_vector(L, self._ctx))
             self._hist_p[:] = self._hist
-            self._room = [np.ctypeslib.as_array(L["N_VGetArrayPointer"](v), (self._cap,))
-                          for v in self._hist]
         else:
-            for v in self._hist:
-                self._set_length(v, neq)
+            assert neq <= self._cap
+            set_lengths(self._hist_p, neq, self._lib["_offset"] == 16)
 
     def resize(self, t_hist, y_hist):
         """Give CVODE a longer state without a restart: CVodeResizeHistory.
@@ -560,8 +558,8 @@ class CApiStepper:
         d = self._data[0]
         d["neq"] = neq  # (the callbacks read the length from here)
         ud = self._data.ctypes.data
+        copy_into_vectors(self._hist_p[:m], np.ascontiguousarray(y_hist, float), L["_offset"])
         for j in range(m):
-            self._room[j][:neq] = y_hist[j]
             if self._rhs_fn(float(t_hist[j]), self._hist[j], self._hist[HISTORY + j], ud):
                 raise RuntimeError("the right-hand side callback failed")
         th = np.ascontiguousarray(t_hist, float)

@@ -353,6 +353,19 @@ class CvodeIntegrator(Integrator):
         return (stepper_record, run.loop, run.drv, self.params, self.spheres, self.hs,
                 self.tracker, run.log, run.ya, (run.targets, run.outputs), run.frames, run.hist)
 
+    def plan_key(self):
+        """The plan's key without a set-up: the model's arrays, the chain's laws and kind.
+
+        Also its size, the record, and the settings that are not numbers
+        (``rtol`` and the like change no type).
+        """
+        chain = self.chain
+        named = tuple(sorted((k, v) for k, v in self.settings.items()
+                             if v is None or isinstance(v, (str, bool))))
+        return (type(self).__name__, named, repr(self.record), chain.n, chain.contact,
+                chain.wall_friction, chain.precompression > 0.0, chain.frictional,
+                _ahead.fingerprint_of((self.params, self.spheres)))
+
     def compile_plan(self):
         """The loop for a helper process; the kernels it shares with the set-up, here first.
 

@@ -288,6 +288,15 @@ class Integrator(ABC):
         """Where a complete run ends: ``t_end`` (a fixed-step scheme: its step nearest it)."""
         return self.t_end
 
+    def plan_key(self):
+        """What decides :meth:`compile_plan`'s types, cheaply (no set-up made); None: unknown.
+
+        Two integrators with equal keys must have plans of equal
+        fingerprints (``tests/test_ahead.py``): a process that found one plan
+        compiled then skips making the other (:func:`chainode._ahead.compile_ahead`).
+        """
+        return None
+
     def compile_plan(self):
         """Kernels a helper process may compile while this one sets the run up.
 

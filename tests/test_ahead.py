@@ -87,6 +87,7 @@ def fresh(tmp_path, monkeypatch):
     monkeypatch.setattr(_compile, "CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(_ahead, "last_failure", None)
     monkeypatch.setattr(_ahead, "_DONE", set())  # (what this process found compiled)
+    monkeypatch.setattr(_ahead, "_DONE_KEYS", set())
     monkeypatch.setenv("CHAINODE_COMPILE_AHEAD", "1")
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     return tmp_path
@@ -227,3 +228,36 @@ def test_the_fingerprint_tells_plans_apart_as_the_key_does():
     for i in range(len(plans)):
         for j in range(len(plans)):
             assert (fps[i] == fps[j]) == (keys[i] == keys[j]), (i, j)
+
+
+def test_equal_plan_keys_mean_equal_plans():
+    """A process skips making a plan whose integrator's plan_key it has seen compiled:
+    equal keys must mean equal fingerprints (a wrong skip would leave a new kind's
+    loop to compile without its helper)."""
+    integs = []
+    for chain, kw, record in CHAINS.values():
+        for vector_ops in (None, "sundials"):
+            for rtol in (1e-6, 1e-9):  # (a number: the same key)
+                opts = cn.CvodeOptions(vector_ops=vector_ops, rtol=rtol, **kw)
+                integs.append(cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3), opts,
+                                                 record=record))
+    keys = [i.plan_key() for i in integs]
+    fps = [i.compile_plan().fingerprint() for i in integs]
+    assert len(set(keys)) > 4 and len(set(keys)) < len(keys)
+    for i in range(len(integs)):
+        for j in range(len(integs)):
+            if keys[i] == keys[j]:
+                assert fps[i] == fps[j], (i, j)
+
+
+def test_a_key_seen_compiled_makes_no_plan(fresh, monkeypatch):
+    made = []
+    plan = cvode.CvodeIntegrator.compile_plan
+    monkeypatch.setattr(cvode.CvodeIntegrator, "compile_plan",
+                        lambda self: made.append(1) or plan(self))
+    monkeypatch.setattr(_ahead, "_start_helper", lambda *a: pytest.fail("no helper wanted"))
+    open(_ahead.plan_stem(plan(_integ())) + ".ahead", "w").close()  # compiled already
+    _ahead.compile_ahead(_integ()).wait()
+    assert len(made) == 1  # the marker found, the key remembered
+    _ahead.compile_ahead(_integ()).wait()
+    assert len(made) == 1  # no plan made the second time
