@@ -509,6 +509,15 @@ class CApiStepper:
                                 ("f_order", "CVodeGetCurrentOrder"),
                                 ("f_last_order", "CVodeGetLastOrder")):
                 r[field] = C.cast(L[name], _vp).value
+        r["nls"] = int(self._nls)
+        if self._cap > neq and r["hist_room"] > 0:  # the window grows in the loop
+            for field, name in (("f_fixed_point", "SUNNonlinSol_FixedPoint"),
+                                ("f_set_nls", "CVodeSetNonlinearSolver"),
+                                ("f_nls_free", "SUNNonlinSolFree")):
+                r[field] = C.cast(L[name], _vp).value
+            r["ctx"] = int(self._ctx.value)
+            r["neq_at"] = self._data.ctypes.data + self._data.dtype.fields["neq"][1]
+            r["grow_room"] = self.room
         for field, name in (("f_cvode", "CVode"), ("f_get_dky", "CVodeGetDky"),
                             ("f_reinit", "CVodeReInit"), ("f_set_stop_time", "CVodeSetStopTime"),
                             ("f_num_steps", "CVodeGetNumSteps"),
@@ -572,8 +581,20 @@ class CApiStepper:
         self._check(L["CVodeSetNonlinearSolver"](self._mem, nls), "SetNonlinearSolver")
         L["SUNNonlinSolFree"](self._nls)
         self._nls = nls
+        self.record[0]["nls"] = int(nls)
         self._y = self._ybuf[:neq]
         self._y[:] = y_hist[0]
+        return self._y
+
+    def grown(self, neq):
+        """After the loop grew the window (``_cvode_loop.grow_window``): the new view.
+
+        The loop set the vectors' lengths and the callbacks' and replaced the
+        fixed-point solver (its address is in the record); this object's view
+        of the state follows.
+        """
+        self._nls = int(self.record[0]["nls"])
+        self._y = self._ybuf[:neq]
         return self._y
 
     def order(self) -> int:

@@ -15,8 +15,9 @@ from numba.extending import intrinsic
 from ._compile import inline, kernel
 
 __all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky",
-           "c_reinit", "c_set_stop_time", "c_get_counter", "c_resize_history",
-           "set_lengths", "copy_into_vectors"]
+           "c_reinit", "c_set_stop_time", "c_resize_history",
+           "set_length", "set_lengths", "copy_into_vectors", "c_fixed_point", "c_call_pp",
+           "c_call_p"]
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -52,6 +53,19 @@ def nvector_data(nv, offset, n):
     return f64_array(data, n)
 
 
+@inline
+def set_length(vector, n, wide):
+    """The length of the serial N_Vector at the address ``vector`` set to ``n``.
+
+    See :func:`set_lengths`.
+    """
+    content = carray(as_pointer(vector), (1,), np.int64)[0]
+    if wide:
+        carray(as_pointer(content), (1,), np.int64)[0] = n
+    else:
+        carray(as_pointer(content), (1,), np.int32)[0] = n
+
+
 @kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
 def set_lengths(vectors, n, wide):
     """The length of each serial N_Vector at the addresses ``vectors`` set to ``n``.
@@ -62,11 +76,7 @@ def set_lengths(vectors, n, wide):
     at every growth of the window.)
     """
     for j in range(vectors.size):
-        content = carray(as_pointer(vectors[j]), (1,), np.int64)[0]
-        if wide:
-            carray(as_pointer(content), (1,), np.int64)[0] = n
-        else:
-            carray(as_pointer(content), (1,), np.int32)[0] = n
+        set_length(vectors[j], n, wide)
 
 
 @kernel(nrt=True)
@@ -118,8 +128,8 @@ def c_get_dky(typingctx, fn, mem, t, k, dky):
 
 
 @intrinsic
-def c_get_counter(typingctx, fn, mem, out):
-    """``int f(void *mem, long *out)``: CVodeGetNumSteps and the like."""
+def c_call_pp(typingctx, fn, a, b):
+    """``int f(void *a, void *b)``: CVodeGetNumSteps (``long *out``), CVodeSetNonlinearSolver."""
     sig = types.int32(types.int64, types.int64, types.int64)
 
     def codegen(context, builder, signature, args):
@@ -166,5 +176,31 @@ def c_resize_history(typingctx, fn, mem, t_hist, y_hist, f_hist, num_y, num_f):
                 [_I8P, _I8P, _I8P, _I8P, ir.IntType(32), ir.IntType(32)])
         return builder.call(f, [builder.inttoptr(a, _I8P) for a in args[1:5]] +
                             [args[5], args[6]])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_fixed_point(typingctx, fn, y, m, ctx):
+    """``SUNNonlinSol_FixedPoint(y, m, ctx)``: a new fixed-point solver's address."""
+    sig = types.int64(types.int64, types.int64, types.int32, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], _I8P, [_I8P, ir.IntType(32), _I8P])
+        p = builder.call(f, [builder.inttoptr(args[1], _I8P), args[2],
+                             builder.inttoptr(args[3], _I8P)])
+        return builder.ptrtoint(p, ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def c_call_p(typingctx, fn, a):
+    """``int f(void *a)``: SUNNonlinSolFree and the like."""
+    sig = types.int32(types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [_I8P])
+        return builder.call(f, [builder.inttoptr(args[1], _I8P)])
 
     return sig, codegen

@@ -9,7 +9,8 @@ goes on from the switch with CVODE's history rebuilt in the new modes
 switch with ``restart="always"``, where a slip began with
 ``restart="stick_to_slip"``).  It leaves (with ``DRIVER.exit``) when it
 is done, when the integration failed, when the event log needs more room,
-when the active window must grow (a new CVODE instance, made in Python), or
+when the active window must grow and cannot in place (a new CVODE instance,
+or wider arrays, made in Python; else :func:`grow_window` grows it here), or
 after ``yield_work`` unknown-steps (~0.1 s: Python acts on a KeyboardInterrupt
 and shows progress; the loop resumes where it left).
 
@@ -28,8 +29,10 @@ from numba import objmode
 
 from ._cinterop import (
     as_pointer,
+    c_call_p,
+    c_call_pp,
     c_cvode,
-    c_get_counter,
+    c_fixed_point,
     c_get_dky,
     c_reinit,
     c_resize_history,
@@ -37,6 +40,7 @@ from ._cinterop import (
     f64_array,
     i64_array,
     nvector_data,
+    set_length,
 )
 from ._compile import kernel
 from ._hybrid import (
@@ -100,6 +104,14 @@ STEPPER = np.dtype([
     ("hist_y", "i8"),       # addresses of HISTORY N_Vector pointers: its states, ...
     ("hist_f", "i8"),       # ... and their right-hand sides
     ("hist_room", "i8"),    # entries in those (0: this stepper cannot rebuild)
+    # the window grown inside the loop (grow_window; f_fixed_point 0: in Python instead)
+    ("f_fixed_point", "i8"),  # SUNNonlinSol_FixedPoint, CVodeSetNonlinearSolver, ...
+    ("f_set_nls", "i8"),
+    ("f_nls_free", "i8"),     # ... SUNNonlinSolFree
+    ("ctx", "i8"),          # the SUNContext
+    ("nls", "i8"),          # the fixed-point solver attached now (grow_window replaces it)
+    ("neq_at", "i8"),       # address of the int64 the C callbacks read the state length from
+    ("grow_room", "i8"),    # the window may grow in place to this many spheres + 1
 ])
 
 #: The loop's settings (one record, from :class:`chainode.CvodeOptions`).
@@ -138,6 +150,7 @@ DRIVER = np.dtype([
     ("hist_head", "i8"),    # ... and where the latest is
     ("rebuilds", "i8"),     # switches at which CVODE's history was rebuilt (no restart)
     ("contact_switches", "i8"),  # branch changes of a contact law with history (chainode.laws)
+    ("resizes", "i8"),      # growths of the window inside the loop (grow_window)
 ])
 
 EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG_FULL, \
@@ -310,13 +323,13 @@ def add_counters(stp):
     Steps, right-hand sides, error-test failures, root-function evaluations.
     """
     cnt = i64_array(stp.counter, 1)  # a C long: 64 bits on the platforms of the wheel
-    c_get_counter(stp.f_num_steps, stp.mem, stp.counter)
+    c_call_pp(stp.f_num_steps, stp.mem, stp.counter)
     stp.steps += cnt[0]
-    c_get_counter(stp.f_num_rhs, stp.mem, stp.counter)
+    c_call_pp(stp.f_num_rhs, stp.mem, stp.counter)
     stp.rhs_evals += cnt[0]
-    c_get_counter(stp.f_num_err_fails, stp.mem, stp.counter)
+    c_call_pp(stp.f_num_err_fails, stp.mem, stp.counter)
     stp.err_fails += cnt[0]
-    c_get_counter(stp.f_num_g, stp.mem, stp.counter)
+    c_call_pp(stp.f_num_g, stp.mem, stp.counter)
     stp.root_evals += cnt[0]
 
 
@@ -325,7 +338,7 @@ def _order(stp, f):
     """An order CVODE reports (CVodeGetCurrentOrder or CVodeGetLastOrder)."""
     cnt = i64_array(stp.counter, 1)
     cnt[0] = 0  # (an int is written into the low half of this C long)
-    c_get_counter(f, stp.mem, stp.counter)
+    c_call_pp(f, stp.mem, stp.counter)
     return cnt[0]
 
 
@@ -371,6 +384,86 @@ def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
         rhs(yv, par, sp, hs, nvector_data(as_pointer(fp[j]), stp.nv_offset, n))
     return np.int64(c_resize_history(stp.f_resize, stp.mem, stp.hist_t, stp.hist_y, stp.hist_f,
                                      np.int32(need), np.int32(need)))
+
+
+#: CVODE's flag for a failed allocation (a fixed-point solver not made)
+CV_MEM_FAIL = -20
+
+
+@kernel
+def _grows_here(stp, frames, hist, k_new):
+    """Whether :func:`grow_window` can grow the window to ``k_new`` spheres in the loop.
+
+    Not where the stepper cannot (no solver functions, no history vectors),
+    the root functions have no slot for the new spheres' contact guards, the
+    frames' columns or the ring of step ends must widen (new arrays: Python).
+    """
+    return (stp.f_fixed_point != 0 and stp.hist_room > 0 and k_new - 1 <= stp.grow_room
+            and (frames.grow_at == 0 or k_new <= frames.grow_at)
+            and hist.y.shape[1] >= 2 * k_new)
+
+
+@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
+    """The window grown to ``k_new`` spheres at the step end ``t``, in the loop.
+
+    What :meth:`chainode.CvodeIntegrator._resized` and the capi stepper's
+    ``resize`` do from Python, in the same order and with the same numbers:
+    the segment closed in the old window; the vectors' lengths set in place
+    (they have room for the whole chain) and the callbacks' length; the
+    history (the last step ends, as many as CVODE's order + 2, the spheres
+    that join at rest there: ``rest``) with its rates at the new size handed
+    to CVodeResizeHistory; a fixed-point solver made at the new size; the
+    ring's new columns set to the joiners' rest; the segment opened in the
+    new window.  Returns (CVODE's flag, < 0: failed; the active state's view
+    at the new size).  A Python growth costs ~150-240 us; this, none of it.
+    """
+    n_old, n_new = ya.size, 2 * k_new
+    off, wide = stp.nv_offset, stp.nv_offset == 16
+    close_segment(t, ya, par, sp, hs, tr)
+    q = max(_order(stp, stp.f_order), _order(stp, stp.f_last_order))
+    m = min(drv.hist_n, q + 2)
+    vec = i64_array(stp.hist_y, 2 * HISTORY)  # the history's state vectors, then its rates'
+    for j in range(2 * HISTORY):
+        set_length(vec[j], n_new, wide)
+    set_length(stp.yout, n_new, wide)
+    set_length(stp.dky, n_new, wide)
+    i64_array(stp.neq_at, 1)[0] = n_new
+    th = f64_array(stp.hist_t, m)
+    size = hist.t.size
+    for j in range(m):
+        r = (drv.hist_head - j + size) % size
+        th[j] = hist.t[r]
+        yv = nvector_data(as_pointer(vec[j]), off, n_new)
+        for i in range(n_old):
+            yv[i] = hist.y[r, i]
+        for i in range(n_old, n_new):
+            yv[i] = rest[i]  # (at rest, all the time)
+        rhs(yv, par, sp, hs, nvector_data(as_pointer(vec[HISTORY + j]), off, n_new))
+    flag = c_resize_history(stp.f_resize, stp.mem, stp.hist_t, stp.hist_y, stp.hist_f,
+                            np.int32(m), np.int32(m))
+    if flag < 0:
+        return np.int64(flag), ya
+    nls = c_fixed_point(stp.f_fixed_point, stp.yout, np.int32(0), stp.ctx)
+    if nls == 0:
+        return np.int64(CV_MEM_FAIL), ya
+    flag = c_call_pp(stp.f_set_nls, stp.mem, nls)
+    if flag < 0:
+        c_call_p(stp.f_nls_free, nls)
+        return np.int64(flag), ya
+    c_call_p(stp.f_nls_free, stp.nls)
+    stp.nls = nls
+    y_new = nvector_data(as_pointer(stp.yout), off, n_new)
+    y0 = nvector_data(as_pointer(vec[0]), off, n_new)
+    for i in range(n_new):
+        y_new[i] = y0[i]
+    open_segment(t, y_new, par, sp, hs, tr)
+    for r in range(size):
+        for i in range(n_old, n_new):
+            hist.y[r, i] = y_new[i]  # (joiners at rest: a rebuild reads them)
+    drv.window = k_new
+    drv.resizes += 1
+    return np.int64(0), y_new
 
 
 #: :func:`clear_root_flag` asks CVODE for the state this fraction of ``t``
@@ -520,8 +613,9 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, goals, frames
     arrays of one; ``sp`` is the :data:`chainode.physics.SPHERE` array.
     ``ya``: the active interleaved state ``y[:2 K]`` (for the capi backend
     CVODE's output vector itself: see ``state_view`` of the steppers, no
-    copy per step); ``goals``: (``targets``, ``outputs``), the times to
-    reach and whether each is an output frame.
+    copy per step); ``goals``: (``targets``, ``outputs``, ``rest``), the
+    times to reach, whether each is an output frame, and the whole chain's
+    state (beyond the window: at rest, what a growth adds).
 
     With ``loop.resize`` every accepted step end goes into ``hist`` and the
     window grows at the first step end where its edge sphere has moved
@@ -533,7 +627,7 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, goals, frames
     lp = loop[0]
     drv = driver[0]
     par = params[0]
-    targets, outputs = goals
+    targets, outputs, rest = goals
     drv.exit = EXIT_DONE
     while drv.target < targets.size:
         if log.t.size - drv.events < lp.n * lp.settle_rounds:  # room for any switching round
@@ -561,10 +655,18 @@ def run_hybrid(stepper, loop, driver, params, sp, hs, tr, log, ya, goals, frames
             push_history(hist, drv, t, ya)
             # the wave nears the window's edge
             if lp.resize and drv.window < lp.n and edge_guard(ya) <= 0.0:
+                k_new = window_size(ya, drv.window, lp.n, True, lp.window_margin,
+                                    lp.window_slack)
+                if _grows_here(stp, frames, hist, k_new):
+                    flag, ya = grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr)
+                    if flag < 0:
+                        drv.exit = EXIT_CVODE_FAILED
+                        drv.flag = flag
+                        break
+                    continue
                 drv.exit = EXIT_WINDOW
                 drv.flag = GROW_RESIZE
-                drv.new_window = window_size(ya, drv.window, lp.n, True, lp.window_margin,
-                                           lp.window_slack)
+                drv.new_window = k_new
                 break
         if drv.steps >= lp.max_steps:
             drv.exit = EXIT_TOO_MANY_STEPS

@@ -351,7 +351,8 @@ class CvodeIntegrator(Integrator):
     def _loop_arguments(self, run: _Run, stepper_record) -> tuple:
         """The compiled loop's arguments (one list for the run and :meth:`compile_plan`)."""
         return (stepper_record, run.loop, run.drv, self.params, self.spheres, self.hs,
-                self.tracker, run.log, run.ya, (run.targets, run.outputs), run.frames, run.hist)
+                self.tracker, run.log, run.ya, (run.targets, run.outputs, run.y), run.frames,
+                run.hist)
 
     def plan_key(self):
         """The plan's key without a set-up: the model's arrays, the chain's laws and kind.
@@ -390,6 +391,9 @@ class CvodeIntegrator(Integrator):
             try:
                 run_hybrid(*self._loop_arguments(run, run.stepper.record))
             finally:
+                k = int(run.drv[0]["window"])
+                if k != run.k:  # grown inside the loop (_cvode_loop.grow_window)
+                    run.k, run.ya = k, run.stepper.grown(2 * k)
                 run.y[:2 * run.k] = run.ya  # (a no-op where the loop worked on y itself)
             d = run.drv[0]
             run.t, code = float(d["t"]), int(d["exit"])
@@ -434,7 +438,8 @@ class CvodeIntegrator(Integrator):
                           self.tracker)
             run.counts += run.stepper.counters()
             self.decided.update(atol_min=float(run.atol.min()), atol_max=float(run.atol.max()),
-                                final_window=run.k, window_resizes=run.resizes)
+                                final_window=run.k,
+                                window_resizes=run.resizes + int(run.drv[0]["resizes"]))
             if self.setting("backend") == "capi" and not run.stepper.vector_kernels:
                 self.decided["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:

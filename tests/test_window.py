@@ -131,3 +131,47 @@ def test_a_window_past_its_root_room_starts_a_new_instance(monkeypatch):
     assert np.array_equal(a[keys], b[keys])
     assert small.dissipated_fraction == pytest.approx(whole.dissipated_fraction, rel=1e-7)
     assert cn.simulate(hertz, 3e-3, rtol=1e-10, n_out=2).stats.restarts == 0
+
+
+@pytest.mark.parametrize("chain, kw", [
+    (CASES["mu=0.3 F_y=4 N=80"], {"rtol": 1e-8}),
+    (cn.Chain(n=300, mu=0.05, normal_force=4.0), {"rtol": 1e-9, "record": [0, 5, 9]}),
+    (cn.Chain.dimer(n=60, mu=0.3, normal_force=4.0), {"rtol": 1e-10}),
+], ids=["paper", "long, columns", "dimer"])
+def test_growth_inside_the_loop_is_the_python_growth(chain, kw, monkeypatch):
+    # the compiled loop grows the window itself (_cvode_loop.grow_window)
+    # where it can; Python does the same steps where new arrays are needed.
+    # The reference is Python growing every time (the stepper told it cannot
+    # grow in the loop): the same arithmetic in the same order, so the same
+    # run to the bit
+    from chainode import _capi
+
+    def run():
+        return cn.simulate(chain, 3e-3, n_out=7, **kw)
+
+    fast = run()
+    grown = []
+    grow = cvode_module.CvodeIntegrator._grow
+    monkeypatch.setattr(cvode_module.CvodeIntegrator, "_grow",
+                        lambda self, r, d: (grown.append(1), grow(self, r, d))[1])
+    make = _capi.CApiStepper._make_record
+
+    def python_growth(self, *a):
+        make(self, *a)
+        self.record[0]["f_fixed_point"] = 0
+
+    again = run()
+    inside = fast.stats.settings["window_resizes"] - len(grown)
+    monkeypatch.setattr(_capi.CApiStepper, "_make_record", python_growth)
+    grown.clear()
+    slow = run()
+    # all of them in Python now; before, most in the loop (measured 5 of 6, 9 of 10, 4 of 4)
+    assert slow.stats.settings["window_resizes"] == len(grown)
+    assert inside >= 3
+    for r in (again, slow):
+        assert np.array_equal(r.events, fast.events)
+        for name in ("x", "v", "s", "peak_velocity", "peak_time", "max_overlap"):
+            assert np.array_equal(getattr(r, name), getattr(fast, name)), name
+        assert r.energy_residual == fast.energy_residual
+        assert r.stats.steps == fast.stats.steps
+        assert r.stats.settings["final_window"] == fast.stats.settings["final_window"]
