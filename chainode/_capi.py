@@ -518,6 +518,7 @@ class CApiStepper:
             r["ctx"] = int(self._ctx.value)
             r["neq_at"] = self._data.ctypes.data + self._data.dtype.fields["neq"][1]
             r["grow_room"] = self.room
+            r["f_rhs"], r["user_data"] = C.cast(self._rhs_fn, _vp).value, self._data.ctypes.data
         for field, name in (("f_cvode", "CVode"), ("f_get_dky", "CVodeGetDky"),
                             ("f_reinit", "CVodeReInit"), ("f_set_stop_time", "CVodeSetStopTime"),
                             ("f_num_steps", "CVodeGetNumSteps"),

@@ -17,7 +17,7 @@ from ._compile import inline, kernel
 __all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky",
            "c_reinit", "c_set_stop_time", "c_resize_history",
            "set_length", "set_lengths", "copy_into_vectors", "c_fixed_point", "c_call_pp",
-           "c_call_p"]
+           "c_call_p", "c_rhs"]
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -202,5 +202,17 @@ def c_call_p(typingctx, fn, a):
     def codegen(context, builder, signature, args):
         f = _fn(builder, args[0], ir.IntType(32), [_I8P])
         return builder.call(f, [builder.inttoptr(args[1], _I8P)])
+
+    return sig, codegen
+
+
+@intrinsic
+def c_rhs(typingctx, fn, t, y, ydot, user_data):
+    """``int f(double t, N_Vector y, N_Vector ydot, void *user_data)``: a right-hand side."""
+    sig = types.int32(types.int64, types.float64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        f = _fn(builder, args[0], ir.IntType(32), [ir.DoubleType(), _I8P, _I8P, _I8P])
+        return builder.call(f, [args[1]] + [builder.inttoptr(a, _I8P) for a in args[2:]])
 
     return sig, codegen

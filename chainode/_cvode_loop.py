@@ -36,6 +36,7 @@ from ._cinterop import (
     c_get_dky,
     c_reinit,
     c_resize_history,
+    c_rhs,
     c_set_stop_time,
     f64_array,
     i64_array,
@@ -112,6 +113,8 @@ STEPPER = np.dtype([
     ("nls", "i8"),          # the fixed-point solver attached now (grow_window replaces it)
     ("neq_at", "i8"),       # address of the int64 the C callbacks read the state length from
     ("grow_room", "i8"),    # the window may grow in place to this many spheres + 1
+    ("f_rhs", "i8"),        # the C right-hand side CVODE calls, and its user data
+    ("user_data", "i8"),
 ])
 
 #: The loop's settings (one record, from :class:`chainode.CvodeOptions`).
@@ -386,8 +389,9 @@ def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
                                      np.int32(need), np.int32(need)))
 
 
-#: CVODE's flag for a failed allocation (a fixed-point solver not made)
-CV_MEM_FAIL = -20
+#: CVODE's flags for a failed allocation (a fixed-point solver not made) and
+#: a failed right-hand side
+CV_MEM_FAIL, CV_RHSFUNC_FAIL = -20, -8
 
 
 @kernel
@@ -439,7 +443,11 @@ def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
             yv[i] = hist.y[r, i]
         for i in range(n_old, n_new):
             yv[i] = rest[i]  # (at rest, all the time)
-        rhs(yv, par, sp, hs, nvector_data(as_pointer(vec[HISTORY + j]), off, n_new))
+        # (CVODE's own callback, as the Python growth calls it: not another
+        # compile of the model)
+        flag = c_rhs(stp.f_rhs, th[j], vec[j], vec[HISTORY + j], stp.user_data)
+        if flag != 0:
+            return np.int64(CV_RHSFUNC_FAIL), ya
     flag = c_resize_history(stp.f_resize, stp.mem, stp.hist_t, stp.hist_y, stp.hist_f,
                             np.int32(m), np.int32(m))
     if flag < 0:
