@@ -23,7 +23,9 @@ slip: 14-17 us a switch.  A looser max_step saves at most 10 %
 (F_y 8 N, rtol 1e-4: 8.4 ms at / 3 against 9.7 ms at / 20) and at rtol 1e-4
 and 3e-5 changes the switch sequence; 6 growths cost 0.9-1.0 ms of Python at
 rtol 3e-5 (1.25-1.46 ms at 1e-10), and growing by 24 or 40 spheres leaves the
-time as it was.
+time as it was.  Since then the loop grows the window itself where it can
+(``_cvode_loop.grow_window``): ``growth`` then times the one growth of 6
+left to Python (0.27 ms at rtol 3e-5).
 """
 
 from __future__ import annotations
