@@ -24,9 +24,10 @@ import pytest
 #: 23-30 s (its loop 16-21 s, the set-up's kernels the rest: uniform 23,
 #: general 33, Thornton 28, Mindlin-Deresiewicz 28), the central difference
 #: 5.5 s (paper's laws), 8.4 s (Thornton), 11.3 s (MD); the groups 73.9 and
-#: 74.8 s.  (A damped chain takes the general path, one kind with the
-#: heterogeneous chains: before, the damped uniform and damped general
-#: kinds cost the suite another ~65 s of CPU.)  Each group compiles without
+#: 74.8 s (83 and 87 s on a loaded host, 2026-12-18).  (A damped chain
+#: takes the general path, one kind with the heterogeneous chains: before,
+#: the damped uniform and damped general kinds cost the suite another ~65 s
+#: of CPU.)  Each group compiles without
 #: the compile-ahead helper (CHAINODE_COMPILE_AHEAD=0): two processes for
 #: two cores, where with their helpers four compiled at once (measured: 252
 #: s of CPU and 137 s of wall for both groups, against 190 s of CPU one after
