@@ -23,7 +23,7 @@ import numpy as np
 from numba import carray, types
 
 from . import _nvector
-from ._cinterop import as_pointer, copy_into_vectors, nvector_data, set_lengths
+from ._cinterop import as_pointer, nvector_data
 from ._compile import callback, inline
 from ._cvode_loop import CAPI, HISTORY, STEPPER, add_counters
 from ._hybrid import HybridState, guards, rhs
@@ -404,9 +404,8 @@ class CApiStepper:
                 d[field + "_arrays"], d[field + "_depth"] = arrays.ctypes.data, depth
         table = CALLBACKS[_law_name(normal), _law_name(wall), bool(params[0]["uniform"])]
         # a resizable stepper's vectors have room for the whole chain (their
-        # length is set in place as the window grows: see resize)
+        # length is set in place as the window grows: _cvode_loop.grow_window)
         self._cap = 2 * hs.mode.size if resizable else neq
-        self._lengths = {}  # a vector's length field, by vector (see _set_length)
         self._vectors(neq, settings, atol)
         self._set_up_cvode(table, settings, atol, neq, ng,
                            max_num_steps, resizable)
@@ -445,19 +444,15 @@ class CApiStepper:
         8 or 16 bytes) says the width of the length, which comes first.
         """
         assert neq <= self._cap
-        lengths = self._lengths.get(v)
-        if lengths is None:  # (a cast per call measured ~1 us: the field is kept)
-            width = {8: C.c_int32, 16: C.c_int64}[self._lib["_offset"]]
-            lengths = self._lengths[v] = width.from_address(C.cast(v, C.POINTER(C.c_int64))[0])
-        lengths.value = neq
+        width = {8: C.c_int32, 16: C.c_int64}[self._lib["_offset"]]
+        width.from_address(C.cast(v, C.POINTER(C.c_int64))[0]).value = neq
 
     def _set_up_cvode(self, callbacks, settings, atol, neq, ng, max_num_steps, resizable):
         """CVODE made and set: method, callbacks, tolerances, solver, roots, limits."""
         L, d = self._lib, self._data[0]
         rhs_c, root_c = callbacks
-        #: the right-hand side as Python calls it (resize: the history's rates),
-        #: the compiled callback itself (no other compile of the model)
-        self._rhs_fn = C.CFUNCTYPE(C.c_int, C.c_double, _vp, _vp, _vp)(rhs_c.address)
+        #: the right-hand side's address, for a growth's history (grow_window)
+        self._rhs_address = rhs_c.address
         method = CV_ADAMS if settings['integrator'] == "adams" else CV_BDF
         self._mem = _vp(L["CVodeCreate"](method, self._ctx))
         mem = self._mem
@@ -496,21 +491,21 @@ class CApiStepper:
         r["tret"] = self._scalars.ctypes.data
         r["counter"] = self._scalars.ctypes.data + 8
         self._hist = None
-        if rebuild or self._cap > neq:  # room for a history (rebuild_history, resize)
+        if rebuild or self._cap > neq:  # a history (rebuild_history, grow_window)
             self._hist_t = np.zeros(HISTORY)
             self._hist_p = np.zeros(2 * HISTORY, np.int64)  # (N_Vector pointers: 8 bytes)
             self._new_history_room(neq)
-        if rebuild:  # (see _cvode_loop.rebuild_history)
             r["hist_t"] = self._hist_t.ctypes.data
             r["hist_y"] = self._hist_p.ctypes.data
             r["hist_f"] = self._hist_p.ctypes.data + 8 * HISTORY
-            r["hist_room"] = HISTORY
             for field, name in (("f_resize", "CVodeResizeHistory"),
                                 ("f_order", "CVodeGetCurrentOrder"),
                                 ("f_last_order", "CVodeGetLastOrder")):
                 r[field] = C.cast(L[name], _vp).value
+        if rebuild:  # (see _cvode_loop.rebuild_history)
+            r["hist_room"] = HISTORY
         r["nls"] = int(self._nls)
-        if self._cap > neq and r["hist_room"] > 0:  # the window grows in the loop
+        if self._cap > neq:  # the window grows (_cvode_loop.grow_window)
             for field, name in (("f_fixed_point", "SUNNonlinSol_FixedPoint"),
                                 ("f_set_nls", "CVodeSetNonlinearSolver"),
                                 ("f_nls_free", "SUNNonlinSolFree")):
@@ -518,7 +513,7 @@ class CApiStepper:
             r["ctx"] = int(self._ctx.value)
             r["neq_at"] = self._data.ctypes.data + self._data.dtype.fields["neq"][1]
             r["grow_room"] = self.room
-            r["f_rhs"], r["user_data"] = C.cast(self._rhs_fn, _vp).value, self._data.ctypes.data
+            r["f_rhs"], r["user_data"] = self._rhs_address, self._data.ctypes.data
         for field, name in (("f_cvode", "CVode"), ("f_get_dky", "CVodeGetDky"),
                             ("f_reinit", "CVodeReInit"), ("f_set_stop_time", "CVodeSetStopTime"),
                             ("f_num_steps", "CVodeGetNumSteps"),
@@ -528,84 +523,28 @@ class CApiStepper:
             r[field] = C.cast(L[name], _vp).value
 
     def _new_history_room(self, neq):
-        """The vectors a history is handed to CVODE in (a rebuild, a resize): ``neq`` long.
+        """The vectors a history is handed to CVODE in (a rebuild, a growth): ``neq`` long.
 
-        Made once, with room for the whole chain; a resize sets their length.
+        Made once, with room for the whole chain; a growth sets their length
+        (``_cvode_loop.grow_window``).
         """
         L = self._lib
-        if self._hist is None:
-            self._hist = [self._new_vector(neq) for _ in range(2 * HISTORY)]
-            if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
-                _nvector.install(L["_nvec"], self._hist[0], L["_offset"],
-                                 scratch_vector(L, self._ctx))
-            self._hist_p[:] = self._hist
-        else:
-            assert neq <= self._cap
-            set_lengths(self._hist_p, neq, self._lib["_offset"] == 16)
-
-    def resize(self, t_hist, y_hist):
-        """Give CVODE a longer state without a restart: CVodeResizeHistory.
-
-        ``t_hist``: the last step ends, latest first; ``y_hist``: the states
-        there at the new size (rows), whose right-hand sides the stepper's
-        own callback computes (in the modes of now);
-        CVODE keeps its order and step size and rebuilds its Nordsieck
-        array from the history (Adams: two states and the right-hand sides;
-        BDF: the states and two right-hand sides).  Its fixed-point solver is
-        made again at the new size; the error weights come from
-        :func:`_ewt_c` (made ``resizable``), the number of root functions
-        stays.
-        Returns the new view of the active state (see :meth:`state_view`).
-        """
-        L = self._lib
-        neq = y_hist.shape[1]
-        m = len(t_hist)
-        if m > HISTORY:
-            raise ValueError(f"a history of {m} step ends; room for {HISTORY}")
-        for v in (self._yv, self._dky):  # the same vectors, longer (the atol vector is
-            self._set_length(v, neq)     # not CVODE's here: the weights come from _ewt_c)
-        self._new_history_room(neq)
-        d = self._data[0]
-        d["neq"] = neq  # (the callbacks read the length from here)
-        ud = self._data.ctypes.data
-        copy_into_vectors(self._hist_p[:m], np.ascontiguousarray(y_hist, float), L["_offset"])
-        for j in range(m):
-            if self._rhs_fn(float(t_hist[j]), self._hist[j], self._hist[HISTORY + j], ud):
-                raise RuntimeError("the right-hand side callback failed")
-        th = np.ascontiguousarray(t_hist, float)
-        p = self._hist_p.ctypes.data
-        self._check(L["CVodeResizeHistory"](self._mem, th.ctypes.data_as(C.POINTER(C.c_double)),
-                                            C.cast(p, C.POINTER(_vp)),
-                                            C.cast(p + 8 * HISTORY, C.POINTER(_vp)), m, m),
-                    "CVodeResizeHistory")
-        nls = L["SUNNonlinSol_FixedPoint"](self._yv, 0, self._ctx)
-        self._check(L["CVodeSetNonlinearSolver"](self._mem, nls), "SetNonlinearSolver")
-        L["SUNNonlinSolFree"](self._nls)
-        self._nls = nls
-        self.record[0]["nls"] = int(nls)
-        self._y = self._ybuf[:neq]
-        self._y[:] = y_hist[0]
-        return self._y
+        self._hist = [self._new_vector(neq) for _ in range(2 * HISTORY)]
+        if self.vector_kernels:  # CVODE clones its vectors from y_hist[0]
+            _nvector.install(L["_nvec"], self._hist[0], L["_offset"],
+                             scratch_vector(L, self._ctx))
+        self._hist_p[:] = self._hist
 
     def grown(self, neq):
-        """After the loop grew the window (``_cvode_loop.grow_window``): the new view.
+        """After ``_cvode_loop.grow_window`` grew the window: the state's view at ``neq``.
 
-        The loop set the vectors' lengths and the callbacks' and replaced the
+        It set the vectors' lengths and the callbacks' and replaced the
         fixed-point solver (its address is in the record); this object's view
-        of the state follows.
+        of the state and its solver follow.
         """
         self._nls = int(self.record[0]["nls"])
         self._y = self._ybuf[:neq]
         return self._y
-
-    def order(self) -> int:
-        """The higher of CVODE's current and last order."""
-        q = C.c_int(0)
-        orders = []
-        for name in ("CVodeGetCurrentOrder", "CVodeGetLastOrder"):
-            self._check(self._lib[name](self._mem, C.byref(q)), name)
-            orders.append(q.value)
-        return max(orders)
 
     def state_view(self, y):
         """Where the event loop keeps the active state: CVODE's output vector (``y`` copied in)."""

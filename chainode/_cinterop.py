@@ -12,11 +12,11 @@ from llvmlite import ir
 from numba import carray, types
 from numba.extending import intrinsic
 
-from ._compile import inline, kernel
+from ._compile import inline
 
 __all__ = ["as_pointer", "f64_array", "i64_array", "nvector_data", "c_cvode", "c_get_dky",
            "c_reinit", "c_set_stop_time", "c_resize_history",
-           "set_length", "set_lengths", "copy_into_vectors", "c_fixed_point", "c_call_pp",
+           "set_length", "c_fixed_point", "c_call_pp",
            "c_call_p", "c_rhs"]
 
 _I8P = ir.IntType(8).as_pointer()
@@ -57,40 +57,14 @@ def nvector_data(nv, offset, n):
 def set_length(vector, n, wide):
     """The length of the serial N_Vector at the address ``vector`` set to ``n``.
 
-    See :func:`set_lengths`.
+    The length is the first field of the content struct: an int64 where
+    ``wide`` (a 64-bit ``sunindextype``), else an int32.
     """
     content = carray(as_pointer(vector), (1,), np.int64)[0]
     if wide:
         carray(as_pointer(content), (1,), np.int64)[0] = n
     else:
         carray(as_pointer(content), (1,), np.int32)[0] = n
-
-
-@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
-def set_lengths(vectors, n, wide):
-    """The length of each serial N_Vector at the addresses ``vectors`` set to ``n``.
-
-    The length is the first field of the content struct: an int64 where
-    ``wide`` (a 64-bit ``sunindextype``), else an int32.  (One compiled call
-    instead of a ctypes write per vector: ~2 us each from Python, 26 of them
-    at every growth of the window.)
-    """
-    for j in range(vectors.size):
-        set_length(vectors[j], n, wide)
-
-
-@kernel(nrt=True)
-def copy_into_vectors(vectors, rows, offset):
-    """Row ``j`` of ``rows`` into the data of the serial N_Vector at ``vectors[j]``.
-
-    (``offset``: of the data pointer in the content; each vector has room for
-    a row.)  One compiled call instead of a numpy view of every vector.
-    """
-    n = rows.shape[1]
-    for j in range(rows.shape[0]):
-        data = nvector_data(as_pointer(vectors[j]), offset, n)
-        for i in range(n):
-            data[i] = rows[j, i]
 
 
 def _fn(builder, addr, ret, params):

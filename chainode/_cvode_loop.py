@@ -70,7 +70,7 @@ __all__ = ["STEPPER", "LOOP", "DRIVER", "Frames", "run_hybrid", "PYTHON_STEPPERS
            "EXIT_DONE", "EXIT_CVODE_FAILED", "EXIT_SWITCH_FAILED", "EXIT_TOO_MANY_EVENTS",
            "EXIT_LOG_FULL", "EXIT_WINDOW", "EXIT_TOO_MANY_STEPS", "EXIT_YIELD", "CAPI", "PYTHON",
            "new_frames", "write_frame", "History", "HISTORY", "GROW_RESIZE",
-           "new_history", "push_history"]
+           "new_history", "push_history", "grow_window_at"]
 
 CAPI, PYTHON = 0, 1
 CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
@@ -166,9 +166,9 @@ EXIT_DONE, EXIT_CVODE_FAILED, EXIT_SWITCH_FAILED, EXIT_TOO_MANY_EVENTS, EXIT_LOG
 Frames = namedtuple("Frames", ["y", "mode", "s", "rows", "wall_impulse", "end_impulse",
                                "t_frame", "cols", "grow_at", "z", "zs", "zw"])
 
-#: The last step ends (a ring, ``DRIVER.hist_head`` the latest), what a resize
-#: of CVODE needs to rebuild its history at the new size (``resize``) or at a
-#: switch (``rebuild``).
+#: The last step ends (a ring, ``DRIVER.hist_head`` the latest), what CVODE
+#: needs to rebuild its history at a new size (:func:`grow_window`) or at a
+#: switch (:func:`rebuild_history`).
 History = namedtuple("History", ["t", "y"])
 #: step ends kept: the highest Adams order (12) plus one
 HISTORY = 13
@@ -398,11 +398,12 @@ CV_MEM_FAIL, CV_RHSFUNC_FAIL = -20, -8
 def _grows_here(stp, frames, hist, k_new):
     """Whether :func:`grow_window` can grow the window to ``k_new`` spheres in the loop.
 
-    Not where the stepper cannot (no solver functions, no history vectors),
-    the root functions have no slot for the new spheres' contact guards, the
-    frames' columns or the ring of step ends must widen (new arrays: Python).
+    Not where the stepper cannot (not resizable: no solver functions), the
+    root functions have no slot for the new spheres' contact guards, the
+    frames' columns or the ring of step ends must widen (new arrays: Python,
+    which then calls :func:`grow_window_at`).
     """
-    return (stp.f_fixed_point != 0 and stp.hist_room > 0 and k_new - 1 <= stp.grow_room
+    return (stp.f_fixed_point != 0 and k_new - 1 <= stp.grow_room
             and (frames.grow_at == 0 or k_new <= frames.grow_at)
             and hist.y.shape[1] >= 2 * k_new)
 
@@ -411,8 +412,8 @@ def _grows_here(stp, frames, hist, k_new):
 def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
     """The window grown to ``k_new`` spheres at the step end ``t``, in the loop.
 
-    What :meth:`chainode.CvodeIntegrator._resized` and the capi stepper's
-    ``resize`` do from Python, in the same order and with the same numbers:
+    The one way a capi stepper's window grows without a restart (from the
+    loop, or from Python after it made wider arrays: :func:`grow_window_at`):
     the segment closed in the old window; the vectors' lengths set in place
     (they have room for the whole chain) and the callbacks' length; the
     history (the last step ends, as many as CVODE's order + 2, the spheres
@@ -420,7 +421,8 @@ def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
     to CVodeResizeHistory; a fixed-point solver made at the new size; the
     ring's new columns set to the joiners' rest; the segment opened in the
     new window.  Returns (CVODE's flag, < 0: failed; the active state's view
-    at the new size).  A Python growth costs ~150-240 us; this, none of it.
+    at the new size).  (Grown from Python, with a ctypes call for each step
+    of this, a growth cost ~150-240 us.)
     """
     n_old, n_new = ya.size, 2 * k_new
     off, wide = stp.nv_offset, stp.nv_offset == 16
@@ -429,7 +431,7 @@ def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
     m = min(drv.hist_n, q + 2)
     vec = i64_array(stp.hist_y, 2 * HISTORY)  # the history's state vectors, then its rates'
     for j in range(2 * HISTORY):
-        set_length(vec[j], n_new, wide)
+        set_length(vec[j], n_new, wide)  # (they have room for the whole chain)
     set_length(stp.yout, n_new, wide)
     set_length(stp.dky, n_new, wide)
     i64_array(stp.neq_at, 1)[0] = n_new
@@ -443,8 +445,7 @@ def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
             yv[i] = hist.y[r, i]
         for i in range(n_old, n_new):
             yv[i] = rest[i]  # (at rest, all the time)
-        # (CVODE's own callback, as the Python growth calls it: not another
-        # compile of the model)
+        # (CVODE's own callback: not another compile of the model)
         flag = c_rhs(stp.f_rhs, th[j], vec[j], vec[HISTORY + j], stp.user_data)
         if flag != 0:
             return np.int64(CV_RHSFUNC_FAIL), ya
@@ -472,6 +473,14 @@ def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
     drv.window = k_new
     drv.resizes += 1
     return np.int64(0), y_new
+
+
+@kernel(nrt=True)
+def grow_window_at(stepper, driver, t, ya, k_new, rest, hist, params, sp, hs, tr):
+    """:func:`grow_window` from Python (the records as arrays of one); CVODE's flag."""
+    flag, _ = grow_window(stepper[0], driver[0], t, ya, k_new, rest, hist, params[0], sp, hs,
+                          tr)
+    return flag
 
 
 #: :func:`clear_root_flag` asks CVODE for the state this fraction of ``t``

@@ -404,14 +404,9 @@ def _hermite_coefficients(f0, d0, c0, f1, d1, c1, h):
     return a0, a1, a2, a3, a4, a5
 
 
-@kernel
-def hermite_max(f0, d0, c0, f1, d1, c1, h):
-    """Max of the quintic Hermite on [0, h] between a +/- sign change of f'.
-
-    ``f, d, c`` are value, first and second derivative at each end; requires
-    ``d0 > 0 >= d1``.  Returns (offset, value).
-    """
-    a0, a1, a2, a3, a4, a5 = _hermite_coefficients(f0, d0, c0, f1, d1, c1, h)
+@inline
+def _argmax(a0, a1, a2, a3, a4, a5):
+    """(tau, value) of the quintic's maximum on [0, 1], where its slope goes from + to -."""
     lo = 0.0
     hi = 1.0
     for _ in range(60):  # bisection on p'(tau), which goes from + to -
@@ -424,19 +419,32 @@ def hermite_max(f0, d0, c0, f1, d1, c1, h):
         if hi - lo < 1e-15:
             break
     tau = 0.5 * (lo + hi)
-    val = a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
+    return tau, a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
+
+
+@inline
+def _bound(a0, a1, a2, a3, a4, a5):
+    """``a0 + sum of the positive a_k``: an upper bound on [0, 1] (every tau^k is in it)."""
+    return a0 + max(a1, 0.0) + max(a2, 0.0) + max(a3, 0.0) + max(a4, 0.0) + max(a5, 0.0)
+
+
+@kernel
+def hermite_max(f0, d0, c0, f1, d1, c1, h):
+    """Max of the quintic Hermite on [0, h] between a +/- sign change of f'.
+
+    ``f, d, c`` are value, first and second derivative at each end; requires
+    ``d0 > 0 >= d1``.  Returns (offset, value).
+    """
+    a0, a1, a2, a3, a4, a5 = _hermite_coefficients(f0, d0, c0, f1, d1, c1, h)
+    tau, val = _argmax(a0, a1, a2, a3, a4, a5)
     return tau * h, val
 
 
 @kernel
 def hermite_bound(f0, d0, c0, f1, d1, c1, h):
-    """An upper bound of the quintic Hermite of :func:`hermite_max` on [0, h].
-
-    ``a0 + sum of the positive a_k``: every ``tau^k`` lies in [0, 1].
-    """
+    """An upper bound of the quintic Hermite of :func:`hermite_max` on [0, h]."""
     a0, a1, a2, a3, a4, a5 = _hermite_coefficients(f0, d0, c0, f1, d1, c1, h)
-    return (a0 + max(a1, 0.0) + max(a2, 0.0) + max(a3, 0.0) + max(a4, 0.0)
-            + max(a5, 0.0))
+    return _bound(a0, a1, a2, a3, a4, a5)
 
 
 #: a segment's maximum is searched for (bisection, :func:`hermite_max`) unless
@@ -459,10 +467,11 @@ def _segment_max(turned, f0, d0, c0, f1, d1, c1, t0, t1, best, t_best):
     """
     if turned and t1 > t0:
         h = t1 - t0
-        if hermite_bound(f0, d0, c0, f1, d1, c1, h) >= best - BOUND_MARGIN * abs(best):
-            off, val = hermite_max(f0, d0, c0, f1, d1, c1, h)
+        a0, a1, a2, a3, a4, a5 = _hermite_coefficients(f0, d0, c0, f1, d1, c1, h)  # (once)
+        if _bound(a0, a1, a2, a3, a4, a5) >= best - BOUND_MARGIN * abs(best):
+            tau, val = _argmax(a0, a1, a2, a3, a4, a5)
             if val > best:
-                best, t_best = val, t0 + off
+                best, t_best = val, t0 + tau * h
     if f1 > best:
         best, t_best = f1, t1
     return best, t_best

@@ -49,6 +49,7 @@ from ._cvode_loop import (
     GROW_RESIZE,
     LOOP,
     STEPPER,
+    grow_window_at,
     new_frames,
     new_history,
     push_history,
@@ -176,7 +177,6 @@ class _Run:
     stepper: object = None
     hist: object = None
     t: float = 0.0
-    resizes: int = 0
     counts: np.ndarray = field(default_factory=lambda: np.zeros(5, np.int64))
 
 
@@ -420,9 +420,7 @@ class CvodeIntegrator(Integrator):
                                     self.hs, run.frames, int(d["frame"]), cap=run.cap)
         if int(d["flag"]) == GROW_RESIZE and run.k - 1 <= run.stepper.room:
             # the same instance, resized
-            run.hist, run.ya = self._resized(run.stepper, run.hist, d, t, run.y, k_old, run.k,
-                                             run.atol)
-            run.resizes += 1
+            run.hist, run.ya = self._resized(run, k_old)
         else:  # a new CVODE instance (at a restart)
             run.counts += run.stepper.counters()
             run.stepper.close()
@@ -439,7 +437,7 @@ class CvodeIntegrator(Integrator):
             run.counts += run.stepper.counters()
             self.decided.update(atol_min=float(run.atol.min()), atol_max=float(run.atol.max()),
                                 final_window=run.k,
-                                window_resizes=run.resizes + int(run.drv[0]["resizes"]))
+                                window_resizes=int(run.drv[0]["resizes"]))
             if self.setting("backend") == "capi" and not run.stepper.vector_kernels:
                 self.decided["vector_ops"] = "sundials"  # none of the library's kernels matched
         finally:
@@ -459,31 +457,25 @@ class CvodeIntegrator(Integrator):
             raise ValueError(f"window_growth='resize' is not possible here: {why}")
         return why is None
 
-    def _resized(self, stepper, hist, d, t, y, k_old, k, atol):
-        """Resize CVODE from ``k_old`` to ``k`` spheres at the step end ``t``.
+    def _resized(self, run: _Run, k_old: int):
+        """CVODE grown from ``k_old`` to ``run.k`` spheres at the step end ``run.t``.
 
-        The history (the last step ends) at the new size: the spheres that
-        join were at rest there; the stepper computes the right-hand sides.
-        Returns (the history ring, widened if needed; the new active state).
+        Where the loop could not (``_cvode_loop._grows_here``): the ring of
+        step ends widened here if it must, then the growth the loop makes
+        (``_cvode_loop.grow_window``).  Returns (the ring; the new active state).
         """
-        par, sp, hs = self.params[0], self.spheres, self.hs  # (of the segments)
-        # the step ends CVODE reads: as many as its order (+ 1) and one more
-        m = min(int(d["hist_n"]), stepper.order() + 2)
-        head = int(d["hist_head"])
-        rows = [(head - j) % hist.t.size for j in range(m)]
-        yh = np.empty((m, 2 * k))
-        yh[:, :2 * k_old] = hist.y[rows, :2 * k_old]
-        yh[:, 2 * k_old:] = y[2 * k_old:2 * k]  # (at rest, all the time)
-        close_segment(t, y[:2 * k_old], par, sp, hs, self.tracker)
-        ya = stepper.resize(hist.t[rows], yh)
-        y[:2 * k] = ya
-        open_segment(t, y[:2 * k], par, sp, hs, self.tracker)
+        hist, k = run.hist, run.k
         if hist.y.shape[1] < 2 * k:
             wide = new_history(2 * min(self.chain.n, 2 * k))
             wide.t[:] = hist.t
             wide.y[:, :hist.y.shape[1]] = hist.y
             hist = wide
-        hist.y[:, 2 * k_old:2 * k] = ya[2 * k_old:]  # (joiners at rest: a rebuild reads them)
+        flag = grow_window_at(run.stepper.record, run.drv, run.t, run.y[:2 * k_old], k, run.y,
+                              hist, self.params, self.spheres, self.hs, self.tracker)
+        if flag < 0:
+            raise RuntimeError(f"growing the window failed with CVODE flag {flag}")
+        ya = run.stepper.grown(2 * k)
+        run.y[:2 * k] = ya
         return hist, ya
 
     def _ring(self, d, t, ya, k):

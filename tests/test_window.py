@@ -140,10 +140,10 @@ def test_a_window_past_its_root_room_starts_a_new_instance(monkeypatch):
 ], ids=["paper", "long, columns", "dimer"])
 def test_growth_inside_the_loop_is_the_python_growth(chain, kw, monkeypatch):
     # the compiled loop grows the window itself (_cvode_loop.grow_window)
-    # where it can; Python does the same steps where new arrays are needed.
-    # The reference is Python growing every time (the stepper told it cannot
-    # grow in the loop): the same arithmetic in the same order, so the same
-    # run to the bit
+    # where it can; where new arrays are needed it exits, Python makes them
+    # and calls the same growth.  The reference is every growth through
+    # Python (the record says the root functions have no slot in the loop):
+    # leaving and re-entering the loop must not change the run, to the bit
     from chainode import _capi
 
     def run():
@@ -158,7 +158,7 @@ def test_growth_inside_the_loop_is_the_python_growth(chain, kw, monkeypatch):
 
     def python_growth(self, *a):
         make(self, *a)
-        self.record[0]["f_fixed_point"] = 0
+        self.record[0]["grow_room"] = 0
 
     again = run()
     inside = fast.stats.settings["window_resizes"] - len(grown)

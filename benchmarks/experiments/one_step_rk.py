@@ -59,23 +59,10 @@ import numba as nb
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as D
 from scipy.integrate._ivp.rk import RK45
+from transition_steps import _rhs  # (beside this file: the stuck-wall model)
 
 import chainode as cn
 from chainode.cvode import default_atol
-
-
-@nb.njit(cache=True)
-def _rhs(y, yp, kn, m, kw):
-    n = y.size // 2
-    for i in range(n):
-        yp[2 * i] = y[2 * i + 1]
-        yp[2 * i + 1] = -kw * y[2 * i] / m if i > 0 else 0.0
-    for i in range(n - 1):
-        d = y[2 * i] - y[2 * i + 2]
-        if d > 0.0:
-            f = kn * d * np.sqrt(d) / m
-            yp[2 * i + 1] -= f
-            yp[2 * i + 3] += f
 
 
 @nb.njit(cache=True)
