@@ -319,7 +319,7 @@ _rhs_c, _root_c = CALLBACKS["hertz", "linear_coulomb", False]
 EWT = types.int32(types.voidptr, types.voidptr, types.voidptr)
 
 
-@callback(EWT)
+@callback(EWT, error_model="numpy")  # (1 / 0 is inf, not an exception: see below)
 def _ewt_c(yv, wv, ud):
     """CVODE's error weights ``1 / (rtol |y| + atol)``, atol read from the user data.
 
@@ -331,12 +331,12 @@ def _ewt_c(yv, wv, ud):
     y = nvector_data(yv, cb.nv_offset, cb.neq)
     w = nvector_data(wv, cb.nv_offset, cb.neq)
     atol = carray(as_pointer(cb.atol), (cb.neq,), np.float64)
-    for i in range(cb.neq):
+    bad = False  # (no exit inside the loop: its divisions vectorise; the weights of a
+    for i in range(cb.neq):  # failed call are never used, CVODE stops at the -1)
         tol = cb.rtol * abs(y[i]) + atol[i]
-        if tol <= 0.0:
-            return -1
+        bad |= tol <= 0.0
         w[i] = 1.0 / tol
-    return 0
+    return -1 if bad else 0
 
 
 def _law_name(mod):

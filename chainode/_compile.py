@@ -210,8 +210,9 @@ class Callback:
     one kind of chain, compiles or loads none of the others' callbacks.
     """
 
-    def __init__(self, signature, fn):
+    def __init__(self, signature, fn, **options):
         self.signature = signature
+        self.options = options
         self.py_func = fn
         self.__doc__ = fn.__doc__
         self.__name__ = fn.__name__
@@ -221,7 +222,7 @@ class Callback:
     def cfunc(self):
         """The compiled ``numba.cfunc``."""
         if self._made is None:
-            self._made = cfunc(self.signature, cache=_CACHE)(self.py_func)
+            self._made = cfunc(self.signature, cache=_CACHE, **self.options)(self.py_func)
         return self._made
 
     @property
@@ -230,6 +231,6 @@ class Callback:
         return self.cfunc.address
 
 
-def callback(signature):
-    """Decorator: a :class:`Callback` of this C signature."""
-    return lambda fn: Callback(signature, fn)
+def callback(signature, **options):
+    """Decorator: a :class:`Callback` of this C signature (``options``: numba.cfunc's)."""
+    return lambda fn: Callback(signature, fn, **options)
