@@ -26,6 +26,7 @@ import warnings
 from numba import cfunc, njit
 from numba.core import config, errors
 from numba.core.caching import CacheImpl, _CacheLocator
+from numba.core.registry import CPUDispatcher
 
 __all__ = ["kernel", "inline", "callback", "Callback", "SOURCE_HASH", "CACHE_DIR", "source_files",
            "prune_stale"]
@@ -176,7 +177,24 @@ if CACHE_DIR is not None and _PackageLocator not in CacheImpl._locator_classes:
 _CACHE = CACHE_DIR is not None
 
 
-def kernel(fn=None, **options):
+class InternalKernelCalled(TypeError):
+    """A kernel compiled for compiled callers only was called from Python."""
+
+
+class _InternalDispatcher(CPUDispatcher):
+    """A kernel compiled without numba's Python wrapper: callable from compiled code only.
+
+    numba would call the missing wrapper (a null pointer, a crash) if Python
+    called it; this class raises instead.
+    """
+
+    def __call__(self, *args, **kwargs):
+        raise InternalKernelCalled(
+            f"{self.py_func.__module__}.{self.py_func.__qualname__} is a kernel for "
+            "compiled callers only (@kernel(internal=True)); call a kernel that calls it")
+
+
+def kernel(fn=None, *, internal=False, **options):
     """``numba.njit`` with chainode's cache (use as ``@kernel`` or ``@kernel(fastmath=...)``).
 
     Kernels run without numba's reference counting (``_nrt=False``): they
@@ -184,11 +202,26 @@ def kernel(fn=None, **options):
     every array passed along the engine's call chains (an atomic increment
     and decrement per array and call) measured ~25 % of a CVODE step.
     ``nrt=True`` keeps it for a kernel that needs it (object mode).
+
+    No kernel gets numba's C-ABI wrapper (for first-class function values;
+    chainode's C callbacks are :class:`Callback`), and an ``internal``
+    kernel, one that only compiled code calls, not its Python wrapper
+    either: numba generates and optimises both for every kernel and every
+    kind of chain, ~10 % of a compile (``tests/test_engine.py`` checks that
+    no Python code calls an internal kernel).
     """
-    opts = {"cache": _CACHE, "_nrt": options.pop("nrt", False), **options}
-    if fn is None:
-        return lambda f: njit(**opts)(f)
-    return njit(**opts)(fn)
+    opts = {"cache": _CACHE, "_nrt": options.pop("nrt", False), "no_cfunc_wrapper": True,
+            **options}
+    if internal:
+        opts["no_cpython_wrapper"] = True
+
+    def make(f):
+        d = njit(**opts)(f)
+        if internal and isinstance(d, CPUDispatcher):  # (not with NUMBA_DISABLE_JIT)
+            d.__class__ = _InternalDispatcher
+        return d
+
+    return make if fn is None else make(fn)
 
 
 def inline(fn):

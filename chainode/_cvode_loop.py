@@ -261,7 +261,7 @@ def write_frame(j, z, par, sp, hs, frames):
 
 
 # ------------------------------------------------------------ stepper primitives
-@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+@kernel(nrt=True, internal=True)  # carray (views of C memory) needs numba's runtime
 def advance(stp, y, t_stop):
     """One internal step (not beyond ``t_stop``); the state into ``y``. Returns (flag, t)."""
     if stp.kind == CAPI:
@@ -294,7 +294,7 @@ def dense_output(stp, t, y_now, t_now, out):
     return np.int64(0)
 
 
-@kernel
+@kernel(internal=True)
 def stop_time(stp, next_target, t_end):
     """Where the next step must stop: ``t_end``, or the next output for a Python stepper."""
     if stp.kind == CAPI:
@@ -345,7 +345,7 @@ def _order(stp, f):
     return cnt[0]
 
 
-@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+@kernel(nrt=True, internal=True)  # carray (views of C memory) needs numba's runtime
 def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
     """CVODE continued from a switch at ``t`` with its order and step (no restart).
 
@@ -394,7 +394,7 @@ def rebuild_history(stp, hist, drv, t, ya, par, sp, hs):
 CV_MEM_FAIL, CV_RHSFUNC_FAIL = -20, -8
 
 
-@kernel
+@kernel(internal=True)
 def _grows_here(stp, frames, hist, k_new):
     """Whether :func:`grow_window` can grow the window to ``k_new`` spheres in the loop.
 
@@ -408,7 +408,7 @@ def _grows_here(stp, frames, hist, k_new):
             and hist.y.shape[1] >= 2 * k_new)
 
 
-@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+@kernel(nrt=True, internal=True)  # carray (views of C memory) needs numba's runtime
 def grow_window(stp, drv, t, ya, k_new, rest, hist, par, sp, hs, tr):
     """The window grown to ``k_new`` spheres at the step end ``t``, in the loop.
 
@@ -488,7 +488,7 @@ def grow_window_at(stepper, driver, t, ya, k_new, rest, hist, params, sp, hs, tr
 CLEAR_BACK = 1e-10
 
 
-@kernel(nrt=True)  # carray (views of C memory) needs numba's runtime
+@kernel(nrt=True, internal=True)  # carray (views of C memory) needs numba's runtime
 def clear_root_flag(stp, t, t_prev):
     """After a rebuild at the switch ``t``: CVODE's "a root was found here" flag cleared.
 
@@ -514,7 +514,7 @@ def clear_root_flag(stp, t, t_prev):
 
 
 # ------------------------------------------------------------------- the loop
-@kernel
+@kernel(internal=True)
 def _emit_frames(stp, t, y_now, targets, outputs, frames, par, sp, hs, drv):
     """Write the output frames at every target up to ``t``; False on a failure.
 
@@ -536,7 +536,7 @@ def _emit_frames(stp, t, y_now, targets, outputs, frames, par, sp, hs, drv):
     return True
 
 
-@kernel
+@kernel(internal=True)
 def _frame_integrals(stp, y_now, t, first, par, sp, hs, tr, frames, drv):
     """The time integrals of the frames ``first ..`` written in the last step.
 
@@ -554,7 +554,7 @@ def _frame_integrals(stp, y_now, t, first, par, sp, hs, tr, frames, drv):
             frames.rows[j, ROW_RESIDUAL] = row_residual(frames.rows, j, par)
 
 
-@kernel
+@kernel(internal=True)
 def _on_root(stp, lp, drv, ya, par, sp, hs, tr, log, frames, first, hist):
     """A root at ``t = drv.t``: switch, decide on a restart or a longer window. False: leave.
 

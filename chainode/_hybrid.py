@@ -260,7 +260,7 @@ def sphere_guards(y, sp, hs, out):
         out[i - 1] = sphere_guard(i, y, sp, hs)
 
 
-@kernel
+@kernel(internal=True)
 def switch_contacts(y, hs, rounds):
     """At a root: every contact whose guard is <= 0 to its next branch, until none is.
 
@@ -372,7 +372,7 @@ def _switch_nb(walls, t, i, y, sp, hs, log, nev):
     return lambda walls, t, i, y, sp, hs, log, nev: _switch_memory(t, i, y, sp, hs, log, nev)
 
 
-@kernel
+@kernel(internal=True)
 def switch_modes(t, y, sp, hs, log, nev, zeno_window, rounds):
     """At a root: switch every sphere whose guard is <= 0, re-evaluating until none is.
 
@@ -411,7 +411,7 @@ def switch_modes(t, y, sp, hs, log, nev, zeno_window, rounds):
     return SWITCH_UNSETTLED, nev, new_slip, _first_unsettled(y, sp, hs) + 1
 
 
-@kernel
+@kernel(internal=True)
 def _first_unsettled(y, sp, hs):
     for i in range(1, y.size // 2):
         if sphere_guard(i, y, sp, hs) <= 0.0:
@@ -419,7 +419,7 @@ def _first_unsettled(y, sp, hs):
     return 0
 
 
-@kernel
+@kernel(internal=True)
 def last_moving(y):
     """Index of the last sphere displaced by more than EDGE_X (0 if none)."""
     for i in range(y.size // 2 - 1, -1, -1):

@@ -119,7 +119,7 @@ def _step_work(a, b, i, c, k, h):
     return _sqrt_product(da, d, qa, q, h)  # near the closing, P ~ sqrt(t - t0)
 
 
-@kernel
+@kernel(internal=True)
 def _damping_ends(y, par, sp, hs, tr, e):
     """What the damping-work rule needs at the state ``y``, per contact, into ``tr.damp[e]``."""
     n = y.size // 2
@@ -148,7 +148,7 @@ def _damping_ends(y, par, sp, hs, tr, e):
         out[D_SPEED, i] = dd
 
 
-@kernel
+@kernel(internal=True)
 def _damping_power(y, par, sp, hs, tr, h):
     """Damping work over the last ``h``; the new end's values kept in ``tr.damp``.
 
@@ -174,7 +174,7 @@ def _damping_power(y, par, sp, hs, tr, h):
     return _damping_work_k(tr, par, sp, END_B, m, h)
 
 
-@kernel
+@kernel(internal=True)
 def damping_power(damp, y, par, sp, hs, tr, h):
     """:func:`_damping_power`; 0 where the chain has no damping.
 
@@ -188,7 +188,7 @@ def damping_power(damp, y, par, sp, hs, tr, h):
     return _damping_power(y, par, sp, hs, tr, h)
 
 
-@kernel
+@kernel(internal=True)
 def damping_work_at(damp, t, y, par, sp, hs, tr):
     """:func:`_damping_work_at`; 0 where the chain has no damping (see :func:`damping_power`)."""
     if damp is None:
@@ -196,7 +196,7 @@ def damping_work_at(damp, t, y, par, sp, hs, tr):
     return _damping_work_at(t, y, par, sp, hs, tr)
 
 
-@kernel
+@kernel(internal=True)
 def _damping_work_at(t, y, par, sp, hs, tr):
     """The damping work at ``t`` inside the last quadrature interval (state ``y`` there).
 
@@ -210,7 +210,7 @@ def _damping_work_at(t, y, par, sp, hs, tr):
     return c.w_qa + _damping_work_k(tr, par, sp, END_F, y.size // 2 - 1, t - c.t_qa)
 
 
-@kernel
+@kernel(internal=True)
 def _damping_work_k(tr, par, sp, e, m, h):
     """Damping work of the first ``m`` contacts from END_A to end ``e``, ``h`` later."""
     a = tr.damp[END_A]
@@ -240,7 +240,7 @@ def advance_integrals(t, y, par, sp, hs, tr, f, df):
         tr.clock[0].w_qb += damping_power(tr.damp, y, par, sp, hs, tr, h)
 
 
-@kernel
+@kernel(internal=True)
 def _advance_impulses(clock, t, f, df, fe, dfe):
     """The impulses to ``t`` (the forces and rates there); returns the step."""
     c = clock[0]
@@ -253,7 +253,7 @@ def _advance_impulses(clock, t, f, df, fe, dfe):
     return h
 
 
-@kernel
+@kernel(internal=True)
 def restart_integrals(t, y, par, sp, hs, tr, f, df):
     """At ``t`` the modes changed: the integrands start again from their new values."""
     c = tr.clock[0]
@@ -264,7 +264,7 @@ def restart_integrals(t, y, par, sp, hs, tr, f, df):
         damping_power(tr.damp, y, par, sp, hs, tr, 0.0)
 
 
-@kernel
+@kernel(internal=True)
 def integrals_at(t, tr):
     """(side-wall impulse, far-end impulse) at ``t`` in the last interval.
 

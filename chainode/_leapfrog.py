@@ -177,7 +177,7 @@ def _switch_time(old, new, s, smax, dx, v_old, v_half, t, dt):
     return t - dt
 
 
-@kernel
+@kernel(internal=True)
 def _forces(st, par, sp):
     """Forces at the current positions into ``st.acc`` (the start of the run).
 
@@ -201,7 +201,7 @@ def _forces(st, par, sp):
     return fw, fe
 
 
-@kernel
+@kernel(internal=True)
 def _log_switch(st, log, nev, i, old, new, tev):
     """Sphere ``i`` switches mode at ``tev``: log it (while there is room)."""
     if nev < log.t.size:
@@ -215,7 +215,7 @@ def _log_switch(st, log, nev, i, old, new, tev):
     return nev + 1
 
 
-@kernel
+@kernel(internal=True)
 def _save_frame(k, st, rec, par, sp, na, dwork):
     """Frame ``k``: the recorded spheres' state and the whole chain's ledger.
 
@@ -242,7 +242,7 @@ def _save_frame(k, st, rec, par, sp, na, dwork):
 DAMP_PASSES = 2
 
 
-@kernel
+@kernel(internal=True)
 def _damping(x, vh, acc, f_damp, vp, sp, damp, na, dt):
     """Contact damping at the new positions into ``f_damp`` and ``acc`` (forces).
 
@@ -270,7 +270,7 @@ def _damping(x, vh, acc, f_damp, vp, sp, damp, na, dt):
         acc[i + 1] += f_damp[i]
 
 
-@kernel
+@kernel(internal=True)
 def _record_integrals(k, wall_j, end_j, rec):
     rec.wall_j[k] = wall_j
     rec.end_j[k] = end_j

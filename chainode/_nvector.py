@@ -59,13 +59,13 @@ def _arr(addr, n):
 # Loops are written per aliasing case: with the output known to be one of the
 # inputs, LLVM vectorises them; with three possibly overlapping arrays its
 # run-time overlap check sends the in-place calls CVODE makes to scalar code.
-@kernel
+@kernel(internal=True)
 def _axpby_inplace(a, x, b, y):  # x <- a x + b y
     for i in range(x.size):
         x[i] = a * x[i] + b * y[i]
 
 
-@kernel
+@kernel(internal=True)
 def _axpby(a, x, b, y, z):  # z <- a x + b y
     for i in range(x.size):
         z[i] = a * x[i] + b * y[i]
@@ -84,13 +84,13 @@ def _linear_sum(a, xv, b, yv, zv):
         _axpby(a, _arr(xd, n), b, _arr(yd, n), _arr(zd, n))
 
 
-@kernel
+@kernel(internal=True)
 def _scale_inplace(c, x):
     for i in range(x.size):
         x[i] = c * x[i]
 
 
-@kernel
+@kernel(internal=True)
 def _scale_to(c, x, z):
     for i in range(x.size):
         z[i] = c * x[i]
@@ -106,7 +106,7 @@ def _scale(c, xv, zv):
         _scale_to(c, _arr(xd, n), _arr(zd, n))
 
 
-@kernel
+@kernel(internal=True)
 def _abs_to(x, z):
     for i in range(x.size):
         z[i] = abs(x[i])
@@ -118,7 +118,7 @@ def _abs(xv, zv):
     _abs_to(_arr(xd, n), _arr(_raw(zv)[0], n))
 
 
-@kernel
+@kernel(internal=True)
 def _inv_to(x, z):
     for i in range(x.size):
         z[i] = 1.0 / x[i]
@@ -132,7 +132,7 @@ def _inv(xv, zv):
 
 # reassociation lets the sum vectorise (SUNDIALS sums left to right: the
 # results differ in the last bits, as between any two BLAS builds)
-@kernel(fastmath={"reassoc", "nsz"})
+@kernel(fastmath={"reassoc", "nsz"}, internal=True)
 def _wsqrsum(x, w):
     s = 0.0
     for i in range(x.size):
@@ -159,7 +159,7 @@ def _raw_at(addr):
     return _raw(_ptr(addr))
 
 
-@kernel
+@kernel(internal=True)
 def _scale_add(a, x, y, z):  # z <- a x + y (z may be y)
     for i in range(x.size):
         z[i] = a * x[i] + y[i]

@@ -103,7 +103,7 @@ def new_tracker(n: int, sample_dt: float, damped: bool) -> PeakTracker:
                        np.zeros(2 * n), np.zeros((3, 5, n)) if damped else None, np.zeros(5))
 
 
-@kernel
+@kernel(internal=True)
 def fill_sample(y, par, sp, hs, smp, sums):
     """Fill ``smp`` (:data:`Sample`) from the interleaved state.
 
@@ -164,7 +164,7 @@ def fill_sample(y, par, sp, hs, smp, sums):
     sums[SUM_TOTAL] = ke + he + se + work + pw
 
 
-@kernel(fastmath={"reassoc", "nsz"})
+@kernel(fastmath={"reassoc", "nsz"}, internal=True)
 def _mass_sums(smp, sp, n):
     """``sum m v``, ``sum m a``, ``sum m jerk`` of a sample (reassociated: it vectorises)."""
     p = 0.0
@@ -178,7 +178,7 @@ def _mass_sums(smp, sp, n):
     return p, f, df
 
 
-@kernel
+@kernel(internal=True)
 def _fill_extras(y, par, sp, smp, he, damped):
     """What :func:`fill_sample` adds for damping, the far-end wall and the load.
 
@@ -220,7 +220,7 @@ def _fill_extras(y, par, sp, smp, he, damped):
     return he, lw
 
 
-@kernel(fastmath={"reassoc", "nsz"})
+@kernel(fastmath={"reassoc", "nsz"}, internal=True)
 def _moving_energy(y, par, sp, law):
     """Kinetic plus contact energy (far-end wall and plastic work included), and momentum.
 
@@ -243,7 +243,7 @@ def _moving_energy(y, par, sp, law):
     return ke + he, p
 
 
-@kernel(fastmath={"reassoc", "nsz"})
+@kernel(fastmath={"reassoc", "nsz"}, internal=True)
 def _wall_energy(y, par, sp, hs):
     """Wall shear energy plus friction work (closed and under way); the walls' force, its rate.
 
@@ -477,7 +477,7 @@ def _segment_max(turned, f0, d0, c0, f1, d1, c1, t0, t1, best, t_best):
     return best, t_best
 
 
-@kernel
+@kernel(internal=True)
 def commit(t0, t1, prev, pend, tr, n):
     """Update the maxima of the first ``n`` spheres with the segment [t0, t1]."""
     for i in range(n):

@@ -293,7 +293,7 @@ def row_residual(rows, j, par):
     return ledger_residual(total, rows[j, ROW_LOAD], par)
 
 
-@kernel
+@kernel(internal=True)
 def ledger_row(row, x, v, s, work_sphere, par, sp, micro, damp_work, contacts):
     """A frame's ledger into ``row`` (:data:`LEDGER_ROW` entries).
 
@@ -320,7 +320,7 @@ def friction_work(x, mode, slip_start, closed_work, sp, out):
         out[i] = closed_work[i] + open_slip_work(x[i], mode[i], slip_start[i], at(sp.wall_f, i))
 
 
-@kernel
+@kernel(internal=True)
 def shears(x, mode, anchor, sp, out, walls):
     """Shear displacement of every sphere into ``out`` (0 where there is no wall).
 

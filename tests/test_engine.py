@@ -253,6 +253,79 @@ def test_a_kernel_numba_cannot_cache_is_compiled_in_memory(tmp_path):
     assert "Cannot cache compiled function" in out.stderr  # the path this test is about
 
 
+# ------------------------------------------------ kernels for compiled callers only
+_COMPILED = {"kernel", "inline", "callback", "njit", "cfunc", "overload", "register_jitable"}
+
+
+def _internal_kernels():
+    """{name: dispatcher} of every ``@kernel(internal=True)`` in the package."""
+    import importlib
+    import pkgutil
+
+    from chainode._compile import _InternalDispatcher
+
+    found = {}
+    for m in pkgutil.walk_packages(cn.__path__, "chainode."):
+        mod = importlib.import_module(m.name)
+        for name, obj in vars(mod).items():
+            if isinstance(obj, _InternalDispatcher) and obj.py_func.__module__ == m.name:
+                found[name] = obj
+    return found
+
+
+def _python_references(names):
+    """``file:line name`` of each reference to ``names`` outside a compiled function's body."""
+    import ast
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+    def compiled(fd):
+        return any(isinstance(n, ast.Name) and n.id in _COMPILED
+                   or isinstance(n, ast.Attribute) and n.attr in _COMPILED
+                   for d in fd.decorator_list for n in [d.func if isinstance(d, ast.Call) else d])
+
+    hits = []
+
+    def visit(node, inside, path):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            inside = compiled(node)
+        name = node.id if isinstance(node, ast.Name) else \
+            node.attr if isinstance(node, ast.Attribute) else None
+        if name in names and not inside:
+            hits.append(f"{path}:{node.lineno} {name}")
+        for child in ast.iter_child_nodes(node):
+            visit(child, inside, path)
+
+    for top in ("chainode", "tests", "benchmarks", "tools"):
+        for dirpath, _, files in os.walk(os.path.join(root, top)):
+            for f in files:
+                path = os.path.join(dirpath, f)
+                if f.endswith(".py") and path != os.path.abspath(__file__):
+                    with open(path) as fh:
+                        visit(ast.parse(fh.read()), False, os.path.relpath(path, root))
+    return hits
+
+
+def test_no_python_code_calls_a_kernel_compiled_without_its_python_wrapper():
+    # an internal kernel has no Python wrapper (numba would call a null
+    # pointer): only compiled functions may name it.  Any other mention, in
+    # the package, its tests, benchmarks or tools, fails here (a kernel that
+    # Python must call is a plain @kernel)
+    kernels = _internal_kernels()
+    assert {"_on_root", "commit", "grow_window", "_axpby_inplace"} <= set(kernels)
+    assert _python_references(set(kernels)) == []
+    # (and the check finds such a mention: run_hybrid's own, from cvode.py)
+    assert any(h.startswith("chainode/cvode.py:") for h in _python_references({"run_hybrid"}))
+
+
+def test_an_internal_kernel_called_from_python_raises_not_crashes():
+    from chainode import _observer
+    from chainode._compile import InternalKernelCalled
+
+    with pytest.raises(InternalKernelCalled, match="_observer.commit"):
+        _observer.commit(0.0, 1.0, None, None, None, 0)
+
+
 # ------------------------------------------------ central difference: what moves
 @pytest.mark.parametrize("mu, n, t_end", [(0.0, 60, 2e-4), (0.3, 60, 2e-4),  # front inside
                                           (0.0, 15, 1e-3), (0.3, 15, 1e-3)])  # end reached

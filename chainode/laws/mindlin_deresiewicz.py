@@ -245,7 +245,7 @@ def guard(w, i, x, v, mode, ds):
     return min(a, b)
 
 
-@kernel  # (rare; see switch)
+@kernel(internal=True)  # (rare; see switch)
 def _push(w, i, x, t, sigma, f, ds):
     """A reversal at ``(x, t)`` (``t``: the load, N), the branch under way now ``sigma``.
 
@@ -370,7 +370,7 @@ def step_work(w, i, x_old, x_new, mode, f, ds):
     return 0, 0.0, t, w.w_closed[i] + work
 
 
-@kernel  # (rare; see step)
+@kernel(internal=True)  # (rare; see step)
 def _step_across(w, i, x_old, x_new, mode, f, ds):
     """:func:`step_work` where the step reverses, ends a slide or crosses a branch's end."""
     dx = x_new - x_old
