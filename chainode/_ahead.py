@@ -23,6 +23,11 @@ Nothing here can change a result: a helper that fails or is not possible
 (no writable cache, one core, ``CHAINODE_COMPILE_AHEAD=0``) leaves the run
 to compile as it always did; the reason is kept in :data:`last_failure`.
 Measured on the README's main job (2 cores, empty cache): 37 s -> 26 s wall.
+``here`` also holds what a run calls from Python after the loop (a growth
+that needs wider arrays, which compiles the loop's growth and the segment
+kernels it shares with the loop; the friction work), compiled while the
+helper works instead of after it: 22.7 -> 20.9 s (medians of three
+interleaved first runs).
 """
 
 from __future__ import annotations

@@ -378,10 +378,17 @@ class CvodeIntegrator(Integrator):
         run = self._prepared(dry=True)
         run.ya, run.hist = run.y, new_history(1)  # (the types of the run's)
         par, sp, hs = self.params[0], self.spheres, self.hs
+        args = self._loop_arguments(run, np.zeros(1, STEPPER))
         here = [(write_frame, (0, run.y, par, sp, hs, run.frames)),
                 (open_segment, (0.0, run.y, par, sp, hs, self.tracker))]
+        if self._resize or self._rebuild:  # (and, while the helper works, what a run calls
+            # from Python later: a growth that needs wider arrays, the friction work)
+            here.append((grow_window_at, (args[0], run.drv, 0.0, run.y[:2], 1, run.y, run.hist,
+                                          self.params, sp, hs, self.tracker)))
+        here.append((friction_work, (run.y[0::2].copy(), hs.mode, hs.slip_start,
+                                     hs.closed_work, sp, np.zeros(self.chain.n))))
         return _ahead.CompilePlan(
-            helper=[(run_hybrid, self._loop_arguments(run, np.zeros(1, STEPPER)))], here=here,
+            helper=[(run_hybrid, args)], here=here,
             tag=f"{self.setting('vector_ops')} {self._resize} {self._rebuild}")
 
     def _loop(self, run: _Run):

@@ -56,13 +56,36 @@ def test_the_plan_has_the_types_of_the_run(name, monkeypatch):
     assert seen and all(s == _types(args) for s in seen)  # every loop call, growths too
 
 
-def test_the_here_kernels_are_the_ones_the_loop_shares(monkeypatch):
-    chain = CHAINS["paper"][0]
-    integ = cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3), cn.CvodeOptions())
+@pytest.mark.parametrize("name", ["paper", "dimer", "restart always"])
+def test_the_here_kernels_have_the_types_the_run_calls_them_with(name, monkeypatch):
+    # the kernels compiled here while the helper compiles the loop: those the
+    # loop shares with the set-up, and what the run calls from Python later
+    # (a growth that needs wider arrays; the friction work); the run calls
+    # each with the plan's types, or compiling it ahead was for nothing
+    from chainode import _capi
+
+    chain, kw, _ = CHAINS[name]
+    integ = cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3), cn.CvodeOptions(**kw))
     plan = integ.compile_plan()
-    assert [k for k, _ in plan.here] == [cvode.write_frame, cvode.open_segment]
+    want = [cvode.write_frame, cvode.open_segment, cvode.grow_window_at, cvode.friction_work]
+    assert [k for k, _ in plan.here] == want
+    seen = {k: [] for k in want}
+    for kern in want:
+        def spy(*args, _kern=kern):
+            seen[_kern].append(_types(args))
+            return _kern(*args)
+        monkeypatch.setattr(cvode, kern.py_func.__name__, spy)
+    make = _capi.CApiStepper._make_record
+
+    def python_growth(self, *a):  # (every growth through Python: see test_window)
+        make(self, *a)
+        self.record[0]["grow_room"] = 0
+
+    monkeypatch.setattr(_capi.CApiStepper, "_make_record", python_growth)
+    monkeypatch.setattr(_ahead, "enabled", lambda: False)
+    cn.simulate(chain, 1e-3, n_out=3, **kw)
     for kern, args in plan.here:
-        assert _types(args) in kern.signatures or kern.signatures == [], kern  # (compiled or not)
+        assert seen[kern] and all(s == _types(args) for s in seen[kern]), kern
 
 
 def test_sksundae_has_no_plan():
