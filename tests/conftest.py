@@ -24,7 +24,8 @@ import pytest
 #: 23-30 s (its loop 16-21 s, the set-up's kernels the rest: uniform 23,
 #: general 33, Thornton 28, Mindlin-Deresiewicz 28), the central difference
 #: 5.5 s (paper's laws), 8.4 s (Thornton), 11.3 s (MD); the groups 73.9 and
-#: 74.8 s (83 and 87 s on a loaded host, 2026-12-18).  (A damped chain
+#: 74.8 s (83 and 87 s on a loaded host, 2026-12-18; 67.9 and 69.1 s, 75 s
+#: of wall, once kernels lost the wrappers nobody calls).  (A damped chain
 #: takes the general path, one kind with the heterogeneous chains: before,
 #: the damped uniform and damped general kinds cost the suite another ~65 s
 #: of CPU.)  Each group compiles without
