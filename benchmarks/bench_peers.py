@@ -52,8 +52,12 @@ diffrax-jit assimulo``; jax 0.10.2, diffrax 0.7.2, assimulo-testing 3.9.0b2),
 x chainode at F_y 4 / 8 N: diffrax-jit 3.2 / 3.3x at rtol 1e-8, 3.3 / 2.5x at
 1e-10, 2.4 / 2.6x at equal accuracy (rtol 3e-11 / 3e-12); Assimulo 17.3 /
 16.7x, 16.5 / 15.5x and 22.1 / 11.6x (3e-12 / 1e-10); chainode at 3e-11 for
-both (errors 4.5e-10 / 1.6e-10).  The issue's must-reach at equal accuracy
-(5x diffrax-jit, 30x Assimulo) is not met.
+both (errors 4.5e-10 / 1.6e-10).  Session 18 (the same command, a quieter
+host, after CVODE's error weights vectorised): diffrax-jit 3.7 / 3.3x, 2.7 /
+2.7x and 2.9 / 3.2x at equal accuracy (3e-11 / 3e-12); Assimulo 19.7 /
+18.5x, 18.5 / 17.2x and 24.7 / 14.9x (3e-12 / 1e-10); chainode at 3e-11
+(errors 4.5e-10 / 1.6e-10), 52 / 48 ms.  The issue's must-reach at equal
+accuracy (5x diffrax-jit, 30x Assimulo) is not met.
 
 Each peer must reproduce chainode's switch count and depth; its dissipated
 fraction is compared with chainode at rtol 1e-13 (``restart="always"``,
