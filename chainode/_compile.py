@@ -29,7 +29,7 @@ from numba.core.caching import CacheImpl, _CacheLocator
 from numba.core.registry import CPUDispatcher
 
 __all__ = ["kernel", "inline", "callback", "Callback", "SOURCE_HASH", "CACHE_DIR", "source_files",
-           "prune_stale"]
+           "prune_stale", "InternalKernelCalled"]
 
 _PKG = os.path.dirname(os.path.abspath(__file__))
 
@@ -207,8 +207,9 @@ def kernel(fn=None, *, internal=False, **options):
     chainode's C callbacks are :class:`Callback`), and an ``internal``
     kernel, one that only compiled code calls, not its Python wrapper
     either: numba generates and optimises both for every kernel and every
-    kind of chain, ~10 % of a compile (``tests/test_engine.py`` checks that
-    no Python code calls an internal kernel).
+    kind of chain, 13-15 % of a kind's first compile
+    (``benchmarks/bench_compile.py``; ``tests/test_engine.py`` checks that no
+    Python code names an internal kernel).
     """
     opts = {"cache": _CACHE, "_nrt": options.pop("nrt", False), "no_cfunc_wrapper": True,
             **options}
