@@ -26,8 +26,8 @@ Measured on the README's main job (2 cores, empty cache): 37 s -> 26 s wall.
 ``here`` also holds what a run calls from Python after the loop (a growth
 that needs wider arrays, which compiles the loop's growth and the segment
 kernels it shares with the loop; the friction work), compiled while the
-helper works instead of after it: 22.7 -> 20.9 s (medians of three
-interleaved first runs).
+helper works instead of after it, the growth first: 22.7 -> 20.9 -> 19.2 s
+(medians of three interleaved first runs, each step against the one before).
 """
 
 from __future__ import annotations

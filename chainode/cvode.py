@@ -382,8 +382,9 @@ class CvodeIntegrator(Integrator):
         here = [(write_frame, (0, run.y, par, sp, hs, run.frames)),
                 (open_segment, (0.0, run.y, par, sp, hs, self.tracker))]
         if self._resize or self._rebuild:  # (and, while the helper works, what a run calls
-            # from Python later: a growth that needs wider arrays, the friction work)
-            here.append((grow_window_at, (args[0], run.drv, 0.0, run.y[:2], 1, run.y, run.hist,
+            # from Python later: a growth that needs wider arrays, first (it also compiles
+            # segment kernels the helper needs: measured 20.0 -> 19.2 s), the friction work)
+            here.insert(0, (grow_window_at, (args[0], run.drv, 0.0, run.y[:2], 1, run.y, run.hist,
                                           self.params, sp, hs, self.tracker)))
         here.append((friction_work, (run.y[0::2].copy(), hs.mode, hs.slip_start,
                                      hs.closed_work, sp, np.zeros(self.chain.n))))

@@ -67,7 +67,7 @@ def test_the_here_kernels_have_the_types_the_run_calls_them_with(name, monkeypat
     chain, kw, _ = CHAINS[name]
     integ = cn.CvodeIntegrator(chain, 1e-4, np.linspace(0, 1e-4, 3), cn.CvodeOptions(**kw))
     plan = integ.compile_plan()
-    want = [cvode.write_frame, cvode.open_segment, cvode.grow_window_at, cvode.friction_work]
+    want = [cvode.grow_window_at, cvode.write_frame, cvode.open_segment, cvode.friction_work]
     assert [k for k, _ in plan.here] == want
     seen = {k: [] for k in want}
     for kern in want:
