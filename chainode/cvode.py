@@ -368,10 +368,13 @@ class CvodeIntegrator(Integrator):
                 _ahead.fingerprint_of((self.params, self.spheres)))
 
     def compile_plan(self):
-        """The loop for a helper process; the kernels it shares with the set-up, here first.
+        """The loop for a helper process; here, meanwhile, what the run calls from Python.
 
-        With the capi backend only (scikit-sundae's few kernels compile in
-        seconds).  See :mod:`chainode._ahead`.
+        ``here``: a growth that needs wider arrays (first: it also compiles
+        segment kernels the loop shares, before the helper reaches them;
+        first run 20.0 -> 19.2 s), the set-up's kernels the loop shares, the
+        friction work.  With the capi backend only (scikit-sundae's few
+        kernels compile in seconds).  See :mod:`chainode._ahead`.
         """
         if self.setting("backend") != "capi":
             return None
@@ -379,15 +382,14 @@ class CvodeIntegrator(Integrator):
         run.ya, run.hist = run.y, new_history(1)  # (the types of the run's)
         par, sp, hs = self.params[0], self.spheres, self.hs
         args = self._loop_arguments(run, np.zeros(1, STEPPER))
-        here = [(write_frame, (0, run.y, par, sp, hs, run.frames)),
-                (open_segment, (0.0, run.y, par, sp, hs, self.tracker))]
-        if self._resize or self._rebuild:  # (and, while the helper works, what a run calls
-            # from Python later: a growth that needs wider arrays, first (it also compiles
-            # segment kernels the helper needs: measured 20.0 -> 19.2 s), the friction work)
-            here.insert(0, (grow_window_at, (args[0], run.drv, 0.0, run.y[:2], 1, run.y, run.hist,
+        here = []
+        if self._resize:  # (only a resized window grows through grow_window_at)
+            here.append((grow_window_at, (args[0], run.drv, 0.0, run.y[:2], 1, run.y, run.hist,
                                           self.params, sp, hs, self.tracker)))
-        here.append((friction_work, (run.y[0::2].copy(), hs.mode, hs.slip_start,
-                                     hs.closed_work, sp, np.zeros(self.chain.n))))
+        here += [(write_frame, (0, run.y, par, sp, hs, run.frames)),
+                 (open_segment, (0.0, run.y, par, sp, hs, self.tracker)),
+                 (friction_work, (run.y[0::2].copy(), hs.mode, hs.slip_start, hs.closed_work,
+                                  sp, np.zeros(self.chain.n)))]
         return _ahead.CompilePlan(
             helper=[(run_hybrid, args)], here=here,
             tag=f"{self.setting('vector_ops')} {self._resize} {self._rebuild}")
